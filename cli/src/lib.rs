@@ -1,0 +1,1 @@
+//! The reachcast command-line tool.

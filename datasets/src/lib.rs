@@ -1,0 +1,1 @@
+//! Recordings, loaders and synthetic data for reachcast.

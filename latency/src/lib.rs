@@ -1,0 +1,1 @@
+//! Latency measurement of reachcast's stages.

@@ -1,0 +1,310 @@
+//! Evidence accumulation and the dynamic stopping rule of motion direction.
+//!
+//! From the MOTION onset, per sample `t` and class `l`:
+//! `α_{t,l} = Σ_{τ ≤ t} ρ̃_{τ,l}` (accumulated normalised posteriors), `α̃_t = α_t / Σ_l α_{t,l}`,
+//! prediction `φ_t = argmax_l α̃_{t,l}`.
+//!
+//! Two criteria stop the accumulation:
+//! - ratio `C_r = 1 − α̃₂/α̃₁`, the two largest normalised accumulations;
+//! - sum `C_s = Σ_l α_{t,l}`. As the paper defines `α` from the normalised `ρ̃`, this is exactly the
+//!   number of samples since onset, so `th_s` acts as a time limit ([`SumCriterion::SampleCount`], the
+//!   default). The paper's prose speaks of "raw posterior probabilities"; summing the un-normalised
+//!   class likelihoods instead is [`SumCriterion::LikelihoodMass`], a separate, named choice.
+//!
+//! Rule T: decide when `C_r > th_r ∨ C_s > th_s`.
+
+use crate::gmm::MAX_CLASSES;
+
+/// What the sum criterion adds up.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum SumCriterion {
+    /// `Σ_l α_{t,l}` over normalised posteriors: the samples since onset.
+    #[default]
+    SampleCount,
+    /// `Σ_{τ ≤ t} Σ_l ρ_{τ,l}` over the class likelihoods before normalisation.
+    LikelihoodMass,
+}
+
+/// Accumulated evidence of one movement. Fixed-size: pushing a sample never allocates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvidenceAccumulator {
+    classes: usize,
+    alpha: [f64; MAX_CLASSES],
+    samples: usize,
+    log_mass: f64,
+}
+
+impl EvidenceAccumulator {
+    /// An empty accumulator for `classes` classes (2 ≤ classes ≤ [`MAX_CLASSES`]).
+    pub fn new(classes: usize) -> Self {
+        assert!(
+            (2..=MAX_CLASSES).contains(&classes),
+            "2 to {MAX_CLASSES} classes"
+        );
+        Self {
+            classes,
+            alpha: [0.0; MAX_CLASSES],
+            samples: 0,
+            log_mass: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Forgets everything: a new movement starts.
+    pub fn reset(&mut self) {
+        *self = Self::new(self.classes);
+    }
+
+    /// Adds one sample: its normalised posteriors `ρ̃` (length = classes) and `log Σ_l ρ_l`, the log of
+    /// the un-normalised likelihood total (only [`SumCriterion::LikelihoodMass`] uses it).
+    #[inline]
+    pub fn push(&mut self, posteriors: &[f64], log_likelihood_total: f64) {
+        for (a, p) in self.alpha.iter_mut().zip(&posteriors[..self.classes]) {
+            *a += p;
+        }
+        self.samples += 1;
+        let (hi, lo) = if self.log_mass > log_likelihood_total {
+            (self.log_mass, log_likelihood_total)
+        } else {
+            (log_likelihood_total, self.log_mass)
+        };
+        if hi != f64::NEG_INFINITY {
+            self.log_mass = hi + (lo - hi).exp().ln_1p();
+        }
+    }
+
+    /// Number of classes.
+    pub fn classes(&self) -> usize {
+        self.classes
+    }
+
+    /// Samples accumulated since the last reset.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// `α_t`, one entry per class.
+    pub fn alpha(&self) -> &[f64] {
+        &self.alpha[..self.classes]
+    }
+
+    /// `α̃_t` into `out[..classes]`; uniform before the first sample.
+    pub fn normalised(&self, out: &mut [f64]) {
+        let total: f64 = self.alpha().iter().sum();
+        for (o, a) in out.iter_mut().zip(self.alpha()) {
+            *o = if total > 0.0 {
+                a / total
+            } else {
+                1.0 / self.classes as f64
+            };
+        }
+    }
+
+    /// `φ_t`, the class of the largest accumulation (the lowest index on a tie), and `C_r`.
+    ///
+    /// `α̃₂/α̃₁ = α₂/α₁`: the ratio is taken on `α` itself, so it does not depend on the rounding of
+    /// the total and a permutation of the classes gives bit-identical criteria.
+    fn prediction_and_ratio(&self) -> (usize, f64) {
+        let (mut best, mut k1, mut k2) = (0, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (l, &a) in self.alpha().iter().enumerate() {
+            if a > k1 {
+                (best, k1, k2) = (l, a, k1);
+            } else if a > k2 {
+                k2 = a;
+            }
+        }
+        if k1 > 0.0 {
+            (best, 1.0 - k2 / k1)
+        } else {
+            (0, 0.0)
+        }
+    }
+
+    /// The prediction `φ_t`.
+    pub fn prediction(&self) -> usize {
+        self.prediction_and_ratio().0
+    }
+
+    /// `C_r = 1 − α̃₂/α̃₁`; 0 before any evidence.
+    pub fn ratio(&self) -> f64 {
+        self.prediction_and_ratio().1
+    }
+
+    /// `C_s` under the chosen criterion.
+    pub fn sum(&self, criterion: SumCriterion) -> f64 {
+        match criterion {
+            // Σ_l α_{t,l} = Σ_τ Σ_l ρ̃_{τ,l} = samples, exactly: counting avoids a rounding of the sum
+            // deciding whether th_s is crossed.
+            SumCriterion::SampleCount => self.samples as f64,
+            SumCriterion::LikelihoodMass => self.log_mass.exp(),
+        }
+    }
+}
+
+/// Rule T with its thresholds.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DecisionRule {
+    /// `th_r`, 0-1.
+    pub ratio_threshold: f64,
+    /// `th_s`: samples for [`SumCriterion::SampleCount`], likelihood mass otherwise.
+    pub sum_threshold: f64,
+    /// What `C_s` adds up.
+    #[serde(default)]
+    pub sum_criterion: SumCriterion,
+}
+
+impl DecisionRule {
+    /// The rule `C_r > th_r ∨ C_s > th_s` with the paper's sum criterion.
+    pub fn new(ratio_threshold: f64, sum_threshold: f64) -> Self {
+        Self {
+            ratio_threshold,
+            sum_threshold,
+            sum_criterion: SumCriterion::SampleCount,
+        }
+    }
+
+    /// Checks the thresholds.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.ratio_threshold.is_finite() && (0.0..=1.0).contains(&self.ratio_threshold)) {
+            return Err(format!(
+                "ratio threshold {} is outside 0-1",
+                self.ratio_threshold
+            ));
+        }
+        if !(self.sum_threshold.is_finite() && self.sum_threshold > 0.0) {
+            return Err(format!(
+                "sum threshold {} must be positive",
+                self.sum_threshold
+            ));
+        }
+        Ok(())
+    }
+
+    /// The decided class, or `None` while neither criterion holds (and always before any sample).
+    #[inline]
+    pub fn decide(&self, evidence: &EvidenceAccumulator) -> Option<usize> {
+        if evidence.samples() == 0 {
+            return None;
+        }
+        let (class, ratio) = evidence.prediction_and_ratio();
+        let sum_holds = match self.sum_criterion {
+            SumCriterion::SampleCount => {
+                evidence.sum(SumCriterion::SampleCount) > self.sum_threshold
+            }
+            SumCriterion::LikelihoodMass => evidence.log_mass > self.sum_threshold.ln(),
+        };
+        (ratio > self.ratio_threshold || sum_holds).then_some(class)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn accumulation_follows_the_definitions_works() {
+        let mut sut = EvidenceAccumulator::new(3);
+        sut.push(&[0.6, 0.3, 0.1], 0.0);
+        sut.push(&[0.2, 0.7, 0.1], 0.0);
+        sut.push(&[0.1, 0.8, 0.1], 0.0);
+        for (a, want) in sut.alpha().iter().zip([0.9, 1.8, 0.3]) {
+            assert!((a - want).abs() < 1e-12);
+        }
+        assert_eq!(sut.prediction(), 1);
+        assert!((sut.ratio() - 0.5).abs() < 1e-12);
+        assert!((sut.sum(SumCriterion::SampleCount) - 3.0).abs() < 1e-12);
+        assert!((sut.sum(SumCriterion::LikelihoodMass) - 3.0).abs() < 1e-12);
+        let mut norm = [0.0; 3];
+        sut.normalised(&mut norm);
+        assert!((norm[1] - 0.6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rule_fires_on_either_criterion_works() {
+        let mut evidence = EvidenceAccumulator::new(2);
+        let ratio = DecisionRule::new(0.7, 100.0);
+        let count = DecisionRule::new(0.99, 2.5);
+        assert_eq!(ratio.decide(&evidence), None);
+        evidence.push(&[0.55, 0.45], 0.0);
+        assert_eq!(ratio.decide(&evidence), None); // C_r = 0.18
+        evidence.push(&[0.95, 0.05], 0.0);
+        assert_eq!(ratio.decide(&evidence), None); // C_r = 1 − 0.5/1.5 = 0.667
+        evidence.push(&[0.9, 0.1], 0.0);
+        assert_eq!(ratio.decide(&evidence), Some(0)); // C_r = 1 − 0.6/2.4 = 0.75
+        assert_eq!(count.decide(&evidence), Some(0)); // C_s = 3 > 2.5
+        let mass = DecisionRule {
+            sum_criterion: SumCriterion::LikelihoodMass,
+            ..DecisionRule::new(0.99, 1e-3)
+        };
+        let mut faint = EvidenceAccumulator::new(2);
+        faint.push(&[0.5, 0.5], (1e-4f64).ln());
+        assert_eq!(mass.decide(&faint), None);
+        for _ in 0..10 {
+            faint.push(&[0.5, 0.5], (1e-4f64).ln());
+        }
+        assert_eq!(mass.decide(&faint), Some(0));
+    }
+
+    fn posterior_rows(classes: usize) -> impl Strategy<Value = Vec<Vec<f64>>> {
+        prop::collection::vec(prop::collection::vec(0.001f64..1.0, classes), 1..40).prop_map(
+            |rows| {
+                rows.into_iter()
+                    .map(|r| {
+                        let s: f64 = r.iter().sum();
+                        r.into_iter().map(|v| v / s).collect()
+                    })
+                    .collect()
+            },
+        )
+    }
+
+    proptest! {
+        #[test]
+        fn normalised_accumulation_sums_to_one(rows in posterior_rows(5)) {
+            let mut sut = EvidenceAccumulator::new(5);
+            for r in &rows {
+                sut.push(r, 0.0);
+                let mut norm = [0.0; 5];
+                sut.normalised(&mut norm);
+                prop_assert!((norm.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+                prop_assert!((0.0..=1.0).contains(&sut.ratio()));
+            }
+            // The identity behind counting samples for C_s.
+            prop_assert!((sut.alpha().iter().sum::<f64>() - rows.len() as f64).abs() < 1e-9);
+            prop_assert_eq!(sut.sum(SumCriterion::SampleCount), rows.len() as f64);
+        }
+
+        #[test]
+        fn accumulator_is_equivariant_under_class_permutation(
+            rows in posterior_rows(4),
+            perm in Just(vec![0usize, 1, 2, 3]).prop_shuffle(),
+        ) {
+            let mut sut = EvidenceAccumulator::new(4);
+            let mut permuted = EvidenceAccumulator::new(4);
+            let rule = DecisionRule::new(0.3, 20.0);
+            for r in &rows {
+                sut.push(r, -1.0);
+                // permuted[perm[l]] = r[l]
+                let mut p = [0.0; 4];
+                for l in 0..4 {
+                    p[perm[l]] = r[l];
+                }
+                permuted.push(&p, -1.0);
+                prop_assert_eq!(sut.ratio(), permuted.ratio());
+                prop_assert!(
+                    (sut.sum(SumCriterion::SampleCount) - permuted.sum(SumCriterion::SampleCount)).abs() < 1e-12
+                );
+                let (a, b) = (sut.alpha(), permuted.alpha());
+                for l in 0..4 {
+                    prop_assert!((a[l] - b[perm[l]]).abs() < 1e-12);
+                }
+                // No exact tie among random floats: the argmax moves with the permutation.
+                prop_assert_eq!(perm[sut.prediction()], permuted.prediction());
+                prop_assert_eq!(rule.decide(&sut).map(|l| perm[l]), rule.decide(&permuted));
+            }
+        }
+    }
+}

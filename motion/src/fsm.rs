@@ -1,0 +1,434 @@
+//! The five-state machine that turns intention and direction into robot commands.
+//!
+//! ```text
+//!            MOTION                    T (decision l)
+//!   Home ───────────▶ EvidenceAccumulation ───────────▶ SendCommand ──(next step)──▶ OnTarget
+//!    ▲                 │  a(0): REST × X → Home          emits "go to l"               │
+//!    │                 └─ b(1): MOTION × Y, no decision ──────────────────────────────▶│
+//!    │                                                                                 │ arrived: REST × X,
+//!    │  a(0): REST × X                                                                 │ then a(1): MOTION × X
+//!    └──────────────────────────── BackMovement ◀───────────────────────────────────────┘ emits "go home"
+//! ```
+//!
+//! Counts are of consecutive samples within the current state (every state change restarts them).
+//! Two choices where the paper's text is silent:
+//! - On Target is entered while the forward movement may still be going on (a command is sent early,
+//!   within its first fifth). It only arms a(1) once the subject has arrived, i.e. after X REST samples;
+//!   otherwise the tail of the forward movement would read as the start of the way back.
+//! - Home → EvidenceAccumulation happens on the first MOTION sample, and that sample's decision is
+//!   evaluated in the same step, so evidence from the very first sample can trigger a command.
+//!   Within EvidenceAccumulation a decision takes precedence over a(0) and b(1).
+//!
+//! A command to a target is only ever emitted on leaving EvidenceAccumulation.
+
+/// State of the machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[repr(u8)]
+pub enum FsmState {
+    /// The subject rests at home; the robot keeps its state.
+    Home = 0,
+    /// The subject moves towards a target; evidence accumulates.
+    EvidenceAccumulation = 1,
+    /// A decision was made; the command goes out (lasts one step).
+    SendCommand = 2,
+    /// The subject is at (or still reaching) the target; the robot keeps its state.
+    OnTarget = 3,
+    /// The subject moves back home; so does the robot.
+    BackMovement = 4,
+}
+
+/// Output of motion intention for one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Intention {
+    /// HMM state REST.
+    Rest,
+    /// HMM state MOTION.
+    Motion,
+}
+
+/// What the robot is told.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Action {
+    /// Go to the taught pose of target (class) `target`.
+    GoTo {
+        /// Class index.
+        target: usize,
+    },
+    /// Go to the home pose.
+    GoHome,
+}
+
+/// X and Y of the paper, in samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct FsmParams {
+    /// Consecutive samples of one HMM state that a(0) and a(1) need.
+    pub x: usize,
+    /// MOTION samples without a decision after which b(1) gives up to On Target.
+    pub y: usize,
+}
+
+impl FsmParams {
+    /// Checks that both counts are at least 1.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.x == 0 || self.y == 0 {
+            return Err(format!(
+                "FSM counts must be at least 1 (X = {}, Y = {})",
+                self.x, self.y
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One step's outcome.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FsmStep {
+    /// State before the step.
+    pub from: FsmState,
+    /// State after the step.
+    pub to: FsmState,
+    /// What the robot is told in this step, if anything.
+    pub action: Option<Action>,
+}
+
+/// The state machine.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Fsm {
+    params: FsmParams,
+    state: FsmState,
+    rest_run: usize,
+    motion_run: usize,
+    undecided_motion: usize,
+    arrived: bool,
+}
+
+impl Fsm {
+    /// A machine at Home.
+    pub fn new(params: FsmParams) -> Self {
+        Self {
+            params,
+            state: FsmState::Home,
+            rest_run: 0,
+            motion_run: 0,
+            undecided_motion: 0,
+            arrived: false,
+        }
+    }
+
+    /// The current state.
+    pub fn state(&self) -> FsmState {
+        self.state
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> FsmParams {
+        self.params
+    }
+
+    /// Back to Home with every count cleared: after a fault, nothing old can lead to a command.
+    pub fn reset(&mut self) {
+        *self = Self::new(self.params);
+    }
+
+    /// Whether a step with this intention accumulates evidence: in EvidenceAccumulation, or entering
+    /// it from Home.
+    pub fn accumulates(&self, intention: Intention) -> bool {
+        match self.state {
+            FsmState::EvidenceAccumulation => true,
+            FsmState::Home => intention == Intention::Motion,
+            _ => false,
+        }
+    }
+
+    fn enter(&mut self, state: FsmState) {
+        self.state = state;
+        self.rest_run = 0;
+        self.motion_run = 0;
+        self.undecided_motion = 0;
+        self.arrived = false;
+    }
+
+    /// One sample: the HMM's intention and, if rule T holds on the evidence accumulated so far, the
+    /// decided class (ignored outside evidence accumulation).
+    pub fn step(&mut self, intention: Intention, decision: Option<usize>) -> FsmStep {
+        let from = self.state;
+        if from == FsmState::Home && intention == Intention::Motion {
+            self.enter(FsmState::EvidenceAccumulation);
+        }
+        match intention {
+            Intention::Rest => {
+                self.rest_run += 1;
+                self.motion_run = 0;
+            }
+            Intention::Motion => {
+                self.motion_run += 1;
+                self.rest_run = 0;
+            }
+        }
+        let x = self.params.x;
+        let mut action = None;
+        match self.state {
+            FsmState::Home => {}
+            FsmState::EvidenceAccumulation => {
+                if intention == Intention::Motion {
+                    self.undecided_motion += 1;
+                }
+                if let Some(target) = decision {
+                    self.enter(FsmState::SendCommand);
+                    action = Some(Action::GoTo { target });
+                } else if self.rest_run >= x {
+                    self.enter(FsmState::Home);
+                } else if self.undecided_motion >= self.params.y {
+                    self.enter(FsmState::OnTarget);
+                }
+            }
+            FsmState::SendCommand => self.enter(FsmState::OnTarget),
+            FsmState::OnTarget => {
+                if !self.arrived && self.rest_run >= x {
+                    self.arrived = true;
+                } else if self.arrived && self.motion_run >= x {
+                    self.enter(FsmState::BackMovement);
+                    action = Some(Action::GoHome);
+                }
+            }
+            FsmState::BackMovement => {
+                if self.rest_run >= x {
+                    self.enter(FsmState::Home);
+                }
+            }
+        }
+        FsmStep {
+            from,
+            to: self.state,
+            action,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use FsmState::*;
+    use Intention::{Motion as M, Rest as R};
+    use proptest::prelude::*;
+
+    const PARAMS: FsmParams = FsmParams { x: 3, y: 5 };
+
+    type Inputs = Vec<(Intention, Option<usize>)>;
+
+    /// Drives a fresh machine through `inputs` and returns it.
+    fn after(inputs: &[(Intention, Option<usize>)]) -> Fsm {
+        let mut sut = Fsm::new(PARAMS);
+        for &(i, d) in inputs {
+            sut.step(i, d);
+        }
+        sut
+    }
+
+    #[test]
+    fn every_transition_of_the_table_works() {
+        let rest = |n| vec![(R, None); n];
+        let motion = |n| vec![(M, None); n];
+        let cat = |parts: &[Inputs]| parts.concat();
+        let on_target = cat(&[motion(1), vec![(M, Some(2))], motion(1)]);
+        let arrived = cat(&[on_target.clone(), rest(3)]);
+        let back = cat(&[arrived.clone(), motion(3)]);
+        // (name, history, input, decision, expected state, expected action)
+        let table: Vec<(
+            &str,
+            Inputs,
+            Intention,
+            Option<usize>,
+            FsmState,
+            Option<Action>,
+        )> = vec![
+            ("Home stays on REST", vec![], R, None, Home, None),
+            (
+                "Home ignores a decision on REST",
+                vec![],
+                R,
+                Some(1),
+                Home,
+                None,
+            ),
+            (
+                "Home → EA on MOTION",
+                vec![],
+                M,
+                None,
+                EvidenceAccumulation,
+                None,
+            ),
+            (
+                "Home → SC when the first sample decides",
+                vec![],
+                M,
+                Some(1),
+                SendCommand,
+                Some(Action::GoTo { target: 1 }),
+            ),
+            (
+                "EA stays while undecided",
+                motion(1),
+                M,
+                None,
+                EvidenceAccumulation,
+                None,
+            ),
+            (
+                "EA → SC on t(r,s)",
+                motion(2),
+                M,
+                Some(3),
+                SendCommand,
+                Some(Action::GoTo { target: 3 }),
+            ),
+            (
+                "EA → SC on t(r,s) even at REST",
+                motion(2),
+                R,
+                Some(0),
+                SendCommand,
+                Some(Action::GoTo { target: 0 }),
+            ),
+            (
+                "EA stays on REST shorter than X",
+                cat(&[motion(1), rest(1)]),
+                R,
+                None,
+                EvidenceAccumulation,
+                None,
+            ),
+            (
+                "EA → Home on a(0)",
+                cat(&[motion(1), rest(2)]),
+                R,
+                None,
+                Home,
+                None,
+            ),
+            (
+                "EA: a MOTION sample restarts a(0)",
+                cat(&[motion(1), rest(2)]),
+                M,
+                None,
+                EvidenceAccumulation,
+                None,
+            ),
+            (
+                "EA stays before Y",
+                motion(3),
+                M,
+                None,
+                EvidenceAccumulation,
+                None,
+            ),
+            ("EA → OT on b(1)", motion(4), M, None, OnTarget, None),
+            (
+                "SC → OT unconditionally",
+                cat(&[motion(1), vec![(M, Some(2))]]),
+                R,
+                Some(1),
+                OnTarget,
+                None,
+            ),
+            (
+                "OT ignores decisions and MOTION before arrival",
+                on_target.clone(),
+                M,
+                Some(1),
+                OnTarget,
+                None,
+            ),
+            (
+                "OT: arrived, MOTION shorter than X",
+                cat(&[arrived.clone(), motion(2)]),
+                R,
+                None,
+                OnTarget,
+                None,
+            ),
+            (
+                "OT → BM on a(1) after arrival",
+                cat(&[arrived.clone(), motion(2)]),
+                M,
+                None,
+                BackMovement,
+                Some(Action::GoHome),
+            ),
+            (
+                "BM stays on MOTION",
+                back.clone(),
+                M,
+                None,
+                BackMovement,
+                None,
+            ),
+            (
+                "BM stays on REST shorter than X",
+                cat(&[back.clone(), rest(2)]),
+                M,
+                None,
+                BackMovement,
+                None,
+            ),
+            (
+                "BM → Home on a(0)",
+                cat(&[back.clone(), rest(2)]),
+                R,
+                Some(1),
+                Home,
+                None,
+            ),
+        ];
+        for (name, history, input, decision, state, action) in table {
+            let mut sut = after(&history);
+            let step = sut.step(input, decision);
+            assert_eq!((step.to, step.action), (state, action), "{name}");
+            assert_eq!(sut.state(), state, "{name}");
+        }
+    }
+
+    #[test]
+    fn reset_returns_home_and_forgets_counts_works() {
+        let mut sut = after(&[(M, None), (M, None), (M, None), (M, None)]);
+        sut.reset();
+        assert_eq!(sut.state(), Home);
+        // The undecided count starts over: Y more MOTION samples are needed to give up.
+        for _ in 0..4 {
+            assert_eq!(sut.step(M, None).to, EvidenceAccumulation);
+        }
+        assert_eq!(sut.step(M, None).to, OnTarget);
+    }
+
+    #[test]
+    fn invalid_params_fail() {
+        assert!(FsmParams { x: 0, y: 3 }.validate().is_err());
+        assert!(PARAMS.validate().is_ok());
+    }
+
+    proptest! {
+        #[test]
+        fn commands_come_only_out_of_evidence_accumulation(
+            inputs in prop::collection::vec((any::<bool>(), prop::option::of(0usize..8)), 0..400),
+            x in 1usize..6,
+            y in 1usize..12,
+        ) {
+            let mut sut = Fsm::new(FsmParams { x, y });
+            for (motion, decision) in inputs {
+                let intention = if motion { M } else { R };
+                let was_accumulating = sut.accumulates(intention);
+                let step = sut.step(intention, decision);
+                match step.action {
+                    Some(Action::GoTo { target }) => {
+                        prop_assert!(was_accumulating);
+                        prop_assert_eq!(Some(target), decision);
+                        prop_assert_eq!(step.to, SendCommand);
+                    }
+                    Some(Action::GoHome) => prop_assert_eq!((step.from, step.to), (OnTarget, BackMovement)),
+                    None => prop_assert!(step.to != SendCommand),
+                }
+            }
+        }
+    }
+}

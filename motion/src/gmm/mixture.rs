@@ -1,0 +1,390 @@
+//! A Gaussian mixture with full covariances, fitted by EM as scikit-learn's `GaussianMixture`.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, DVector};
+
+use super::GmmError;
+use super::kmeans::kmeans;
+
+/// Unchecked parameters of a [`GaussianMixture`] fit.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GmmParams {
+    /// Number of components K.
+    pub components: usize,
+    /// Added to every covariance diagonal after each M-step: keeps covariances positive definite.
+    pub reg_covar: f64,
+    /// Stop when the mean log-likelihood per sample changes by less than this.
+    pub tol: f64,
+    /// Most EM iterations.
+    pub max_iter: usize,
+    /// Independent starts (each its own k-means++ seeding); the highest likelihood wins.
+    pub restarts: usize,
+    /// Seed of the k-means++ seeding.
+    pub seed: u64,
+}
+
+impl GmmParams {
+    /// scikit-learn's defaults for `components` components: `reg_covar` 1e-6, `tol` 1e-3, 100
+    /// iterations, one start.
+    pub fn new(components: usize) -> Self {
+        Self {
+            components,
+            reg_covar: 1e-6,
+            tol: 1e-3,
+            max_iter: 100,
+            restarts: 1,
+            seed: 0,
+        }
+    }
+
+    fn check(&self, x: &DMatrix<f64>) -> Result<(), GmmError> {
+        let (n, d) = x.shape();
+        if self.components == 0 || self.max_iter == 0 || self.restarts == 0 {
+            return Err(GmmError::BadParameter(
+                "components, max_iter and restarts must be at least 1",
+            ));
+        }
+        if self.components > MAX_COMPONENTS {
+            return Err(GmmError::BadParameter("too many components"));
+        }
+        if !(self.reg_covar.is_finite()
+            && self.reg_covar >= 0.0
+            && self.tol.is_finite()
+            && self.tol >= 0.0)
+        {
+            return Err(GmmError::BadParameter(
+                "reg_covar and tol must be finite and ≥ 0",
+            ));
+        }
+        if d == 0 {
+            return Err(GmmError::BadParameter("a GMM needs at least one feature"));
+        }
+        if n <= d || n < self.components {
+            return Err(GmmError::NotEnoughSamples {
+                samples: n,
+                features: d,
+                components: self.components,
+            });
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(GmmError::NotFinite { sample: i % n });
+        }
+        Ok(())
+    }
+
+    /// Fits on the rows of `x`: k-means labels give the first responsibilities, then EM.
+    pub fn fit(&self, x: &DMatrix<f64>) -> Result<GaussianMixture, GmmError> {
+        self.check(x)?;
+        let (n, k) = (x.nrows(), self.components);
+        let mut best: Option<(f64, GaussianMixture)> = None;
+        for restart in 0..self.restarts {
+            let clusters = kmeans(x, k, 1, self.seed.wrapping_add(restart as u64));
+            let mut resp = DMatrix::zeros(n, k);
+            for (i, &l) in clusters.labels.iter().enumerate() {
+                resp[(i, l)] = 1.0;
+            }
+            let start = GaussianMixture::maximise(x, &resp, self.reg_covar)?;
+            let (gmm, lower_bound) = start.em(x, self.max_iter, self.tol, self.reg_covar)?;
+            if best.as_ref().is_none_or(|(b, _)| lower_bound > *b) {
+                best = Some((lower_bound, gmm));
+            }
+        }
+        Ok(best.expect("at least one restart").1)
+    }
+}
+
+/// One component, with what scoring a sample needs precomputed.
+#[derive(Debug, Clone, PartialEq)]
+struct Component {
+    log_weight: f64,
+    mean: Vec<f64>,
+    /// Upper-triangular `U`, row-major `d × d`, with `Σ⁻¹ = UUᵀ` (scikit-learn's
+    /// `precisions_cholesky_`).
+    precision_cholesky: Vec<f64>,
+    /// `Σ_j log U_jj − d/2·log 2π`.
+    log_norm: f64,
+}
+
+/// A fitted mixture `p(x) = Σ_k π_k N(x; μ_k, Σ_k)`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "MixtureFile", into = "MixtureFile")]
+pub struct GaussianMixture {
+    weights: DVector<f64>,
+    means: DMatrix<f64>,
+    covariances: Vec<DMatrix<f64>>,
+    components: Vec<Component>,
+}
+
+/// What is stored on disk: the parameters only; the scoring form is rebuilt (and checked) on load.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct MixtureFile {
+    weights: DVector<f64>,
+    means: DMatrix<f64>,
+    covariances: Vec<DMatrix<f64>>,
+}
+
+impl TryFrom<MixtureFile> for GaussianMixture {
+    type Error = GmmError;
+
+    fn try_from(f: MixtureFile) -> Result<Self, GmmError> {
+        GaussianMixture::new(f.weights, f.means, f.covariances)
+    }
+}
+
+impl From<GaussianMixture> for MixtureFile {
+    fn from(g: GaussianMixture) -> Self {
+        Self {
+            weights: g.weights,
+            means: g.means,
+            covariances: g.covariances,
+        }
+    }
+}
+
+impl GaussianMixture {
+    /// A mixture from weights (summing to 1), means (`K × d`, one per row) and covariances.
+    pub fn new(
+        weights: DVector<f64>,
+        means: DMatrix<f64>,
+        covariances: Vec<DMatrix<f64>>,
+    ) -> Result<Self, GmmError> {
+        let (k, d) = means.shape();
+        if k == 0 || d == 0 || weights.len() != k || covariances.len() != k {
+            return Err(GmmError::InvalidModel(format!(
+                "{} weights, {k}×{d} means and {} covariances do not describe one mixture",
+                weights.len(),
+                covariances.len()
+            )));
+        }
+        if k > MAX_COMPONENTS || d > crate::reduce::MAX_DIM {
+            return Err(GmmError::InvalidModel(format!(
+                "{k} components of {d} features; at most {MAX_COMPONENTS} components of {} features are supported",
+                crate::reduce::MAX_DIM
+            )));
+        }
+        if weights.iter().any(|w| !(w.is_finite() && *w > 0.0))
+            || (weights.sum() - 1.0).abs() > 1e-9
+        {
+            return Err(GmmError::InvalidModel(
+                "weights must be positive and sum to 1".into(),
+            ));
+        }
+        if means.iter().any(|m| !m.is_finite()) {
+            return Err(GmmError::InvalidModel("means must be finite".into()));
+        }
+        let mut components = Vec::with_capacity(k);
+        for (c, cov) in covariances.iter().enumerate() {
+            if cov.shape() != (d, d) || cov.iter().any(|v| !v.is_finite()) {
+                return Err(GmmError::InvalidModel(format!(
+                    "covariance {c} is not a finite {d}×{d} matrix"
+                )));
+            }
+            let chol = cov
+                .clone()
+                .cholesky()
+                .ok_or(GmmError::NotPositiveDefinite { component: c })?;
+            // U = L⁻ᵀ, so Σ⁻¹ = L⁻ᵀL⁻¹ = UUᵀ.
+            let l_inv = chol
+                .l()
+                .solve_lower_triangular(&DMatrix::identity(d, d))
+                .ok_or(GmmError::NotPositiveDefinite { component: c })?;
+            let u = l_inv.transpose();
+            let log_det: f64 = (0..d).map(|j| u[(j, j)].ln()).sum();
+            let mut precision_cholesky = vec![0.0; d * d];
+            for i in 0..d {
+                for j in i..d {
+                    precision_cholesky[i * d + j] = u[(i, j)];
+                }
+            }
+            components.push(Component {
+                log_weight: weights[c].ln(),
+                mean: means.row(c).iter().copied().collect(),
+                precision_cholesky,
+                log_norm: log_det - 0.5 * d as f64 * (2.0 * PI).ln(),
+            });
+        }
+        Ok(Self {
+            weights,
+            means,
+            covariances,
+            components,
+        })
+    }
+
+    /// Number of components K.
+    pub fn n_components(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// Number of features d.
+    pub fn dim(&self) -> usize {
+        self.means.ncols()
+    }
+
+    /// Mixture weights π.
+    pub fn weights(&self) -> &DVector<f64> {
+        &self.weights
+    }
+
+    /// Means, one per row.
+    pub fn means(&self) -> &DMatrix<f64> {
+        &self.means
+    }
+
+    /// Covariances Σ_k.
+    pub fn covariances(&self) -> &[DMatrix<f64>] {
+        &self.covariances
+    }
+
+    /// `log π_k + log N(x; μ_k, Σ_k)` for one component; `x.len() == dim()`.
+    #[inline]
+    fn weighted_log_density(&self, c: &Component, x: &[f64]) -> f64 {
+        let d = x.len();
+        let mut centred = [0.0; crate::reduce::MAX_DIM];
+        for ((z, v), m) in centred.iter_mut().zip(x).zip(&c.mean) {
+            *z = v - m;
+        }
+        let mut quad = 0.0;
+        for j in 0..d {
+            // y_j = Σ_{i ≤ j} (x_i − μ_i) U_ij
+            let y: f64 = (0..=j)
+                .map(|i| centred[i] * c.precision_cholesky[i * d + j])
+                .sum();
+            quad += y * y;
+        }
+        c.log_weight + c.log_norm - 0.5 * quad
+    }
+
+    /// `log p(x)` of one sample, without allocating.
+    #[inline]
+    pub fn log_density(&self, x: &[f64]) -> f64 {
+        let mut max = f64::NEG_INFINITY;
+        let mut terms = [0.0; MAX_COMPONENTS];
+        for (t, c) in terms.iter_mut().zip(&self.components) {
+            *t = self.weighted_log_density(c, x);
+            max = max.max(*t);
+        }
+        if max == f64::NEG_INFINITY {
+            return max;
+        }
+        max + terms[..self.components.len()]
+            .iter()
+            .map(|t| (t - max).exp())
+            .sum::<f64>()
+            .ln()
+    }
+
+    /// `log p(x)` of every row (scikit-learn's `score_samples`).
+    pub fn score_samples(&self, x: &DMatrix<f64>) -> Vec<f64> {
+        let mut row = vec![0.0; x.ncols()];
+        (0..x.nrows())
+            .map(|i| {
+                row.iter_mut()
+                    .zip(x.row(i).iter())
+                    .for_each(|(r, v)| *r = *v);
+                self.log_density(&row)
+            })
+            .collect()
+    }
+
+    /// Free parameters: `K·d(d+1)/2 + K·d + K − 1`.
+    pub fn parameter_count(&self) -> usize {
+        let (k, d) = (self.n_components(), self.dim());
+        k * d * (d + 1) / 2 + k * d + k - 1
+    }
+
+    /// Bayesian information criterion on `x`: `−2·Σ log p(x_i) + parameters·ln n` (lower is better).
+    pub fn bic(&self, x: &DMatrix<f64>) -> f64 {
+        -2.0 * self.score_samples(x).iter().sum::<f64>()
+            + self.parameter_count() as f64 * (x.nrows() as f64).ln()
+    }
+
+    /// E-step: responsibilities (`n × K`) and the mean log-likelihood per sample.
+    fn expect(&self, x: &DMatrix<f64>) -> (DMatrix<f64>, f64) {
+        let (n, k) = (x.nrows(), self.n_components());
+        let mut resp = DMatrix::zeros(n, k);
+        let mut row = vec![0.0; x.ncols()];
+        let mut total = 0.0;
+        for i in 0..n {
+            row.iter_mut()
+                .zip(x.row(i).iter())
+                .for_each(|(r, v)| *r = *v);
+            let terms: Vec<f64> = self
+                .components
+                .iter()
+                .map(|c| self.weighted_log_density(c, &row))
+                .collect();
+            let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let norm = max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln();
+            total += norm;
+            for (c, t) in terms.iter().enumerate() {
+                resp[(i, c)] = (t - norm).exp();
+            }
+        }
+        (resp, total / n as f64)
+    }
+
+    /// M-step from responsibilities, as scikit-learn: `n_k = Σ_i r_ik + 10·eps`, weighted means and
+    /// biased covariances, `reg_covar` on the diagonal, weights renormalised.
+    pub(crate) fn maximise(
+        x: &DMatrix<f64>,
+        resp: &DMatrix<f64>,
+        reg_covar: f64,
+    ) -> Result<Self, GmmError> {
+        let (n, d) = x.shape();
+        let k = resp.ncols();
+        let nk: Vec<f64> = (0..k)
+            .map(|c| resp.column(c).sum() + 10.0 * f64::EPSILON)
+            .collect();
+        let mut means = resp.tr_mul(x);
+        for (c, &w) in nk.iter().enumerate() {
+            let mut row = means.row_mut(c);
+            row /= w;
+        }
+        let mut covariances = Vec::with_capacity(k);
+        for c in 0..k {
+            let mut diff = x.clone();
+            for (i, mut row) in diff.row_iter_mut().enumerate() {
+                row -= means.row(c);
+                row *= resp[(i, c)].sqrt();
+            }
+            let mut cov = diff.tr_mul(&diff) / nk[c];
+            for j in 0..d {
+                cov[(j, j)] += reg_covar;
+            }
+            covariances.push(cov);
+        }
+        let total: f64 = nk.iter().sum();
+        let weights = DVector::from_iterator(k, nk.iter().map(|w| w / total));
+        debug_assert_eq!(n, resp.nrows());
+        Self::new(weights, means, covariances)
+    }
+
+    /// EM from this mixture: alternate E and M steps until the mean log-likelihood changes by less
+    /// than `tol` or `max_iter` M-steps were made. Returns the last M-step's mixture and the mean
+    /// log-likelihood of the E-step before it (scikit-learn's `lower_bound_`).
+    pub fn em(
+        &self,
+        x: &DMatrix<f64>,
+        max_iter: usize,
+        tol: f64,
+        reg_covar: f64,
+    ) -> Result<(Self, f64), GmmError> {
+        let mut current = self.clone();
+        let mut lower_bound = f64::NEG_INFINITY;
+        for _ in 0..max_iter {
+            let previous = lower_bound;
+            let (resp, mean_ll) = current.expect(x);
+            current = Self::maximise(x, &resp, reg_covar)?;
+            lower_bound = mean_ll;
+            if (lower_bound - previous).abs() < tol {
+                break;
+            }
+        }
+        Ok((current, lower_bound))
+    }
+}
+
+/// The most components one mixture may have (keeps per-sample scoring on the stack).
+pub const MAX_COMPONENTS: usize = 16;

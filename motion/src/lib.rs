@@ -1,0 +1,22 @@
+//! reachcast's algorithms, free of any transport so they can be tested and benchmarked directly.
+//!
+//! Offline, [`segmentation`] labels REST and MOTION; [`hmm`] learns motion intention from the
+//! causally filtered gyro speed; [`reduce`] projects the 28 channels to a few features; [`gmm`] models
+//! each direction's features. Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and
+//! normalised class posteriors ρ̃, and [`decision`] accumulates evidence ([`evidence`]) and drives the
+//! robot state machine ([`fsm`]). [`model`] is the file that carries every fitted part from training
+//! to the processes; [`training`] fits one from labelled frames.
+
+pub mod decision;
+pub mod dsp;
+pub mod evidence;
+pub mod features;
+pub mod fsm;
+pub mod gmm;
+pub mod hmm;
+pub mod linalg;
+pub mod model;
+pub mod predictor;
+pub mod reduce;
+pub mod segmentation;
+pub mod training;

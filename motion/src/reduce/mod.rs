@@ -1,0 +1,433 @@
+//! Feature reduction: from the 28 channels of a frame to the few features the direction GMMs model.
+//!
+//! Five reducers, as in the paper plus a baseline, all fitted on training folds only and applied per
+//! sample without allocating:
+//!
+//! | kind | channels | map |
+//! |---|---|---|
+//! | `none` | all 28 | standardised (zero mean, unit variance) |
+//! | `pca` | all 28 | [`Pca`] keeping the components that explain 90 % of the variance |
+//! | `pca-nmf` | 16 sEMG + 12 IMU | [`Nmf`] synergies of the sEMG envelopes (rank by VAF), then [`Pca`] of the IMU |
+//! | `fda` | all 28 | [`FisherProjection`] to `C = L − 1` dimensions |
+//! | `fda-imu` | 12 IMU | [`FisherProjection`] to `C = L − 1` dimensions |
+
+mod fisher;
+mod nmf;
+mod pca;
+
+pub use fisher::FisherProjection;
+pub use nmf::{Nmf, NmfParams, NmfRank, multiplicative_updates};
+pub use pca::{Pca, PcaComponents};
+
+use nalgebra::{DMatrix, DVector};
+use reachcast_shared_types::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
+
+use crate::linalg::{LinalgError, mean_and_covariance};
+
+/// The most output features a reducer produces (all channels, unreduced).
+pub const MAX_DIM: usize = CHANNELS;
+
+/// Which reducer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReducerKind {
+    /// Standardised channels.
+    None,
+    /// PCA of all channels.
+    Pca,
+    /// NMF of the sEMG envelopes next to PCA of the IMU.
+    PcaNmf,
+    /// Fisher projection of all channels.
+    Fda,
+    /// Fisher projection of the IMU channels.
+    FdaImu,
+}
+
+impl ReducerKind {
+    /// All five, in the paper's order of presentation.
+    pub const ALL: [ReducerKind; 5] = [
+        ReducerKind::None,
+        ReducerKind::Pca,
+        ReducerKind::PcaNmf,
+        ReducerKind::Fda,
+        ReducerKind::FdaImu,
+    ];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ReducerKind::None => "none",
+            ReducerKind::Pca => "pca",
+            ReducerKind::PcaNmf => "pca-nmf",
+            ReducerKind::Fda => "fda",
+            ReducerKind::FdaImu => "fda-imu",
+        }
+    }
+}
+
+impl core::str::FromStr for ReducerKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                format!("unknown reducer '{s}'; expected one of none, pca, pca-nmf, fda, fda-imu")
+            })
+    }
+}
+
+/// Why a reducer could not be fitted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReduceError {
+    /// A parameter is out of range.
+    #[error("reducer parameter: {0}")]
+    BadParameter(&'static str),
+    /// Too few samples for the fit.
+    #[error("reducer needs at least {need} samples, got {got}")]
+    NotEnoughSamples {
+        /// Samples needed.
+        need: usize,
+        /// Samples given.
+        got: usize,
+    },
+    /// A channel has the same value in every sample, so it cannot be standardised.
+    #[error(
+        "channel {channel} is constant over the training data; check the sensor or pick another reducer"
+    )]
+    ConstantChannel {
+        /// Channel index in the frame.
+        channel: usize,
+    },
+    /// The data has no variance at all.
+    #[error("the training data has no variance")]
+    NoVariance,
+    /// A label is not below the class count, or the rows and labels differ in number.
+    #[error("labels: {0}")]
+    BadLabels(String),
+    /// A class has no sample.
+    #[error("class {class} has no training sample")]
+    EmptyClass {
+        /// The class index.
+        class: usize,
+    },
+    /// The regularised within-class scatter is still singular.
+    #[error("within-class scatter is singular; raise the Fisher regularisation")]
+    SingularWithinClass,
+    /// NMF input must be non-negative and finite.
+    #[error("sample {sample}, channel {channel}: NMF input must be finite and non-negative")]
+    NegativeInput {
+        /// Row.
+        sample: usize,
+        /// Column within the NMF block.
+        channel: usize,
+    },
+    /// The synergies are linearly dependent.
+    #[error("NMF synergies are linearly dependent; lower the rank")]
+    SingularSynergies,
+    /// A matrix decomposition failed.
+    #[error("reducer: {0}")]
+    Linalg(#[from] LinalgError),
+}
+
+/// Checks that there is one label per row, each below `classes`, and that every class has a sample.
+pub(crate) fn check_labels(
+    rows: usize,
+    labels: &[usize],
+    classes: usize,
+) -> Result<(), ReduceError> {
+    if labels.len() != rows {
+        return Err(ReduceError::BadLabels(format!(
+            "{} labels for {rows} samples",
+            labels.len()
+        )));
+    }
+    let mut count = vec![0usize; classes];
+    for &l in labels {
+        *count
+            .get_mut(l)
+            .ok_or_else(|| ReduceError::BadLabels(format!("label {l} for {classes} classes")))? +=
+            1;
+    }
+    match count.iter().position(|&c| c == 0) {
+        Some(class) => Err(ReduceError::EmptyClass { class }),
+        None => Ok(()),
+    }
+}
+
+/// Unchecked reducer parameters.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReducerParams {
+    /// Which reducer.
+    pub kind: ReducerKind,
+    /// PCA components (`pca`, and the IMU part of `pca-nmf`).
+    pub pca: PcaComponents,
+    /// NMF parameters (`pca-nmf`).
+    pub nmf: NmfParams,
+    /// Fisher regularisation ε, relative to the mean within-class variance (`fda`, `fda-imu`).
+    pub fisher_regularisation: f64,
+}
+
+impl ReducerParams {
+    /// The paper's settings for a reducer kind: PCA to 90 % variance, NMF rank to 90 % VAF,
+    /// Fisher regularisation 1e-6.
+    pub fn new(kind: ReducerKind) -> Self {
+        Self {
+            kind,
+            pca: PcaComponents::Variance(0.9),
+            nmf: NmfParams::default(),
+            fisher_regularisation: 1e-6,
+        }
+    }
+
+    /// Fits on frames (rows of `x`, `n × 28`) with class labels `0..classes`.
+    pub fn fit(
+        &self,
+        x: &DMatrix<f64>,
+        labels: &[usize],
+        classes: usize,
+    ) -> Result<Reducer, ReduceError> {
+        if x.ncols() != CHANNELS {
+            return Err(ReduceError::BadParameter(
+                "reducers take frames of all 28 channels",
+            ));
+        }
+        check_labels(x.nrows(), labels, classes)?;
+        let all: Vec<usize> = (0..CHANNELS).collect();
+        let blocks = match self.kind {
+            ReducerKind::None => vec![Block::standardised(x, all)?],
+            ReducerKind::Pca => vec![Block::pca(x, all, self.pca)?],
+            ReducerKind::PcaNmf => vec![
+                Block::nmf(x, EMG_CHANNELS.to_vec(), &self.nmf)?,
+                Block::pca(x, IMU_CHANNELS.to_vec(), self.pca)?,
+            ],
+            ReducerKind::Fda => vec![Block::fisher(
+                x,
+                all,
+                labels,
+                classes,
+                self.fisher_regularisation,
+            )?],
+            ReducerKind::FdaImu => vec![Block::fisher(
+                x,
+                IMU_CHANNELS.to_vec(),
+                labels,
+                classes,
+                self.fisher_regularisation,
+            )?],
+        };
+        Ok(Reducer {
+            kind: self.kind,
+            blocks,
+        })
+    }
+}
+
+/// A map from a subset of channels to a few features.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum Map {
+    /// `y = (x − offset)·weights`, weights `inputs × outputs`.
+    Linear {
+        offset: DVector<f64>,
+        weights: DMatrix<f64>,
+    },
+    /// NMF activations.
+    Nmf(Nmf),
+}
+
+/// One map applied to its channels.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Block {
+    channels: Vec<usize>,
+    map: Map,
+}
+
+impl Block {
+    fn standardised(x: &DMatrix<f64>, channels: Vec<usize>) -> Result<Self, ReduceError> {
+        let (mean, cov) = mean_and_covariance(&x.select_columns(&channels));
+        let mut scale = DMatrix::zeros(channels.len(), channels.len());
+        for (i, &c) in channels.iter().enumerate() {
+            let sd = cov[(i, i)].sqrt();
+            if sd <= 1e-12 * mean[i].abs().max(1.0) {
+                return Err(ReduceError::ConstantChannel { channel: c });
+            }
+            scale[(i, i)] = 1.0 / sd;
+        }
+        Ok(Self {
+            channels,
+            map: Map::Linear {
+                offset: mean,
+                weights: scale,
+            },
+        })
+    }
+
+    fn pca(
+        x: &DMatrix<f64>,
+        channels: Vec<usize>,
+        keep: PcaComponents,
+    ) -> Result<Self, ReduceError> {
+        let pca = Pca::fit(&x.select_columns(&channels), keep)?;
+        Ok(Self {
+            channels,
+            map: Map::Linear {
+                offset: pca.mean().clone(),
+                weights: pca.components().transpose(),
+            },
+        })
+    }
+
+    fn nmf(
+        x: &DMatrix<f64>,
+        channels: Vec<usize>,
+        params: &NmfParams,
+    ) -> Result<Self, ReduceError> {
+        let nmf = params
+            .fit(&x.select_columns(&channels))
+            .map_err(|e| match e {
+                ReduceError::NegativeInput { sample, channel } => ReduceError::NegativeInput {
+                    sample,
+                    channel: channels[channel],
+                },
+                other => other,
+            })?;
+        Ok(Self {
+            channels,
+            map: Map::Nmf(nmf),
+        })
+    }
+
+    fn fisher(
+        x: &DMatrix<f64>,
+        channels: Vec<usize>,
+        labels: &[usize],
+        classes: usize,
+        regularisation: f64,
+    ) -> Result<Self, ReduceError> {
+        let fda = FisherProjection::fit(
+            &x.select_columns(&channels),
+            labels,
+            classes,
+            regularisation,
+        )?;
+        Ok(Self {
+            map: Map::Linear {
+                offset: DVector::zeros(channels.len()),
+                weights: fda.scalings().clone(),
+            },
+            channels,
+        })
+    }
+
+    fn dim(&self) -> usize {
+        match &self.map {
+            Map::Linear { weights, .. } => weights.ncols(),
+            Map::Nmf(nmf) => nmf.rank(),
+        }
+    }
+
+    fn apply(&self, frame: &[f64], out: &mut [f64]) {
+        let mut input = [0.0; MAX_DIM];
+        for (i, &c) in self.channels.iter().enumerate() {
+            input[i] = frame[c];
+        }
+        let input = &input[..self.channels.len()];
+        match &self.map {
+            Map::Linear { offset, weights } => {
+                for (j, o) in out.iter_mut().enumerate().take(weights.ncols()) {
+                    let column = weights.column(j);
+                    *o = input
+                        .iter()
+                        .zip(offset.iter())
+                        .zip(column.iter())
+                        .map(|((x, m), w)| (x - m) * w)
+                        .sum();
+                }
+            }
+            Map::Nmf(nmf) => nmf.activations(input, out),
+        }
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let n = self.channels.len();
+        if self.channels.iter().any(|&c| c >= CHANNELS) || n == 0 {
+            return Err("a reducer block selects a channel outside the frame".into());
+        }
+        let ok = match &self.map {
+            Map::Linear { offset, weights } => offset.len() == n && weights.nrows() == n,
+            Map::Nmf(nmf) => nmf.components().ncols() == n,
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(format!(
+                "a reducer block's map does not take its {n} channels"
+            ))
+        }
+    }
+}
+
+/// A fitted reducer: per-sample `transform` from a frame to `dim()` features.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Reducer {
+    kind: ReducerKind,
+    blocks: Vec<Block>,
+}
+
+impl Reducer {
+    /// Which reducer this is.
+    pub fn kind(&self) -> ReducerKind {
+        self.kind
+    }
+
+    /// Number of output features.
+    pub fn dim(&self) -> usize {
+        self.blocks.iter().map(Block::dim).sum()
+    }
+
+    /// Checks internal shapes (for models read from disk).
+    pub fn validate(&self) -> Result<(), String> {
+        if self.blocks.is_empty() {
+            return Err("the reducer has no block".into());
+        }
+        self.blocks.iter().try_for_each(Block::check)?;
+        if self.dim() > MAX_DIM {
+            return Err(format!(
+                "the reducer outputs {} features, at most {MAX_DIM} are supported",
+                self.dim()
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reduces one frame into `out[..dim()]`, without allocating.
+    #[inline]
+    pub fn transform(&self, frame: &[f64; CHANNELS], out: &mut [f64]) {
+        let mut at = 0;
+        for block in &self.blocks {
+            let d = block.dim();
+            block.apply(frame, &mut out[at..at + d]);
+            at += d;
+        }
+    }
+
+    /// Reduces every row of `x` (`n × 28`) to an `n × dim()` matrix.
+    pub fn transform_rows(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut out = DMatrix::zeros(x.nrows(), self.dim());
+        let mut frame = [0.0; CHANNELS];
+        let mut y = [0.0; MAX_DIM];
+        for i in 0..x.nrows() {
+            frame
+                .iter_mut()
+                .zip(x.row(i).iter())
+                .for_each(|(f, v)| *f = *v);
+            self.transform(&frame, &mut y);
+            for (j, v) in y[..self.dim()].iter().enumerate() {
+                out[(i, j)] = *v;
+            }
+        }
+        out
+    }
+}

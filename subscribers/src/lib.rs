@@ -1,0 +1,1 @@
+//! The predictor, fsm and robot-driver processes of reachcast.
