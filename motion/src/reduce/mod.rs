@@ -171,13 +171,13 @@ pub struct ReducerParams {
 
 impl ReducerParams {
     /// The paper's settings for a reducer kind: PCA to 90 % variance, NMF rank to 90 % VAF,
-    /// Fisher regularisation 1e-6.
+    /// Fisher regularisation 1e-8 (small enough to leave a well-posed projection unchanged to 1e-7).
     pub fn new(kind: ReducerKind) -> Self {
         Self {
             kind,
             pca: PcaComponents::Variance(0.9),
             nmf: NmfParams::default(),
-            fisher_regularisation: 1e-6,
+            fisher_regularisation: 1e-8,
         }
     }
 
