@@ -156,3 +156,77 @@ impl DirectionModel {
         max + sum.ln()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    fn blobs(per_class: usize, classes: usize, d: usize) -> (DMatrix<f64>, Vec<usize>) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        let labels: Vec<usize> = (0..per_class * classes).map(|i| i % classes).collect();
+        let x = DMatrix::from_fn(labels.len(), d, |i, j| {
+            let centre = if j == labels[i] % d { 3.0 } else { 0.0 };
+            centre + rng.random::<f64>() - 0.5 + 0.3 * (rng.random::<f64>() - 0.5)
+        });
+        (x, labels)
+    }
+
+    #[test]
+    fn class_posteriors_pick_the_generating_class_works() {
+        let (x, labels) = blobs(60, 4, 3);
+        let sut = DirectionParams::default().fit(&x, &labels, 4).unwrap();
+        assert_eq!((sut.classes(), sut.dim()), (4, 3));
+        let mut ll = [0.0; MAX_CLASSES];
+        let mut post = [0.0; MAX_CLASSES];
+        let mut correct = 0;
+        for (i, &label) in labels.iter().enumerate() {
+            let row: Vec<f64> = x.row(i).iter().copied().collect();
+            sut.log_likelihoods(&row, &mut ll);
+            DirectionModel::posteriors(&ll[..4], &mut post);
+            let best = (0..4).max_by(|&a, &b| post[a].total_cmp(&post[b])).unwrap();
+            correct += usize::from(best == label);
+        }
+        // Classes 0 and 3 share a centre in 3 dimensions: about 3/4 are separable.
+        assert!(correct as f64 / labels.len() as f64 > 0.7, "{correct}");
+    }
+
+    #[test]
+    fn a_class_with_fewer_samples_than_features_fails() {
+        let (x, mut labels) = blobs(30, 3, 5);
+        // Leave class 2 with 4 samples in 5 dimensions.
+        let mut kept = 0;
+        for l in labels.iter_mut().filter(|l| **l == 2) {
+            kept += 1;
+            if kept > 4 {
+                *l = 0;
+            }
+        }
+        let err = DirectionParams::default().fit(&x, &labels, 3).unwrap_err();
+        assert!(
+            matches!(&err, GmmError::Class { class: 2, source } if matches!(**source, GmmError::NotEnoughSamples { samples: 4, features: 5, .. })),
+            "{err}"
+        );
+        let mut nan = x.clone();
+        nan[(7, 1)] = f64::NAN;
+        assert!(matches!(
+            DirectionParams::default().fit(&nan, &blobs(30, 3, 5).1, 3),
+            Err(GmmError::Class { .. })
+        ));
+    }
+
+    proptest! {
+        #[test]
+        fn posteriors_sum_to_one_whatever_the_likelihoods(
+            ll in prop::collection::vec(-1e5f64..1e3, 2..MAX_CLASSES),
+        ) {
+            let mut out = [0.0; MAX_CLASSES];
+            let total = DirectionModel::posteriors(&ll, &mut out);
+            prop_assert!((out[..ll.len()].iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            prop_assert!(out[..ll.len()].iter().all(|p| (0.0..=1.0).contains(p)));
+            prop_assert!(total >= ll.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        }
+    }
+}

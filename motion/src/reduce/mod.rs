@@ -431,3 +431,123 @@ impl Reducer {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// Four classes of frames: class means differ in a few IMU and sEMG channels; sEMG stays positive.
+    fn frames(per_class: usize, seed: u64) -> (DMatrix<f64>, Vec<usize>) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut x = DMatrix::zeros(4 * per_class, CHANNELS);
+        let mut labels = Vec::new();
+        for i in 0..4 * per_class {
+            let class = i % 4;
+            labels.push(class);
+            for c in 0..CHANNELS {
+                let noise = rng.random::<f64>() - 0.5;
+                x[(i, c)] = if EMG_CHANNELS.contains(&c) {
+                    5.0 + 3.0 * ((c + class) % 4) as f64 + 2.0 * noise.abs() * (1 + c % 3) as f64
+                } else {
+                    0.3 * ((c * 7 + class * 3) % 5) as f64 + noise
+                };
+            }
+        }
+        (x, labels)
+    }
+
+    #[test]
+    fn every_reducer_fits_and_transforms_rows_like_frames_works() {
+        let (x, labels) = frames(40, 1);
+        for kind in ReducerKind::ALL {
+            let sut = ReducerParams::new(kind).fit(&x, &labels, 4).unwrap();
+            sut.validate().unwrap();
+            let expected_dim = match kind {
+                ReducerKind::None => 28,
+                ReducerKind::Fda | ReducerKind::FdaImu => 3,
+                _ => sut.dim(),
+            };
+            assert_eq!(sut.dim(), expected_dim, "{kind:?}");
+            assert!(sut.dim() >= 1 && sut.dim() <= MAX_DIM);
+            let rows = sut.transform_rows(&x);
+            let mut frame = [0.0; CHANNELS];
+            frame
+                .iter_mut()
+                .zip(x.row(5).iter())
+                .for_each(|(f, v)| *f = *v);
+            let mut out = [0.0; MAX_DIM];
+            sut.transform(&frame, &mut out);
+            for j in 0..sut.dim() {
+                assert_eq!(out[j], rows[(5, j)], "{kind:?}");
+            }
+            assert!(rows.iter().all(|v| v.is_finite()), "{kind:?}");
+            assert_eq!(kind.name().parse::<ReducerKind>(), Ok(kind));
+        }
+    }
+
+    #[test]
+    fn standardised_features_have_unit_variance_works() {
+        let (x, labels) = frames(30, 2);
+        let sut = ReducerParams::new(ReducerKind::None)
+            .fit(&x, &labels, 4)
+            .unwrap();
+        let (mean, cov) = mean_and_covariance(&sut.transform_rows(&x));
+        assert!(mean.amax() < 1e-9);
+        assert!((0..CHANNELS).all(|i| (cov[(i, i)] - 1.0).abs() < 1e-9));
+    }
+
+    #[test]
+    fn degenerate_training_data_fails() {
+        let (mut x, labels) = frames(30, 3);
+        assert!(matches!(
+            ReducerParams::new(ReducerKind::Fda).fit(&x, &labels, 5),
+            Err(ReduceError::EmptyClass { class: 4 })
+        ));
+        assert!(matches!(
+            ReducerParams::new(ReducerKind::Fda).fit(&x, &labels[1..], 4),
+            Err(ReduceError::BadLabels(_))
+        ));
+        x.column_mut(9).fill(2.0);
+        assert_eq!(
+            ReducerParams::new(ReducerKind::None).fit(&x, &labels, 4),
+            Err(ReduceError::ConstantChannel { channel: 9 })
+        );
+        // A constant channel is harmless where the method tolerates it: the Fisher projection is
+        // regularised, and PCA and NMF simply give it no weight.
+        for kind in [ReducerKind::Fda, ReducerKind::Pca, ReducerKind::PcaNmf] {
+            let sut = ReducerParams::new(kind).fit(&x, &labels, 4).unwrap();
+            assert!(
+                sut.transform_rows(&x).iter().all(|v| v.is_finite()),
+                "{kind:?}"
+            );
+        }
+        x[(3, 8)] = -1.0;
+        assert_eq!(
+            ReducerParams::new(ReducerKind::PcaNmf).fit(&x, &labels, 4),
+            Err(ReduceError::NegativeInput {
+                sample: 3,
+                channel: 8
+            })
+        );
+    }
+
+    #[test]
+    fn fisher_with_fewer_samples_than_dimensions_stays_finite_or_says_why() {
+        // 3 samples per class in 28 dimensions: S_W is singular without regularisation.
+        let (x, labels) = frames(3, 4);
+        let unregularised = ReducerParams {
+            fisher_regularisation: 0.0,
+            ..ReducerParams::new(ReducerKind::Fda)
+        };
+        assert_eq!(
+            unregularised.fit(&x, &labels, 4),
+            Err(ReduceError::SingularWithinClass)
+        );
+        let sut = ReducerParams::new(ReducerKind::Fda)
+            .fit(&x, &labels, 4)
+            .unwrap();
+        assert!(sut.transform_rows(&x).iter().all(|v| v.is_finite()));
+    }
+}
