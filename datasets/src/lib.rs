@@ -1,1 +1,12 @@
-//! Recordings, loaders and synthetic data for reachcast.
+//! reachcast's recordings.
+//!
+//! A [`Session`] is what every source produces: frames of the 28 channels at 100 Hz plus the
+//! protocol (which target each trial went to, and when, where that is known). [`simulate`] makes
+//! sessions of a planar two-link arm with two armbands, seeded and reproducible, so the whole project
+//! runs and is tested with no armband attached. [`emg`] turns raw sEMG into the envelopes frames carry.
+
+pub mod emg;
+pub mod session;
+pub mod simulate;
+
+pub use session::{Session, Trial, class_names};

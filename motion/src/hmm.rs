@@ -249,11 +249,23 @@ impl Hmm {
         filter.log_likelihood()
     }
 
-    /// An online filter starting before the first sample.
+    /// An online filter for which the chain was in `state` just before the first sample, so the
+    /// first sample's prior is that state's transition row (motion intention starts in REST, state 0:
+    /// a session begins with the subject at home).
+    pub fn filter_from(&self, state: usize) -> HmmFilter {
+        let mut filter = self.filter();
+        filter.start = (0..self.states())
+            .map(|j| self.transition(state, j))
+            .collect();
+        filter
+    }
+
+    /// An online filter starting, before the first sample, from the fitted start distribution.
     pub fn filter(&self) -> HmmFilter {
         let n = self.states();
         HmmFilter {
             hmm: self.clone(),
+            start: self.start.clone(),
             alpha: vec![0.0; n],
             scratch: vec![0.0; n],
             started: false,
@@ -515,6 +527,7 @@ fn baum_welch(
 #[derive(Debug, Clone, PartialEq)]
 pub struct HmmFilter {
     hmm: Hmm,
+    start: Vec<f64>,
     alpha: Vec<f64>,
     scratch: Vec<f64>,
     started: bool,
@@ -536,7 +549,7 @@ impl HmmFilter {
                     .map(|i| self.alpha[i] * hmm.transition[i * n + j])
                     .sum()
             } else {
-                hmm.start[j]
+                self.start[j]
             };
             self.scratch[j] = prior * (self.scratch[j] - max).exp();
             norm += self.scratch[j];
@@ -550,12 +563,12 @@ impl HmmFilter {
         &self.alpha
     }
 
-    /// The posterior after the last step (the start distribution before any).
+    /// The posterior after the last step (the first sample's prior before any).
     pub fn posterior(&self) -> &[f64] {
         if self.started {
             &self.alpha
         } else {
-            &self.hmm.start
+            &self.start
         }
     }
 
@@ -607,6 +620,19 @@ mod tests {
         assert!((alpha[0] - p[0]).abs() < 1e-14);
         assert!((alpha[3] - a1[1] / c1).abs() < 1e-14);
         assert!((ll - (c0.ln() + c1.ln())).abs() < 1e-12);
+    }
+
+    #[test]
+    fn filter_from_a_state_starts_certain_in_it_works() {
+        let sut = two_state();
+        let mut filter = sut.filter_from(0);
+        assert_eq!(filter.posterior(), &[0.9, 0.1]);
+        // First step: prior = row 0 of the transition matrix.
+        let p = filter.step(1.5).to_vec();
+        let (r, m) = (0.9 * normal(1.5, 0.0, 1.0), 0.1 * normal(1.5, 3.0, 0.5));
+        assert!((p[1] - m / (r + m)).abs() < 1e-14);
+        filter.reset();
+        assert_eq!(filter.posterior(), &[0.9, 0.1]);
     }
 
     #[test]

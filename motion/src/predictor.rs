@@ -44,13 +44,13 @@ impl IntentionFilter {
     pub fn new(model: &Model) -> Self {
         Self {
             band_pass: model.intention.band_pass(),
-            hmm: model.intention.hmm.filter(),
+            hmm: model.intention.hmm.filter_from(0),
             started: false,
         }
     }
 
     /// Filters one gyro speed (rad/s); returns the band-passed value and P(MOTION). The filter starts
-    /// in the steady state of the first value.
+    /// in the steady state of the first value and the HMM in REST, as the paper's sessions do.
     #[inline]
     pub fn step(&mut self, speed: f64) -> (f64, f64) {
         if !self.started {

@@ -1,0 +1,64 @@
+//! One recording: frames and protocol.
+
+use reachcast_shared_types::Frame;
+use std::ops::Range;
+
+/// One trial of the protocol: home → target, rest on target, target → home.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Trial {
+    /// Class (target) index into the session's class names.
+    pub class: usize,
+    /// Frames of the forward movement, where known (the simulator knows; real data is segmented).
+    pub forward: Option<Range<usize>>,
+    /// Frames of the backward movement, where known.
+    pub backward: Option<Range<usize>>,
+}
+
+/// A recording at a fixed frame rate.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Session {
+    /// Who was recorded (e.g. `s1`).
+    pub subject: String,
+    /// Which session of that subject (0-based).
+    pub session: u32,
+    /// Frame rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Class names in class-index order.
+    pub classes: Vec<String>,
+    /// The frames, in the channel order of `reachcast-shared-types`.
+    pub frames: Vec<Frame>,
+    /// The trials, in time order.
+    pub trials: Vec<Trial>,
+}
+
+impl Session {
+    /// Per frame, the class of the forward movement it lies in (`None` elsewhere), from the known
+    /// trial times.
+    pub fn forward_labels(&self) -> Vec<Option<usize>> {
+        let mut labels = vec![None; self.frames.len()];
+        for trial in &self.trials {
+            if let Some(r) = &trial.forward {
+                for l in &mut labels[r.start.min(self.frames.len())..r.end.min(self.frames.len())] {
+                    *l = Some(trial.class);
+                }
+            }
+        }
+        labels
+    }
+
+    /// Duration in seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.frames.len() as f64 / self.sample_rate_hz
+    }
+}
+
+/// The class names of the paper's target sets: 4 classes are the cardinal directions N, E, S, W;
+/// 8 add the diagonals, clockwise from N. Other counts get evenly spaced names `D0`, `D1`, ….
+pub fn class_names(classes: usize) -> Vec<String> {
+    let names: &[&str] = match classes {
+        4 => &["N", "E", "S", "W"],
+        8 => &["N", "NE", "E", "SE", "S", "SW", "W", "NW"],
+        _ => return (0..classes).map(|i| format!("D{i}")).collect(),
+    };
+    names.iter().map(|s| s.to_string()).collect()
+}

@@ -1,0 +1,150 @@
+//! The predictor and decision stages chained in one process on a held-out simulated session.
+
+use reachcast_motion::decision::DecisionFsm;
+use reachcast_motion::features::FrameError;
+use reachcast_motion::fsm::{Action, FsmState};
+use reachcast_motion::model::{Model, ModelError};
+use reachcast_motion::predictor::Predictor;
+use reachcast_motion::reduce::ReducerKind;
+use reachcast_tests::trained_on_simulation;
+
+/// Every command with the frame it was sent at.
+fn commands(
+    model: &Model,
+    frames: &[reachcast_shared_types::Frame],
+) -> Vec<(usize, Action, FsmState)> {
+    let mut predictor = Predictor::new(model);
+    let mut decision = DecisionFsm::new(model);
+    frames
+        .iter()
+        .enumerate()
+        .filter_map(|(i, f)| {
+            let step = decision.step(&predictor.step(f).expect("simulated frames are valid"));
+            step.fsm.action.map(|a| (i, a, step.fsm.from))
+        })
+        .collect()
+}
+
+#[test]
+fn held_out_trials_get_the_right_command_early() {
+    for (classes, reducer) in [
+        (4, ReducerKind::Fda),
+        (8, ReducerKind::Fda),
+        (4, ReducerKind::Pca),
+    ] {
+        let (model, session) = trained_on_simulation(classes, reducer, 11);
+        let sent = commands(&model, &session.frames);
+        let mut correct = 0;
+        let mut delays_ms = Vec::new();
+        for trial in &session.trials {
+            let forward = trial.forward.clone().expect("simulated trials are timed");
+            // The command for a trial goes out during its forward movement.
+            let command = sent
+                .iter()
+                .find(|(i, a, _)| forward.contains(i) && matches!(a, Action::GoTo { .. }));
+            if let Some((i, Action::GoTo { target }, _)) = command {
+                correct += usize::from(*target == trial.class);
+                delays_ms.push((*i - forward.start) as f64 * 10.0);
+            }
+        }
+        let accuracy = correct as f64 / session.trials.len() as f64;
+        let mean_delay = delays_ms.iter().sum::<f64>() / delays_ms.len() as f64;
+        let name = format!("{classes} classes, {reducer:?}");
+        assert!(accuracy >= 0.8, "{name}: accuracy {accuracy}");
+        assert!(
+            mean_delay < 400.0,
+            "{name}: mean decision time {mean_delay} ms"
+        );
+        // Every go-to leaves evidence accumulation and every go-home leaves On Target.
+        for (_, action, from) in &sent {
+            let expected = match action {
+                Action::GoTo { .. } => [FsmState::EvidenceAccumulation, FsmState::Home],
+                Action::GoHome => [FsmState::OnTarget, FsmState::OnTarget],
+            };
+            assert!(expected.contains(from), "{name}: {action:?} from {from:?}");
+        }
+        let go_home = sent.iter().filter(|(_, a, _)| *a == Action::GoHome).count();
+        assert!(
+            go_home + 2 >= session.trials.len(),
+            "{name}: {go_home} go-home commands"
+        );
+    }
+}
+
+#[test]
+fn model_file_round_trip_gives_identical_predictions() {
+    let (model, session) = trained_on_simulation(4, ReducerKind::PcaNmf, 3);
+    let dir = std::env::temp_dir().join(format!("reachcast-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.json");
+    model.save(&path).unwrap();
+    let loaded = Model::load(&path).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(
+        loaded == model,
+        "the loaded model differs from the saved one"
+    );
+    let (mut a, mut b) = (Predictor::new(&model), Predictor::new(&loaded));
+    for frame in &session.frames[..2000] {
+        assert_eq!(a.step(frame).unwrap(), b.step(frame).unwrap());
+    }
+}
+
+#[test]
+fn a_model_that_does_not_fit_fails_with_what_is_wrong() {
+    let (model, _) = trained_on_simulation(4, ReducerKind::Fda, 5);
+    let json: serde_json::Value = serde_json::from_str(&model.to_json()).unwrap();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = json.clone();
+        f(&mut v);
+        Model::from_json(&v.to_string())
+    };
+    assert!(matches!(
+        edit(&|v| v["version"] = 2.into()),
+        Err(ModelError::Version { found: 2 })
+    ));
+    assert!(matches!(
+        edit(&|v| v["format"] = "other".into()),
+        Err(ModelError::WrongFormat { .. })
+    ));
+    let err = edit(&|v| v["channels"] = 27.into()).unwrap_err();
+    assert!(err.to_string().contains("27 channels"), "{err}");
+    let err = edit(&|v| v["classes"].as_array_mut().unwrap().push("X".into())).unwrap_err();
+    assert!(
+        err.to_string().contains("5 class names but 4 class GMMs"),
+        "{err}"
+    );
+    let err = edit(&|v| v["rule"]["ratio_threshold"] = 1.5.into()).unwrap_err();
+    assert!(err.to_string().contains("ratio threshold"), "{err}");
+    let err = edit(&|v| v["fsm"]["x"] = 0.into()).unwrap_err();
+    assert!(err.to_string().contains("X = 0"), "{err}");
+    assert!(matches!(
+        Model::from_json("{ not json"),
+        Err(ModelError::Parse(_))
+    ));
+    assert!(matches!(
+        Model::load("/nonexistent/model.json"),
+        Err(ModelError::Io { .. })
+    ));
+}
+
+#[test]
+fn a_bad_frame_is_rejected_and_changes_nothing() {
+    let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 7);
+    let mut clean = Predictor::new(&model);
+    let mut sut = Predictor::new(&model);
+    for (i, frame) in session.frames[..1500].iter().enumerate() {
+        if i == 700 {
+            let mut bad = *frame;
+            bad[3] = f64::NAN;
+            assert_eq!(sut.step(&bad), Err(FrameError::NotFinite { channel: 3 }));
+            bad[3] = 0.0;
+            bad[9] = 500.0;
+            assert!(matches!(
+                sut.step(&bad),
+                Err(FrameError::OutOfRange { channel: 9, .. })
+            ));
+        }
+        assert_eq!(sut.step(frame).unwrap(), clean.step(frame).unwrap());
+    }
+}

@@ -1,0 +1,75 @@
+//! The per-frame path allocates nothing: a counting global allocator watches the predictor and
+//! decision steps over a whole session.
+
+// A global allocator is an unsafe trait; this one only counts and forwards to the system allocator.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use reachcast_motion::decision::DecisionFsm;
+use reachcast_motion::predictor::Predictor;
+use reachcast_motion::reduce::ReducerKind;
+use reachcast_tests::trained_on_simulation;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Counts allocations of the current thread, so other test threads do not disturb the count.
+struct Counting;
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn predictor_and_decision_steps_do_not_allocate() {
+    let probe = allocations();
+    drop(std::hint::black_box(vec![0u8; 16]));
+    assert!(
+        allocations() > probe,
+        "the counter sees this thread's allocations"
+    );
+    for reducer in ReducerKind::ALL {
+        let (model, session) = trained_on_simulation(8, reducer, 2);
+        let mut predictor = Predictor::new(&model);
+        let mut decision = DecisionFsm::new(&model);
+        let mut commands = 0;
+        let before = allocations();
+        for frame in &session.frames {
+            let prediction = predictor.step(frame).expect("valid frames");
+            commands += usize::from(decision.step(&prediction).fsm.action.is_some());
+        }
+        let allocated = allocations() - before;
+        assert_eq!(
+            allocated,
+            0,
+            "{reducer:?}: {allocated} allocations over {} frames",
+            session.frames.len()
+        );
+        assert!(
+            commands > 0,
+            "{reducer:?}: the session exercised the command path"
+        );
+    }
+}
