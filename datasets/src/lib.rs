@@ -9,4 +9,4 @@ pub mod emg;
 pub mod session;
 pub mod simulate;
 
-pub use session::{Session, Trial, class_names};
+pub use session::{Session, Trial, class_names, fit_on_sessions};

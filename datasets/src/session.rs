@@ -62,3 +62,33 @@ pub fn class_names(classes: usize) -> Vec<String> {
     };
     names.iter().map(|s| s.to_string()).collect()
 }
+
+/// Fits a model on sessions whose trial times are known (simulated ones), labelling each frame of a
+/// forward movement with its trial's class. All sessions must share one class list.
+pub fn fit_on_sessions(
+    sessions: &[Session],
+    params: &reachcast_motion::training::TrainingParams,
+) -> Result<reachcast_motion::model::Model, reachcast_motion::training::TrainingError> {
+    use reachcast_motion::training::{LabelledRecording, TrainingError, fit_model};
+    let classes = sessions
+        .first()
+        .ok_or_else(|| TrainingError::Data("no session".into()))?
+        .classes
+        .clone();
+    if let Some(other) = sessions.iter().find(|s| s.classes != classes) {
+        return Err(TrainingError::Data(format!(
+            "session {} of {} has classes {:?}, the first has {classes:?}",
+            other.session, other.subject, other.classes
+        )));
+    }
+    let labels: Vec<Vec<Option<usize>>> = sessions.iter().map(Session::forward_labels).collect();
+    let recordings: Vec<LabelledRecording<'_>> = sessions
+        .iter()
+        .zip(&labels)
+        .map(|(s, l)| LabelledRecording {
+            frames: &s.frames,
+            labels: l,
+        })
+        .collect();
+    fit_model(&recordings, classes, params)
+}

@@ -215,6 +215,14 @@ mod tests {
     const PARAMS: FsmParams = FsmParams { x: 3, y: 5 };
 
     type Inputs = Vec<(Intention, Option<usize>)>;
+    type Row = (
+        &'static str,
+        Inputs,
+        Intention,
+        Option<usize>,
+        FsmState,
+        Option<Action>,
+    );
 
     /// Drives a fresh machine through `inputs` and returns it.
     fn after(inputs: &[(Intention, Option<usize>)]) -> Fsm {
@@ -234,152 +242,27 @@ mod tests {
         let arrived = cat(&[on_target.clone(), rest(3)]);
         let back = cat(&[arrived.clone(), motion(3)]);
         // (name, history, input, decision, expected state, expected action)
-        let table: Vec<(
-            &str,
-            Inputs,
-            Intention,
-            Option<usize>,
-            FsmState,
-            Option<Action>,
-        )> = vec![
+        #[rustfmt::skip]
+        let table: Vec<Row> = vec![
             ("Home stays on REST", vec![], R, None, Home, None),
-            (
-                "Home ignores a decision on REST",
-                vec![],
-                R,
-                Some(1),
-                Home,
-                None,
-            ),
-            (
-                "Home → EA on MOTION",
-                vec![],
-                M,
-                None,
-                EvidenceAccumulation,
-                None,
-            ),
-            (
-                "Home → SC when the first sample decides",
-                vec![],
-                M,
-                Some(1),
-                SendCommand,
-                Some(Action::GoTo { target: 1 }),
-            ),
-            (
-                "EA stays while undecided",
-                motion(1),
-                M,
-                None,
-                EvidenceAccumulation,
-                None,
-            ),
-            (
-                "EA → SC on t(r,s)",
-                motion(2),
-                M,
-                Some(3),
-                SendCommand,
-                Some(Action::GoTo { target: 3 }),
-            ),
-            (
-                "EA → SC on t(r,s) even at REST",
-                motion(2),
-                R,
-                Some(0),
-                SendCommand,
-                Some(Action::GoTo { target: 0 }),
-            ),
-            (
-                "EA stays on REST shorter than X",
-                cat(&[motion(1), rest(1)]),
-                R,
-                None,
-                EvidenceAccumulation,
-                None,
-            ),
-            (
-                "EA → Home on a(0)",
-                cat(&[motion(1), rest(2)]),
-                R,
-                None,
-                Home,
-                None,
-            ),
-            (
-                "EA: a MOTION sample restarts a(0)",
-                cat(&[motion(1), rest(2)]),
-                M,
-                None,
-                EvidenceAccumulation,
-                None,
-            ),
-            (
-                "EA stays before Y",
-                motion(3),
-                M,
-                None,
-                EvidenceAccumulation,
-                None,
-            ),
+            ("Home ignores a decision on REST", vec![], R, Some(1), Home, None),
+            ("Home → EA on MOTION", vec![], M, None, EvidenceAccumulation, None),
+            ("Home → SC when the first sample decides", vec![], M, Some(1), SendCommand, Some(Action::GoTo { target: 1 })),
+            ("EA stays while undecided", motion(1), M, None, EvidenceAccumulation, None),
+            ("EA → SC on t(r,s)", motion(2), M, Some(3), SendCommand, Some(Action::GoTo { target: 3 })),
+            ("EA → SC on t(r,s) even at REST", motion(2), R, Some(0), SendCommand, Some(Action::GoTo { target: 0 })),
+            ("EA stays on REST shorter than X", cat(&[motion(1), rest(1)]), R, None, EvidenceAccumulation, None),
+            ("EA → Home on a(0)", cat(&[motion(1), rest(2)]), R, None, Home, None),
+            ("EA: a MOTION sample restarts a(0)", cat(&[motion(1), rest(2)]), M, None, EvidenceAccumulation, None),
+            ("EA stays before Y", motion(3), M, None, EvidenceAccumulation, None),
             ("EA → OT on b(1)", motion(4), M, None, OnTarget, None),
-            (
-                "SC → OT unconditionally",
-                cat(&[motion(1), vec![(M, Some(2))]]),
-                R,
-                Some(1),
-                OnTarget,
-                None,
-            ),
-            (
-                "OT ignores decisions and MOTION before arrival",
-                on_target.clone(),
-                M,
-                Some(1),
-                OnTarget,
-                None,
-            ),
-            (
-                "OT: arrived, MOTION shorter than X",
-                cat(&[arrived.clone(), motion(2)]),
-                R,
-                None,
-                OnTarget,
-                None,
-            ),
-            (
-                "OT → BM on a(1) after arrival",
-                cat(&[arrived.clone(), motion(2)]),
-                M,
-                None,
-                BackMovement,
-                Some(Action::GoHome),
-            ),
-            (
-                "BM stays on MOTION",
-                back.clone(),
-                M,
-                None,
-                BackMovement,
-                None,
-            ),
-            (
-                "BM stays on REST shorter than X",
-                cat(&[back.clone(), rest(2)]),
-                M,
-                None,
-                BackMovement,
-                None,
-            ),
-            (
-                "BM → Home on a(0)",
-                cat(&[back.clone(), rest(2)]),
-                R,
-                Some(1),
-                Home,
-                None,
-            ),
+            ("SC → OT unconditionally", cat(&[motion(1), vec![(M, Some(2))]]), R, Some(1), OnTarget, None),
+            ("OT ignores decisions and MOTION before arrival", on_target.clone(), M, Some(1), OnTarget, None),
+            ("OT: arrived, MOTION shorter than X", cat(&[arrived.clone(), motion(2)]), R, None, OnTarget, None),
+            ("OT → BM on a(1) after arrival", cat(&[arrived.clone(), motion(2)]), M, None, BackMovement, Some(Action::GoHome)),
+            ("BM stays on MOTION", back.clone(), M, None, BackMovement, None),
+            ("BM stays on REST shorter than X", cat(&[back.clone(), rest(2)]), M, None, BackMovement, None),
+            ("BM → Home on a(0)", cat(&[back.clone(), rest(2)]), R, Some(1), Home, None),
         ];
         for (name, history, input, decision, state, action) in table {
             let mut sut = after(&history);

@@ -1,1 +1,0 @@
-//! The reachcast command-line tool.

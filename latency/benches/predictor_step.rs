@@ -1,0 +1,80 @@
+//! Per-frame processing time of the online stages, as percentiles.
+//!
+//! `cargo bench -p reachcast-latency --bench predictor_step`
+//!
+//! For 4 and 8 classes, trains a model (FDA + per-class GMMs) on a simulated subject, then times
+//! every step over repeated passes of a held-out session: the predictor step (validation, causal
+//! filter, HMM step, Fisher projection, GMM class posteriors) and the decision step (evidence,
+//! rule T, FSM). Prints the percentiles of each, and of the timer itself for reference.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use reachcast_datasets::fit_on_sessions;
+use reachcast_datasets::simulate::{SimParams, simulate_subject};
+use reachcast_latency::Latency;
+use reachcast_motion::decision::DecisionFsm;
+use reachcast_motion::dsp::FilterBand;
+use reachcast_motion::evidence::DecisionRule;
+use reachcast_motion::fsm::FsmParams;
+use reachcast_motion::predictor::Predictor;
+use reachcast_motion::reduce::{ReducerKind, ReducerParams};
+use reachcast_motion::training::TrainingParams;
+
+const STEPS: usize = 500_000;
+
+fn main() {
+    let mut timer = Latency::new();
+    for _ in 0..100_000 {
+        let t = Instant::now();
+        timer.record(black_box(t).elapsed());
+    }
+    println!("timer overhead            {}", timer.summary());
+    for classes in [4, 8] {
+        let mut sessions = simulate_subject(
+            0,
+            &SimParams {
+                classes,
+                sessions: 3,
+                repetitions: 5,
+                seed: 42,
+            },
+        )
+        .expect("4 or 8 classes");
+        let held_out = sessions.pop().expect("3 sessions");
+        let mut params = TrainingParams::new(
+            ReducerParams::new(ReducerKind::Fda),
+            DecisionRule::new(0.9, 40.0),
+            FsmParams { x: 10, y: 60 },
+        );
+        params.intention_band = FilterBand::LowPass { cutoff: 3.0 };
+        let model = fit_on_sessions(&sessions, &params).expect("simulated data trains");
+        let components: usize = model
+            .direction
+            .mixtures()
+            .iter()
+            .map(|g| g.n_components())
+            .sum();
+
+        let mut predictor = Predictor::new(&model);
+        let mut decision = DecisionFsm::new(&model);
+        let (mut predict, mut decide, mut both) = (Latency::new(), Latency::new(), Latency::new());
+        for frame in held_out.frames.iter().cycle().take(STEPS) {
+            let t0 = Instant::now();
+            let prediction = predictor.step(black_box(frame)).expect("valid frames");
+            let t1 = Instant::now();
+            black_box(decision.step(black_box(&prediction)));
+            let t2 = Instant::now();
+            predict.record(t1 - t0);
+            decide.record(t2 - t1);
+            both.record(t2 - t0);
+        }
+        println!(
+            "{classes} classes, {}-D features, {components} Gaussians in all:",
+            model.reducer.dim()
+        );
+        println!("  predictor step          {}", predict.summary());
+        println!("  decision step           {}", decide.summary());
+        println!("  predictor + decision    {}", both.summary());
+    }
+}
