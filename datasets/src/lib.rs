@@ -4,9 +4,15 @@
 //! protocol (which target each trial went to, and when, where that is known). [`simulate`] makes
 //! sessions of a planar two-link arm with two armbands, seeded and reproducible, so the whole project
 //! runs and is tested with no armband attached. [`emg`] turns raw sEMG into the envelopes frames carry.
+//! [`format`] is the session file; [`myo`] reads the real two-Myo CSV recordings; [`open`] takes a
+//! folder of either.
 
 pub mod emg;
+pub mod folder;
+pub mod format;
+pub mod myo;
 pub mod session;
 pub mod simulate;
 
+pub use folder::{Dataset, OpenError, Source, open};
 pub use session::{Session, Trial, class_names, fit_on_sessions};

@@ -25,6 +25,9 @@ pub struct Session {
     pub sample_rate_hz: f64,
     /// Class names in class-index order.
     pub classes: Vec<String>,
+    /// The class of every movement in the recording, when it has just one (the real two-Myo files
+    /// record one direction per file); `None` when the trials say.
+    pub movement_class: Option<usize>,
     /// The frames, in the channel order of `reachcast-shared-types`.
     pub frames: Vec<Frame>,
     /// The trials, in time order.

@@ -47,6 +47,19 @@ impl Armband {
     }
 }
 
+#[rustfmt::skip]
+/// Column names of the channels, in frame order: `upper.gyro.x` … `forearm.emg.8`.
+pub const CHANNEL_NAMES: [&str; CHANNELS] = [
+    "upper.gyro.x", "upper.gyro.y", "upper.gyro.z",
+    "upper.acc.x", "upper.acc.y", "upper.acc.z",
+    "upper.emg.1", "upper.emg.2", "upper.emg.3", "upper.emg.4",
+    "upper.emg.5", "upper.emg.6", "upper.emg.7", "upper.emg.8",
+    "forearm.gyro.x", "forearm.gyro.y", "forearm.gyro.z",
+    "forearm.acc.x", "forearm.acc.y", "forearm.acc.z",
+    "forearm.emg.1", "forearm.emg.2", "forearm.emg.3", "forearm.emg.4",
+    "forearm.emg.5", "forearm.emg.6", "forearm.emg.7", "forearm.emg.8",
+];
+
 /// The 12 inertial channels (gyro and accelerometer of both armbands), ascending.
 pub const IMU_CHANNELS: [usize; 12] = [0, 1, 2, 3, 4, 5, 14, 15, 16, 17, 18, 19];
 
@@ -72,5 +85,11 @@ mod tests {
         assert_eq!(grouped, (0..CHANNELS).collect::<Vec<_>>());
         assert_eq!(Armband::Forearm.gyro(), 14..17);
         assert_eq!(Armband::UpperArm.emg(), 6..14);
+        for band in Armband::ALL {
+            assert!(band.gyro().all(|c| CHANNEL_NAMES[c].contains("gyro")));
+            assert!(band.accel().all(|c| CHANNEL_NAMES[c].contains("acc")));
+            assert!(band.emg().all(|c| CHANNEL_NAMES[c].contains("emg")));
+        }
+        assert!(CHANNEL_NAMES[14].starts_with("forearm"));
     }
 }

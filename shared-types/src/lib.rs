@@ -7,4 +7,6 @@
 
 pub mod channels;
 
-pub use channels::{Armband, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS};
+pub use channels::{
+    Armband, CHANNEL_NAMES, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS,
+};

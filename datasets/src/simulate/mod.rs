@@ -483,6 +483,7 @@ fn simulate_session(
         session: session as u32,
         sample_rate_hz: FRAME_RATE_HZ,
         classes: class_names(params.classes),
+        movement_class: None,
         frames,
         trials,
     }

@@ -1,0 +1,112 @@
+//! Opening a folder of recordings, whatever produced it.
+
+use std::path::Path;
+
+use reachcast_motion::segmentation::{RestReference, SegmentationParams};
+
+use crate::format::{FormatError, SESSION_EXTENSION, read_session};
+use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
+use crate::session::Session;
+
+/// Where a dataset came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// Session files (`*.session.csv`): the simulator's output or converted recordings.
+    Sessions,
+    /// The real two-Myo CSV layout (`task_{k}-{RU,RL}_myo-{imu,emg}.csv`).
+    MyoCsv,
+}
+
+/// Sessions read from one folder, with the segmentation parameters that suit them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// What the folder held.
+    pub source: Source,
+    /// The sessions, in file-name order (tasks in task order).
+    pub sessions: Vec<Session>,
+    /// The paper's segmentation for protocol recordings; for the Myo files, which have no rest at
+    /// their ends and pauses of only 0.2-0.5 s, the rest level of the quietest 20 % of samples and a
+    /// 0.3 s window.
+    pub segmentation: SegmentationParams,
+}
+
+/// Why a folder could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// The folder could not be listed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The folder.
+        path: String,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A session file is malformed.
+    #[error(transparent)]
+    Session(#[from] FormatError),
+    /// A Myo recording is malformed.
+    #[error(transparent)]
+    Myo(#[from] MyoError),
+    /// Nothing recognisable.
+    #[error(
+        "{path}: no recordings found; expected session files (*{SESSION_EXTENSION}, e.g. from `reachcast simulate`) or two-Myo CSV files (task_1-RU_myo-imu.csv, …)"
+    )]
+    Empty {
+        /// The folder.
+        path: String,
+    },
+}
+
+/// The segmentation that suits the real two-Myo files (see [`Dataset::segmentation`]).
+pub fn myo_segmentation() -> SegmentationParams {
+    SegmentationParams {
+        rest_reference: RestReference::Quietest { percentile: 20.0 },
+        window_s: 0.3,
+        ..SegmentationParams::default()
+    }
+}
+
+/// Opens a folder: session files if there are any, else the two-Myo layout.
+pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
+    let dir = dir.as_ref();
+    let name = dir.display().to_string();
+    let entries = std::fs::read_dir(dir).map_err(|source| OpenError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    let mut files: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_str().is_some_and(|s| s.ends_with(SESSION_EXTENSION)))
+        .collect();
+    files.sort();
+    if !files.is_empty() {
+        let sessions = files
+            .iter()
+            .map(read_session)
+            .collect::<Result<Vec<_>, _>>()?;
+        return Ok(Dataset {
+            source: Source::Sessions,
+            sessions,
+            segmentation: SegmentationParams::default(),
+        });
+    }
+    let tasks = find_tasks(dir)?;
+    if tasks.is_empty() {
+        return Err(OpenError::Empty { path: name });
+    }
+    let classes: Vec<String> = tasks.iter().map(|t| task_class_name(t.task)).collect();
+    let subject = dir
+        .file_name()
+        .map_or_else(|| "myo".into(), |n| n.to_string_lossy().into_owned());
+    let sessions = tasks
+        .iter()
+        .enumerate()
+        .map(|(class, task)| load_task(task, &subject, classes.clone(), class))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Dataset {
+        source: Source::MyoCsv,
+        sessions,
+        segmentation: myo_segmentation(),
+    })
+}

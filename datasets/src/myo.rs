@@ -1,0 +1,473 @@
+//! The real two-Myo recordings: ROS-flattened CSV streams, one set of four files per direction.
+//!
+//! A task folder holds `task_{k}-{RU,RL}_myo-{imu,emg}.csv`: `RU` is the armband on the upper arm,
+//! `RL` on the forearm. IMU rows are a flattened `sensor_msgs/Imu` at ~50 Hz with angular velocity in
+//! **deg/s** and acceleration in g; EMG rows carry a quoted tuple of 8 raw int8 values at ~200 Hz
+//! (notifications of two samples share one stamp). Every movement of task k goes to direction k:
+//! 0°, 45°, 90°, 135°, 180° counter-clockwise from the subject's right (E, NE, N, NW, W).
+//!
+//! Loading converts deg/s to rad/s, turns raw sEMG into envelopes at the raw rate ([`Envelope`]),
+//! and resamples all four streams by linear interpolation onto one 100 Hz grid spanning the time
+//! that all four cover. Consecutive stamps up to 100 ms apart are interpolated across; a longer gap,
+//! or time going backwards, is an error naming the file and line.
+
+use std::path::{Path, PathBuf};
+
+use reachcast_shared_types::{Armband, CHANNELS};
+
+use crate::emg::Envelope;
+use crate::session::Session;
+
+/// The frame rate loaded sessions are resampled to, Hz.
+pub const FRAME_RATE_HZ: f64 = 100.0;
+
+/// Largest gap between consecutive stamps that is interpolated across, s.
+pub const MAX_GAP_S: f64 = 0.1;
+
+/// Raw sEMG rate of the Myo, Hz.
+const EMG_RATE_HZ: f64 = 200.0;
+
+/// Direction names of tasks 1..=5.
+const TASK_NAMES: [&str; 5] = ["E", "NE", "N", "NW", "W"];
+
+/// Why a Myo recording could not be loaded. Lines are 1-based.
+#[derive(Debug, thiserror::Error)]
+pub enum MyoError {
+    /// The OS refused.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A task lacks one of its four files.
+    #[error("task {task}: missing {missing}")]
+    MissingFile {
+        /// Task number.
+        task: usize,
+        /// The file that is not there.
+        missing: String,
+    },
+    /// A required column is absent.
+    #[error("{path}: no column {column:?}")]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The column.
+        column: String,
+    },
+    /// A field is malformed.
+    #[error("{path}:{line}: column {column:?}: {reason}")]
+    Field {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// Column name.
+        column: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A row has the wrong number of fields.
+    #[error("{path}:{line}: {reason}")]
+    Row {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Stamps go backwards or jump.
+    #[error("{path}:{line}: {reason}")]
+    Timing {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The four streams do not overlap in time, or a stream has too few rows.
+    #[error("task {task}: {reason}")]
+    NoOverlap {
+        /// Task number.
+        task: usize,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// The four files of one task.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MyoTask {
+    /// Task number (1-based, as in the file names).
+    pub task: usize,
+    /// IMU then EMG file, for the upper arm (`RU`) then the forearm (`RL`).
+    pub files: [[PathBuf; 2]; 2],
+}
+
+/// The tasks in `dir`, ordered by task number; empty if the folder holds no Myo files.
+pub fn find_tasks(dir: &Path) -> Result<Vec<MyoTask>, MyoError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| MyoError::Io {
+        path: dir.display().to_string(),
+        source,
+    })?;
+    let mut numbers: Vec<usize> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let rest = name.strip_prefix("task_")?;
+            let (k, tail) = rest.split_once('-')?;
+            tail.ends_with(".csv").then_some(())?;
+            tail.contains("_myo-").then_some(())?;
+            k.parse().ok()
+        })
+        .collect();
+    numbers.sort_unstable();
+    numbers.dedup();
+    numbers
+        .into_iter()
+        .map(|task| {
+            let file =
+                |arm: &str, kind: &str| dir.join(format!("task_{task}-{arm}_myo-{kind}.csv"));
+            let files = [["RU", "imu"], ["RU", "emg"], ["RL", "imu"], ["RL", "emg"]]
+                .map(|[a, k]| file(a, k));
+            if let Some(missing) = files.iter().find(|f| !f.is_file()) {
+                return Err(MyoError::MissingFile {
+                    task,
+                    missing: missing.display().to_string(),
+                });
+            }
+            let [ru_imu, ru_emg, rl_imu, rl_emg] = files;
+            Ok(MyoTask {
+                task,
+                files: [[ru_imu, ru_emg], [rl_imu, rl_emg]],
+            })
+        })
+        .collect()
+}
+
+/// A stream of stamped samples.
+struct Stream<const N: usize> {
+    t: Vec<f64>,
+    values: Vec<[f64; N]>,
+}
+
+/// Seconds since the Unix epoch from `YYYY/MM/DD/HH:MM:SS.ffffff` (UTC-agnostic: only differences
+/// matter).
+fn parse_stamp(text: &str) -> Option<f64> {
+    let (date, time) = text.trim().rsplit_once('/')?;
+    let mut d = date.split('/').map(|p| p.parse::<i64>().ok());
+    let (y, m, day) = (d.next()??, d.next()??, d.next()??);
+    let mut hms = time.split(':');
+    let (h, min, sec) = (
+        hms.next()?.parse::<i64>().ok()?,
+        hms.next()?.parse::<i64>().ok()?,
+        hms.next()?.parse::<f64>().ok()?,
+    );
+    if !(1..=12).contains(&m)
+        || !(1..=31).contains(&day)
+        || h > 23
+        || min > 59
+        || !(0.0..61.0).contains(&sec)
+    {
+        return None;
+    }
+    // Days from the civil date (Howard Hinnant's algorithm).
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + day - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Some((days * 86_400 + h * 3600 + min * 60) as f64 + sec)
+}
+
+/// Reads a CSV stream: finds `columns` by name, checks the stamps of the `time` column, and hands
+/// each row's fields (in `columns` order) to `parse`, which returns the values or the index of the
+/// offending column with the reason.
+fn read_stream<const N: usize>(
+    path: &Path,
+    columns: &[&str],
+    mut parse: impl FnMut(&[&str]) -> Result<[f64; N], (usize, String)>,
+) -> Result<Stream<N>, MyoError> {
+    let name = path.display().to_string();
+    let mut reader = csv::Reader::from_path(path).map_err(|e| MyoError::Io {
+        path: name.clone(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    let headers = reader
+        .headers()
+        .map_err(|e| MyoError::Row {
+            path: name.clone(),
+            line: 1,
+            reason: e.to_string(),
+        })?
+        .clone();
+    let find = |column: &str| {
+        headers
+            .iter()
+            .position(|h| h == column)
+            .ok_or_else(|| MyoError::MissingColumn {
+                path: name.clone(),
+                column: column.into(),
+            })
+    };
+    let time = find("time")?;
+    let indices = columns
+        .iter()
+        .map(|c| find(c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut stream = Stream {
+        t: Vec::new(),
+        values: Vec::new(),
+    };
+    for record in reader.records() {
+        let record = record.map_err(|e| MyoError::Row {
+            path: name.clone(),
+            line: e.position().map_or(0, |p| p.line()),
+            reason: match e.kind() {
+                csv::ErrorKind::UnequalLengths {
+                    expected_len, len, ..
+                } => {
+                    format!("{len} fields, expected {expected_len} (a truncated or overlong row)")
+                }
+                _ => e.to_string(),
+            },
+        })?;
+        let line = record.position().map_or(0, |p| p.line());
+        let field_error = |column: &str, reason: String| MyoError::Field {
+            path: name.clone(),
+            line,
+            column: column.into(),
+            reason,
+        };
+        let t = parse_stamp(&record[time]).ok_or_else(|| {
+            field_error(
+                "time",
+                format!("{:?} is not YYYY/MM/DD/HH:MM:SS.ffffff", &record[time]),
+            )
+        })?;
+        let timing = |reason: String| MyoError::Timing {
+            path: name.clone(),
+            line,
+            reason,
+        };
+        if let Some(&previous) = stream.t.last() {
+            let step = t - previous;
+            if step < 0.0 {
+                return Err(timing(format!("time goes back by {:.1} ms", -step * 1e3)));
+            }
+            if step > MAX_GAP_S {
+                return Err(timing(format!(
+                    "a gap of {:.0} ms; gaps over {:.0} ms are not interpolated",
+                    step * 1e3,
+                    MAX_GAP_S * 1e3
+                )));
+            }
+        }
+        let fields: Vec<&str> = indices.iter().map(|&i| &record[i]).collect();
+        let values = parse(&fields).map_err(|(i, reason)| field_error(columns[i], reason))?;
+        stream.t.push(t);
+        stream.values.push(values);
+    }
+    Ok(stream)
+}
+
+fn number(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("{text:?} is not a finite number")),
+    }
+}
+
+const IMU_COLUMNS: [&str; 6] = [
+    ".angular_velocity.x",
+    ".angular_velocity.y",
+    ".angular_velocity.z",
+    ".linear_acceleration.x",
+    ".linear_acceleration.y",
+    ".linear_acceleration.z",
+];
+
+/// Gyro (rad/s, converted from deg/s) and acceleration (g) of one armband.
+fn read_imu(path: &Path) -> Result<Stream<6>, MyoError> {
+    read_stream(path, &IMU_COLUMNS, |fields| {
+        let mut v = [0.0; 6];
+        for (i, (out, text)) in v.iter_mut().zip(fields).enumerate() {
+            let x = number(text).map_err(|e| (i, e))?;
+            *out = if i < 3 { x.to_radians() } else { x };
+        }
+        Ok(v)
+    })
+}
+
+/// The raw sEMG samples of one armband, 8 per row, as a tuple `"(a, b, …)"` of int8 values.
+fn read_emg(path: &Path) -> Result<Stream<8>, MyoError> {
+    read_stream(path, &[".data"], |fields| {
+        let text = fields[0].trim();
+        let inner = text
+            .strip_prefix('(')
+            .and_then(|t| t.strip_suffix(')'))
+            .ok_or_else(|| (0, format!("{text:?} is not a tuple \"(e1, …, e8)\"")))?;
+        let mut v = [0.0; 8];
+        let mut parts = inner.split(',');
+        for out in v.iter_mut() {
+            let part = parts
+                .next()
+                .ok_or_else(|| (0, format!("{text:?} has fewer than 8 values")))?;
+            let x: i16 = part
+                .trim()
+                .parse()
+                .map_err(|_| (0, format!("{part:?} in {text:?} is not an integer")))?;
+            if !(-128..=127).contains(&x) {
+                return Err((0, format!("{x} in {text:?} is outside int8")));
+            }
+            *out = f64::from(x);
+        }
+        if parts.next().is_some() {
+            return Err((0, format!("{text:?} has more than 8 values")));
+        }
+        Ok(v)
+    })
+}
+
+/// Notifications carry two samples 5 ms apart under one stamp: spread each pair so that sample
+/// times increase.
+fn spread_pairs(t: &mut [f64]) {
+    let period = 1.0 / EMG_RATE_HZ;
+    for i in 1..t.len() {
+        if t[i] - t[i - 1] < 0.5 * period {
+            t[i - 1] = t[i] - period;
+        }
+    }
+}
+
+/// Linear interpolation of a stamped series at increasing times `grid`.
+fn resample<const N: usize>(t: &[f64], values: &[[f64; N]], grid: &[f64]) -> Vec<[f64; N]> {
+    let mut j = 0;
+    grid.iter()
+        .map(|&g| {
+            while j + 2 < t.len() && t[j + 1] < g {
+                j += 1;
+            }
+            let (t0, t1) = (t[j], t[j + 1]);
+            let w = if t1 > t0 {
+                ((g - t0) / (t1 - t0)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            std::array::from_fn(|k| values[j][k] * (1.0 - w) + values[j + 1][k] * w)
+        })
+        .collect()
+}
+
+/// The direction names of tasks.
+pub fn task_class_name(task: usize) -> String {
+    TASK_NAMES
+        .get(task.wrapping_sub(1))
+        .map_or_else(|| format!("task{task}"), |s| s.to_string())
+}
+
+/// Loads one task as a session at 100 Hz whose every movement has class `class`.
+pub fn load_task(
+    task: &MyoTask,
+    subject: &str,
+    classes: Vec<String>,
+    class: usize,
+) -> Result<Session, MyoError> {
+    let mut imu = Vec::with_capacity(2);
+    let mut emg = Vec::with_capacity(2);
+    for [imu_path, emg_path] in &task.files {
+        imu.push(read_imu(imu_path)?);
+        let mut raw = read_emg(emg_path)?;
+        spread_pairs(&mut raw.t);
+        let mut envelopes: [Envelope; 8] = std::array::from_fn(|_| Envelope::new(EMG_RATE_HZ));
+        for v in &mut raw.values {
+            for (x, e) in v.iter_mut().zip(&mut envelopes) {
+                *x = e.step(*x);
+            }
+        }
+        emg.push(raw);
+    }
+    let starts = imu
+        .iter()
+        .map(|s| s.t.first())
+        .chain(emg.iter().map(|s| s.t.first()));
+    let ends = imu
+        .iter()
+        .map(|s| s.t.last())
+        .chain(emg.iter().map(|s| s.t.last()));
+    let too_short = || MyoError::NoOverlap {
+        task: task.task,
+        reason: "a stream has fewer than two rows".into(),
+    };
+    let start = starts
+        .map(|t| t.copied().ok_or_else(too_short))
+        .try_fold(f64::MIN, |a, t| t.map(|t| a.max(t)))?;
+    let end = ends
+        .map(|t| t.copied().ok_or_else(too_short))
+        .try_fold(f64::MAX, |a, t| t.map(|t| a.min(t)))?;
+    if imu.iter().any(|s| s.t.len() < 2) || emg.iter().any(|s| s.t.len() < 2) {
+        return Err(too_short());
+    }
+    if end <= start {
+        return Err(MyoError::NoOverlap {
+            task: task.task,
+            reason: "the four streams share no time span".into(),
+        });
+    }
+    let count = ((end - start) * FRAME_RATE_HZ).floor() as usize + 1;
+    let grid: Vec<f64> = (0..count)
+        .map(|i| start + i as f64 / FRAME_RATE_HZ)
+        .collect();
+    let mut frames = vec![[0.0; CHANNELS]; count];
+    for (b, band) in Armband::ALL.iter().enumerate() {
+        let inertial = resample(&imu[b].t, &imu[b].values, &grid);
+        let envelope = resample(&emg[b].t, &emg[b].values, &grid);
+        for (frame, (i, e)) in frames.iter_mut().zip(inertial.iter().zip(&envelope)) {
+            frame[band.gyro()].copy_from_slice(&i[..3]);
+            frame[band.accel()].copy_from_slice(&i[3..]);
+            frame[band.emg()].copy_from_slice(e);
+        }
+    }
+    Ok(Session {
+        subject: subject.into(),
+        session: task.task as u32,
+        sample_rate_hz: FRAME_RATE_HZ,
+        classes,
+        movement_class: Some(class),
+        frames,
+        trials: Vec::new(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stamps_parse_across_midnight_works() {
+        let a = parse_stamp("2022/11/28/23:59:59.500000").unwrap();
+        let b = parse_stamp("2022/11/29/00:00:00.250000").unwrap();
+        assert!((b - a - 0.75).abs() < 1e-6);
+        assert!(parse_stamp("2022/13/28/23:59:59.5").is_none());
+        assert!(parse_stamp("yesterday").is_none());
+    }
+
+    #[test]
+    fn pairs_spread_and_resampling_interpolates_works() {
+        let mut t = vec![0.0, 0.00002, 0.01, 0.01002];
+        spread_pairs(&mut t);
+        assert!(
+            (t[0] - (0.00002 - 0.005)).abs() < 1e-12 && (t[2] - (0.01002 - 0.005)).abs() < 1e-12
+        );
+        let values = [[0.0], [1.0], [2.0]];
+        let out = resample(&[0.0, 1.0, 2.0], &values, &[0.0, 0.25, 1.5, 2.0]);
+        assert_eq!(out, vec![[0.0], [0.25], [1.5], [2.0]]);
+    }
+}
