@@ -133,8 +133,11 @@ fn stamp(ms: u64) -> String {
     )
 }
 
+/// A change to the lines of one file of a task, given the file's name.
+type Edit = dyn Fn(&str, &mut Vec<String>);
+
 /// A 2 s task at 50 Hz IMU / 200 Hz EMG, with `edit(file, lines)` applied to each file's lines.
-fn write_task(dir: &Path, edit: impl Fn(&str, &mut Vec<String>)) {
+fn write_task(dir: &Path, edit: &Edit) {
     std::fs::create_dir_all(dir).unwrap();
     for arm in ["RU", "RL"] {
         let mut imu = vec![IMU_HEADER.to_string()];
@@ -173,7 +176,7 @@ fn scratch(name: &str) -> PathBuf {
 #[test]
 fn hand_made_task_loads_with_converted_units() {
     let dir = scratch("good");
-    write_task(&dir, |_, _| {});
+    write_task(&dir, &|_, _| {});
     let sut = open(&dir).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     let session = &sut.sessions[0];
@@ -193,7 +196,7 @@ fn hand_made_task_loads_with_converted_units() {
 
 #[test]
 fn defective_files_fail_naming_file_line_and_column() {
-    let cases: [(&str, &dyn Fn(&str, &mut Vec<String>), &str); 7] = [
+    let cases: [(&str, &Edit, &str); 7] = [
         (
             "truncated",
             &|f, l| {
@@ -266,7 +269,7 @@ fn defective_files_fail_naming_file_line_and_column() {
         assert!(err.contains(expected), "{name}: {err}");
     }
     let dir = scratch("missing file");
-    write_task(&dir, |_, _| {});
+    write_task(&dir, &|_, _| {});
     std::fs::remove_file(dir.join("task_1-RL_myo-emg.csv")).unwrap();
     let err = open(&dir).unwrap_err();
     std::fs::remove_dir_all(&dir).unwrap();
