@@ -98,11 +98,18 @@ impl Subject {
             home: [rng.random_range(0.02..0.08), rng.random_range(0.33..0.37)],
             duration_s: rng.random_range(0.6..1.2),
             curvature_m: rng.random_range(-0.012..0.012),
-            bands: [Band::draw(6, 0.0, rng), Band::draw(5, 0.6, rng)],
+            bands: [
+                Band::draw(UPPER_MUSCLES, 0.0, rng),
+                Band::draw(MUSCLES - UPPER_MUSCLES, 0.6, rng),
+            ],
             strap: [rng.random_range(0.45..0.65), rng.random_range(0.25..0.4)],
         }
     }
 }
+
+/// Muscles of both segments: 6 under the upper-arm armband, 5 under the forearm armband.
+const MUSCLES: usize = 11;
+const UPPER_MUSCLES: usize = 6;
 
 /// What the hand does over a stretch of time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +123,9 @@ enum Phase {
         from: Vec2,
         to: Vec2,
         curvature: f64,
+        /// This movement's gain on each muscle (upper-arm muscles, then forearm muscles): effort and
+        /// recruitment vary from one repetition to the next.
+        gains: [f64; MUSCLES],
     },
 }
 
@@ -135,6 +145,7 @@ impl Stretch {
                 from,
                 to,
                 curvature,
+                ..
             } => {
                 let s = minimum_jerk((t - self.start) / (self.end - self.start));
                 let d = [to[0] - from[0], to[1] - from[1]];
@@ -161,7 +172,9 @@ impl Stretch {
                 }),
                 ..Drive::default()
             },
-            Phase::Move { from, to, .. } => {
+            Phase::Move {
+                from, to, gains, ..
+            } => {
                 let tau = ((t - self.start) / (self.end - self.start)).clamp(0.0, 1.0);
                 // ds/dτ peaks at 1.875 (τ = ½), d²s/dτ² at 10/√3 (τ = ½ ∓ √3/6).
                 let speed = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / 1.875;
@@ -172,6 +185,7 @@ impl Stretch {
                     speed,
                     acceleration,
                     isometric: 0.0,
+                    gains,
                 }
             }
         }
@@ -207,7 +221,11 @@ impl Timeline {
         to: Vec2,
         seconds: f64,
         curvature: f64,
+        rng: &mut Xoshiro256PlusPlus,
     ) -> std::ops::Range<usize> {
+        let effort: f64 = rng.random_range(0.8..1.25);
+        let recruitment = Normal::new(0.0f64, 0.2).expect("σ > 0");
+        let gains = [(); MUSCLES].map(|_| effort * recruitment.sample(rng).exp());
         let range = Self::frame(self.t)..Self::frame(self.t + seconds);
         self.push(
             seconds,
@@ -215,6 +233,7 @@ impl Timeline {
                 from,
                 to,
                 curvature,
+                gains,
             },
         );
         range
@@ -241,7 +260,7 @@ fn protocol(
         .flat_map(|c| std::iter::repeat_n(c, params.repetitions))
         .collect();
     order.shuffle(rng);
-    let angle_jitter = Normal::new(0.0, 4f64.to_radians()).expect("σ > 0");
+    let angle_jitter = Normal::new(0.0, 6f64.to_radians()).expect("σ > 0");
     let reach_jitter = Normal::new(0.0, 0.008).expect("σ > 0");
     let curvature_jitter = Normal::new(0.0, 0.006).expect("σ > 0");
     let mut timeline = Timeline {
@@ -249,29 +268,28 @@ fn protocol(
         stretches: Vec::new(),
     };
     let mut trials = Vec::new();
-    let home = subject.home;
-    timeline.rest(home, rng.random_range(2.0..2.5), rng);
+    let return_jitter = Normal::new(0.0, 0.01).expect("σ > 0");
+    let mut start = subject.home;
+    timeline.rest(start, rng.random_range(2.0..2.5), rng);
     for class in order {
         let angle = class_angle(class, params.classes) + angle_jitter.sample(rng);
         let d = direction(angle);
         let reach = REACH_M + reach_jitter.sample(rng);
-        let target = [home[0] + reach * d[0], home[1] + reach * d[1]];
+        let target = [start[0] + reach * d[0], start[1] + reach * d[1]];
+        // The hand comes back near home, not exactly to it.
+        let back_home = [
+            subject.home[0] + return_jitter.sample(rng),
+            subject.home[1] + return_jitter.sample(rng),
+        ];
         let mut duration = || subject.duration_s * rng.random_range(0.9..1.1);
         let (out, back) = (duration(), duration());
-        let forward = timeline.movement(
-            home,
-            target,
-            out,
-            subject.curvature_m + curvature_jitter.sample(rng),
-        );
+        let curvature = subject.curvature_m + curvature_jitter.sample(rng);
+        let forward = timeline.movement(start, target, out, curvature, rng);
         timeline.rest(target, rng.random_range(1.7..2.3), rng);
-        let backward = timeline.movement(
-            target,
-            home,
-            back,
-            subject.curvature_m + curvature_jitter.sample(rng),
-        );
-        timeline.rest(home, rng.random_range(1.5..2.5), rng);
+        let curvature = subject.curvature_m + curvature_jitter.sample(rng);
+        let backward = timeline.movement(target, back_home, back, curvature, rng);
+        timeline.rest(back_home, rng.random_range(1.5..2.5), rng);
+        start = back_home;
         trials.push(Trial {
             class,
             forward: Some(forward),
@@ -432,7 +450,13 @@ fn simulate_session(
             let drive = stretch_at(lead.min(duration - 1e-9), &mut emg_cursor).drive(lead);
             for (b, band) in subject.bands.iter().enumerate() {
                 activations.clear();
-                activations.extend(band.muscles.iter().map(|m| m.activation(&drive)));
+                let offset = if b == 0 { 0 } else { UPPER_MUSCLES };
+                activations.extend(
+                    band.muscles
+                        .iter()
+                        .enumerate()
+                        .map(|(i, m)| m.activation(&drive, drive.gains[offset + i])),
+                );
                 band.raw(&activations, rng, &mut raw);
                 for (k, e) in envelopes[b].iter_mut().enumerate() {
                     emg[b][k] = e.step(raw[k]);

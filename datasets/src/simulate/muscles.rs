@@ -41,7 +41,7 @@ pub struct Muscle {
 }
 
 /// What drives the muscles at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Drive {
     /// Direction of the current movement, radians (meaningless when `speed` is 0).
     pub direction: f64,
@@ -51,19 +51,33 @@ pub struct Drive {
     pub acceleration: f64,
     /// Isometric co-contraction level, 0-1 (a grip or a push without movement).
     pub isometric: f64,
+    /// This movement's gain on each muscle of both bands (1 at rest).
+    pub gains: [f64; 11],
+}
+
+impl Default for Drive {
+    fn default() -> Self {
+        Self {
+            direction: 0.0,
+            speed: 0.0,
+            acceleration: 0.0,
+            isometric: 0.0,
+            gains: [1.0; 11],
+        }
+    }
 }
 
 /// Co-contraction share of a burst.
 const CO_CONTRACTION: f64 = 0.15;
 
 impl Muscle {
-    /// Activation, 0-1-ish, for a drive.
-    pub fn activation(&self, drive: &Drive) -> f64 {
+    /// Activation, 0-1-ish, for a drive and this movement's extra gain on the muscle.
+    pub fn activation(&self, drive: &Drive, movement_gain: f64) -> f64 {
         let tuning = (drive.direction - self.preferred).cos();
         let agonist = tuning.max(0.0) * (0.5 * drive.speed + 0.5 * drive.acceleration.max(0.0));
         let antagonist = (-tuning).max(0.0) * 0.6 * (-drive.acceleration).max(0.0);
         self.tonic
-            + self.gain * (CO_CONTRACTION * drive.speed + agonist + antagonist)
+            + self.gain * movement_gain * (CO_CONTRACTION * drive.speed + agonist + antagonist)
             + 0.4 * drive.isometric
     }
 }
