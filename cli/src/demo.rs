@@ -7,7 +7,6 @@ use reachcast_datasets::fit_on_sessions;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_latency::Latency;
 use reachcast_motion::decision::DecisionFsm;
-use reachcast_motion::dsp::FilterBand;
 use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::fsm::{Action, FsmParams};
 use reachcast_motion::model::Model;
@@ -63,14 +62,11 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         started.elapsed().as_secs_f64()
     );
 
-    let mut params = TrainingParams::new(
+    let params = TrainingParams::new(
         ReducerParams::new(args.reducer),
         DecisionRule::new(args.ratio_threshold, args.sum_threshold),
         FsmParams { x: 10, y: 60 },
     );
-    // The paper's 0.01 Hz high-pass edge lets the intention baseline drift with how often the subject
-    // moves; a 3 Hz low-pass keeps REST at the sensor floor (see the README).
-    params.intention_band = FilterBand::LowPass { cutoff: 3.0 };
     let started = Instant::now();
     let model = fit_on_sessions(&sessions, &params)?;
     if let Some(dir) = args.model.parent() {

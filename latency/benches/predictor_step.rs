@@ -14,7 +14,6 @@ use reachcast_datasets::fit_on_sessions;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_latency::Latency;
 use reachcast_motion::decision::DecisionFsm;
-use reachcast_motion::dsp::FilterBand;
 use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::fsm::FsmParams;
 use reachcast_motion::predictor::Predictor;
@@ -42,12 +41,11 @@ fn main() {
         )
         .expect("4 or 8 classes");
         let held_out = sessions.pop().expect("3 sessions");
-        let mut params = TrainingParams::new(
+        let params = TrainingParams::new(
             ReducerParams::new(ReducerKind::Fda),
             DecisionRule::new(0.9, 40.0),
             FsmParams { x: 10, y: 60 },
         );
-        params.intention_band = FilterBand::LowPass { cutoff: 3.0 };
         let model = fit_on_sessions(&sessions, &params).expect("simulated data trains");
         let components: usize = model
             .direction

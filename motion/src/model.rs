@@ -8,7 +8,7 @@ use std::path::Path;
 
 use reachcast_shared_types::CHANNELS;
 
-use crate::dsp::{FilterBand, Section, SosFilter};
+use crate::dsp::{FilterBand, Section};
 use crate::evidence::DecisionRule;
 use crate::fsm::FsmParams;
 use crate::gmm::DirectionModel;
@@ -30,15 +30,10 @@ pub struct IntentionModel {
     pub order: usize,
     /// The sections, as run.
     pub sections: Vec<Section>,
+    /// Mean gyro speed of the training recordings, rad/s: where a DC-blocking filter starts.
+    pub mean_speed: f64,
     /// State 0 REST, state 1 MOTION.
     pub hmm: Hmm,
-}
-
-impl IntentionModel {
-    /// A fresh causal filter of this model.
-    pub fn band_pass(&self) -> SosFilter {
-        SosFilter::new(self.sections.clone()).expect("validated models have sections")
-    }
 }
 
 /// A trained reachcast model.
@@ -139,6 +134,9 @@ impl Model {
         }
         if self.intention.sections.is_empty() {
             return misfit("the intention filter has no section".into());
+        }
+        if !(self.intention.mean_speed.is_finite() && self.intention.mean_speed >= 0.0) {
+            return misfit(format!("mean gyro speed {}", self.intention.mean_speed));
         }
         if self.intention.hmm.states() != 2 {
             return misfit(format!(

@@ -6,7 +6,7 @@
 
 use reachcast_shared_types::Frame;
 
-use crate::dsp::SosFilter;
+use crate::dsp::{Section, SosFilter, SosFilterError};
 use crate::features::{FrameError, gyro_speed, validate_frame};
 use crate::fsm::Intention;
 use crate::gmm::{DirectionModel, MAX_CLASSES};
@@ -31,40 +31,97 @@ pub struct Prediction {
     pub log_likelihood_total: f64,
 }
 
-/// Motion intention online: the causal band-pass and the HMM forward filter.
+/// Samples of the first value a DC-blocking [`SpeedFilter`] is run on before it starts: 0.64 s at
+/// 100 Hz, over 10 time constants of a 3 Hz low-pass edge and 4 % of one of a 0.01 Hz high-pass edge.
+pub const PREROLL: usize = 64;
+
+/// The causal filter of the gyro speed that motion intention observes.
+///
+/// Where it starts: a filter that passes DC (a low-pass) starts in the steady state of the first
+/// sample. One that blocks DC (the paper's band-pass) forgets the level of its input only over its
+/// slowest time constant (~16 s for a 0.01 Hz edge), so mid-session its output at rest sits below zero
+/// by the running mean of the activity. It starts as if the input had been at the training
+/// recordings' mean speed for ever and at the first sample for the last [`PREROLL`] samples: its slow
+/// part remembers typical activity, its fast part has settled on the present, and the first seconds
+/// look like the rest the HMM was trained on rather than like motion.
 #[derive(Debug, Clone, PartialEq)]
-pub struct IntentionFilter {
-    band_pass: SosFilter,
-    hmm: HmmFilter,
+pub struct SpeedFilter {
+    filter: SosFilter,
+    mean_speed: f64,
     started: bool,
 }
 
-impl IntentionFilter {
-    /// The intention stage of a model.
-    pub fn new(model: &Model) -> Self {
-        Self {
-            band_pass: model.intention.band_pass(),
-            hmm: model.intention.hmm.filter_from(0),
+impl SpeedFilter {
+    /// A filter of `sections`, with `mean_speed` (rad/s) the training mean for a DC-blocking start.
+    pub fn new(sections: Vec<Section>, mean_speed: f64) -> Result<Self, SosFilterError> {
+        Ok(Self {
+            filter: SosFilter::new(sections)?,
+            mean_speed,
             started: false,
+        })
+    }
+
+    /// Filters one gyro speed, rad/s.
+    #[inline]
+    pub fn step(&mut self, speed: f64) -> f64 {
+        if !self.started {
+            if self.filter.dc_gain().abs() < 0.5 {
+                self.filter.reset_to(self.mean_speed);
+                for _ in 0..PREROLL {
+                    self.filter.step(speed);
+                }
+            } else {
+                self.filter.reset_to(speed);
+            }
+            self.started = true;
+        }
+        self.filter.step(speed)
+    }
+
+    /// Forgets the stream: the next value starts the filter again.
+    pub fn reset(&mut self) {
+        self.started = false;
+    }
+}
+
+/// Motion intention online: the [`SpeedFilter`] and the HMM forward filter, started in REST as the
+/// paper's sessions are.
+///
+/// The HMM observes the filtered speed floored at the REST state's mean. Moving only ever raises the
+/// gyro speed, so a value below the REST level carries no evidence of motion; yet with two Gaussian
+/// states the wide MOTION state explains both tails, and dips below REST (the band-pass's undershoot
+/// after a movement, the drift of its baseline, a noisy first sample) would read as MOTION and put the
+/// FSM out of step with the movements.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntentionFilter {
+    speed: SpeedFilter,
+    hmm: HmmFilter,
+    rest_level: f64,
+}
+
+impl IntentionFilter {
+    /// The intention stage of a (validated) model.
+    pub fn new(model: &Model) -> Self {
+        let intention = &model.intention;
+        Self {
+            speed: SpeedFilter::new(intention.sections.clone(), intention.mean_speed)
+                .expect("validated models have sections"),
+            hmm: intention.hmm.filter_from(0),
+            rest_level: intention.hmm.means()[0],
         }
     }
 
-    /// Filters one gyro speed (rad/s); returns the band-passed value and P(MOTION). The filter starts
-    /// in the steady state of the first value and the HMM in REST, as the paper's sessions do.
+    /// Filters one gyro speed (rad/s); returns the filtered value and P(MOTION).
     #[inline]
     pub fn step(&mut self, speed: f64) -> (f64, f64) {
-        if !self.started {
-            self.band_pass.reset_to(speed);
-            self.started = true;
-        }
-        let feature = self.band_pass.step(speed);
-        let posterior = self.hmm.step(feature);
+        let feature = self.speed.step(speed);
+        let posterior = self.hmm.step(feature.max(self.rest_level));
         (feature, posterior[posterior.len() - 1])
     }
 
     /// Forgets the stream: the next value restarts the filter and the HMM.
     pub fn reset(&mut self) {
-        self.started = false;
+        self.speed.reset();
         self.hmm.reset();
     }
 }
@@ -119,5 +176,31 @@ impl Predictor {
     /// Forgets the stream (after a gap or a restart of the source).
     pub fn reset(&mut self) {
         self.intention.reset();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dsp::{FilterBand, butterworth};
+
+    #[test]
+    fn a_dc_blocking_filter_starts_at_the_rest_level_of_typical_activity_works() {
+        let band = butterworth(
+            4,
+            FilterBand::BandPass {
+                low: 0.01,
+                high: 3.0,
+            },
+            100.0,
+        )
+        .unwrap();
+        let mut sut = SpeedFilter::new(band, 0.3).unwrap();
+        // At rest (0.05 rad/s) after typical activity (0.3 rad/s on average): about 0.05 − 0.3.
+        let first = sut.step(0.05);
+        assert!((first - (0.05 - 0.3)).abs() < 0.03, "{first}");
+        let low = butterworth(4, FilterBand::LowPass { cutoff: 3.0 }, 100.0).unwrap();
+        let mut sut = SpeedFilter::new(low, 0.3).unwrap();
+        assert!((sut.step(0.05) - 0.05).abs() < 1e-12);
     }
 }

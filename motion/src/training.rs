@@ -9,13 +9,14 @@
 use nalgebra::DMatrix;
 use reachcast_shared_types::{CHANNELS, Frame};
 
-use crate::dsp::{ButterworthError, FilterBand, SosFilter, butterworth};
+use crate::dsp::{ButterworthError, FilterBand, Section, butterworth};
 use crate::evidence::DecisionRule;
 use crate::features::{FrameError, gyro_speed, validate_frame};
 use crate::fsm::FsmParams;
 use crate::gmm::{DirectionParams, GmmError};
 use crate::hmm::{HmmError, HmmParams};
 use crate::model::{IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model, ModelError};
+use crate::predictor::SpeedFilter;
 use crate::reduce::{ReduceError, ReducerParams};
 
 /// One recording: its frames and, per frame, the class of the forward movement it belongs to
@@ -102,13 +103,10 @@ pub enum TrainingError {
     Model(#[from] ModelError),
 }
 
-/// The causally band-passed gyro speed of a recording, as the online predictor computes it.
-pub fn intention_feature(sections: &[crate::dsp::Section], frames: &[Frame]) -> Vec<f64> {
-    let Some(first) = frames.first() else {
-        return Vec::new();
-    };
-    let mut filter = SosFilter::new(sections.to_vec()).expect("designed filters have sections");
-    filter.reset_to(gyro_speed(first));
+/// The causally filtered gyro speed of a recording, as the online predictor computes it.
+pub fn intention_feature(sections: &[Section], mean_speed: f64, frames: &[Frame]) -> Vec<f64> {
+    let mut filter =
+        SpeedFilter::new(sections.to_vec(), mean_speed).expect("designed filters have sections");
     frames.iter().map(|f| filter.step(gyro_speed(f))).collect()
 }
 
@@ -154,12 +152,23 @@ pub fn fit_model(
         params.intention_band,
         params.sample_rate_hz,
     )?;
+    let (count, total) = recordings
+        .iter()
+        .flat_map(|r| r.frames.iter().map(gyro_speed))
+        .fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
+    let mean_speed = total / count.max(1) as f64;
     let features: Vec<Vec<f64>> = recordings
         .iter()
-        .map(|r| intention_feature(&sections, r.frames))
+        .map(|r| intention_feature(&sections, mean_speed, r.frames))
         .collect();
     let sequences: Vec<&[f64]> = features.iter().map(Vec::as_slice).collect();
-    let hmm = params.hmm.fit(&sequences)?;
+    let intention = IntentionModel {
+        band: params.intention_band,
+        order: params.intention_order,
+        sections,
+        mean_speed,
+        hmm: params.hmm.fit(&sequences)?,
+    };
 
     let x = DMatrix::from_row_slice(labels.len(), CHANNELS, &rows);
     let reducer = params.reducer.fit(&x, &labels, classes.len())?;
@@ -172,12 +181,7 @@ pub fn fit_model(
         channels: CHANNELS,
         sample_rate_hz: params.sample_rate_hz,
         classes,
-        intention: IntentionModel {
-            band: params.intention_band,
-            order: params.intention_order,
-            sections,
-            hmm,
-        },
+        intention,
         reducer,
         direction,
         rule: params.rule,

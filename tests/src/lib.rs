@@ -3,7 +3,6 @@
 
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_datasets::{Session, fit_on_sessions};
-use reachcast_motion::dsp::FilterBand;
 use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::fsm::FsmParams;
 use reachcast_motion::model::Model;
@@ -14,18 +13,17 @@ use reachcast_motion::training::TrainingParams;
 pub fn trained_on_simulation(classes: usize, reducer: ReducerKind, seed: u64) -> (Model, Session) {
     let params = SimParams {
         classes,
-        sessions: 3,
+        sessions: 4,
         repetitions: 4,
         seed,
     };
     let mut sessions = simulate_subject(0, &params).expect("4 or 8 classes");
-    let held_out = sessions.pop().expect("3 sessions");
-    let mut training = TrainingParams::new(
+    let held_out = sessions.pop().expect("4 sessions");
+    let training = TrainingParams::new(
         ReducerParams::new(reducer),
         DecisionRule::new(0.9, 40.0),
         FsmParams { x: 10, y: 60 },
     );
-    training.intention_band = FilterBand::LowPass { cutoff: 3.0 };
     let model = fit_on_sessions(&sessions, &training).expect("simulated data trains");
     (model, held_out)
 }

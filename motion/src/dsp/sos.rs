@@ -32,7 +32,7 @@ impl Section {
     }
 
     /// Gain at DC, `H(1)`.
-    fn dc_gain(&self) -> f64 {
+    pub fn dc_gain(&self) -> f64 {
         self.b.iter().sum::<f64>() / self.a.iter().sum::<f64>()
     }
 
@@ -94,6 +94,11 @@ impl SosFilter {
     /// The sections this filter runs.
     pub fn sections(&self) -> &[Section] {
         &self.sections
+    }
+
+    /// Gain of the whole cascade at DC: 0 for high- and band-passes, 1 for low-passes.
+    pub fn dc_gain(&self) -> f64 {
+        self.sections.iter().map(Section::dc_gain).product()
     }
 
     /// Puts the delay lines in the steady state of a constant input `x0` (scipy's
