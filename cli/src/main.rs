@@ -1,6 +1,10 @@
 //! `reachcast`: the command-line tool.
 
 mod demo;
+mod plot;
+mod simulate;
+
+use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
@@ -17,10 +21,24 @@ enum Command {
     /// Simulate a subject, train a model on its first sessions, run a held-out session through the
     /// online stages and report what the robot was told, accuracy, decision time and step latency.
     Demo(demo::DemoArgs),
+    /// Simulate subjects (two armbands on a reaching arm) and write their sessions as files.
+    Simulate(simulate::SimulateArgs),
+    /// Draw a session's channels with the offline REST/MOTION segmentation over them, as a PNG.
+    PlotSession(plot::PlotArgs),
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    match Cli::parse().command {
+fn main() -> ExitCode {
+    let result = match Cli::parse().command {
         Command::Demo(args) => demo::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
+        Command::PlotSession(args) => plot::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            // Every error's message already names its cause and place.
+            eprintln!("error: {error}");
+            ExitCode::FAILURE
+        }
     }
 }

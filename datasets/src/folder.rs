@@ -25,8 +25,7 @@ pub struct Dataset {
     /// The sessions, in file-name order (tasks in task order).
     pub sessions: Vec<Session>,
     /// The paper's segmentation for protocol recordings; for the Myo files, which have no rest at
-    /// their ends and pauses of only 0.2-0.5 s, the rest level of the quietest 20 % of samples and a
-    /// 0.3 s window.
+    /// their ends and pauses of only 0.2-0.5 s, [`myo_segmentation`].
     pub segmentation: SegmentationParams,
 }
 
@@ -58,11 +57,19 @@ pub enum OpenError {
     },
 }
 
-/// The segmentation that suits the real two-Myo files (see [`Dataset::segmentation`]).
+/// The segmentation that suits the real two-Myo files (see [`Dataset::segmentation`]): the same
+/// procedure with other parameters. These recordings move almost all the time (summed gyro speed
+/// median 1.2-2.7 rad/s), so a 0.01 Hz high-pass edge leaves a baseline that wanders by several rad/s
+/// over the 30 s and one threshold merges whole repetitions; a 0.2 Hz edge tracks it. Rest is the
+/// quietest 20 % of the band-passed signal, threshold 1 its mean + 3σ, and the moving average of
+/// stage 2 spans 0.2 s (the pauses last 0.2-0.5 s). On the shared files this finds 27-31 movements
+/// per task, about 4 per repetition as the protocol has, none longer than 2 s.
 pub fn myo_segmentation() -> SegmentationParams {
     SegmentationParams {
+        low_hz: 0.2,
         rest_reference: RestReference::Quietest { percentile: 20.0 },
-        window_s: 0.3,
+        rest_sigmas: 3.0,
+        window_s: 0.2,
         ..SegmentationParams::default()
     }
 }

@@ -105,12 +105,17 @@ fn real_recordings_segment_into_about_four_movements_per_repetition() {
             .segment(&session.frames)
             .unwrap()
             .movements();
-        // About 6 repetitions of 4 movements each.
+        // About 6 repetitions of 4 movements each, and no merged repetition.
+        let task = k + 1;
         assert!(
-            (16..=34).contains(&movements.len()),
-            "task {}: {} movements",
-            k + 1,
+            (20..=36).contains(&movements.len()),
+            "task {task}: {} movements",
             movements.len()
+        );
+        let longest = movements.iter().map(|m| m.len()).max().unwrap();
+        assert!(
+            longest <= 250,
+            "task {task}: a movement of {longest} frames"
         );
     }
     // The paper's parameters find nothing here (no rest at the ends): the data's README says so.

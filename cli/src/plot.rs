@@ -1,0 +1,223 @@
+//! `reachcast plot-session`: the channels of a session with its offline segmentation drawn over them.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use reachcast_datasets::format::read_session;
+use reachcast_datasets::{Session, open};
+use reachcast_motion::segmentation::{Segmentation, SegmentationParams};
+use reachcast_shared_types::{Armband, Frame};
+
+/// The font every label is drawn with, shipped so that plots need no system fonts.
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Options of `reachcast plot-session`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A session file (`*.session.csv`), or a folder of recordings (session files or two-Myo CSVs).
+    path: PathBuf,
+    /// With a folder: which of its sessions (0-based, in file or task order).
+    #[arg(long, default_value_t = 0)]
+    index: usize,
+    /// Start of the plotted window, s.
+    #[arg(long, default_value_t = 0.0)]
+    from: f64,
+    /// End of the plotted window, s (default: the end of the session).
+    #[arg(long)]
+    to: Option<f64>,
+    /// The PNG to write.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+const LINE_COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+const MOTION_SHADE: RGBColor = RGBColor(255, 226, 190);
+
+/// Runs `plot-session`.
+pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
+    let (session, params) = if args.path.is_dir() {
+        let dataset = open(&args.path)?;
+        let count = dataset.sessions.len();
+        let session = dataset
+            .sessions
+            .into_iter()
+            .nth(args.index)
+            .ok_or_else(|| {
+                format!(
+                    "{}: --index {} but the folder has {count} sessions",
+                    args.path.display(),
+                    args.index
+                )
+            })?;
+        (session, dataset.segmentation)
+    } else {
+        (read_session(&args.path)?, SegmentationParams::default())
+    };
+    let segmentation = params.segment(&session.frames)?;
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| "the shipped font is unreadable")?;
+    draw(&session, &segmentation, args)?;
+    println!(
+        "{}: {} frames, {} movements found; written to {}",
+        args.path.display(),
+        session.frames.len(),
+        segmentation.movements().len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// One panel: a title, a unit and its channels.
+struct Panel {
+    title: String,
+    unit: &'static str,
+    lines: Vec<(String, Vec<f64>)>,
+}
+
+/// The named channels `range` of every frame.
+fn channels(
+    frames: &[Frame],
+    range: std::ops::Range<usize>,
+    names: &[&str],
+) -> Vec<(String, Vec<f64>)> {
+    range
+        .zip(names)
+        .map(|(c, name)| (name.to_string(), frames.iter().map(|f| f[c]).collect()))
+        .collect()
+}
+
+fn draw(
+    session: &Session,
+    segmentation: &Segmentation,
+    args: &PlotArgs,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let rate = session.sample_rate_hz;
+    let end = args
+        .to
+        .unwrap_or(session.duration_s())
+        .min(session.duration_s());
+    let (a, b) = ((args.from * rate).max(0.0) as usize, (end * rate) as usize);
+    if a >= b {
+        return Err(format!("empty window {}..{end} s", args.from).into());
+    }
+    let frames = &session.frames[a..b];
+    let t: Vec<f64> = (a..b).map(|i| i as f64 / rate).collect();
+    let speed: Vec<f64> = frames
+        .iter()
+        .map(reachcast_motion::features::gyro_speed)
+        .collect();
+    let mut panels = vec![Panel {
+        title: "summed gyro speed, band-passed, and threshold 1".into(),
+        unit: "rad/s",
+        lines: vec![
+            ("speed".into(), speed),
+            ("band-passed".into(), segmentation.filtered[a..b].to_vec()),
+            ("threshold 1".into(), vec![segmentation.threshold; b - a]),
+        ],
+    }];
+    let xyz = ["x", "y", "z"];
+    let electrodes = ["1", "2", "3", "4", "5", "6", "7", "8"];
+    for band in Armband::ALL {
+        let name = match band {
+            Armband::UpperArm => "upper arm",
+            Armband::Forearm => "forearm",
+        };
+        panels.push(Panel {
+            title: format!("{name} gyro"),
+            unit: "rad/s",
+            lines: channels(frames, band.gyro(), &xyz),
+        });
+        panels.push(Panel {
+            title: format!("{name} acceleration"),
+            unit: "g",
+            lines: channels(frames, band.accel(), &xyz),
+        });
+        panels.push(Panel {
+            title: format!("{name} sEMG envelopes"),
+            unit: "counts",
+            lines: channels(frames, band.emg(), &electrodes),
+        });
+    }
+    let spans: Vec<(f64, f64)> = segmentation
+        .movements()
+        .into_iter()
+        .filter(|m| m.end > a && m.start < b)
+        .map(|m| (m.start.max(a) as f64 / rate, m.end.min(b) as f64 / rate))
+        .collect();
+
+    let root =
+        BitMapBackend::new(&args.out, (1600, 180 * panels.len() as u32 + 60)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (header, body) = root.split_vertically(60);
+    let classes = if let Some(c) = session.movement_class {
+        format!("every movement: {}", session.classes[c])
+    } else {
+        format!("{} trials", session.trials.len())
+    };
+    header.titled(
+        &format!(
+            "{} session {} — {classes}; shaded: MOTION by the offline segmentation ({} movements in view)",
+            session.subject,
+            session.session,
+            spans.len()
+        ),
+        ("sans-serif", 22),
+    )?;
+    for (panel, area) in panels.iter().zip(body.split_evenly((panels.len(), 1))) {
+        let (lo, hi) = panel
+            .lines
+            .iter()
+            .flat_map(|(_, v)| v.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        let pad = ((hi - lo) * 0.05).max(1e-3);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(6)
+            .x_label_area_size(22)
+            .y_label_area_size(60)
+            .build_cartesian_2d(t[0]..t[t.len() - 1], (lo - pad)..(hi + pad))?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .y_desc(panel.unit)
+            .label_style(("sans-serif", 12))
+            .draw()?;
+        chart.draw_series(spans.iter().map(|&(s, e)| {
+            Rectangle::new([(s, lo - pad), (e, hi + pad)], MOTION_SHADE.filled())
+        }))?;
+        for (k, (name, values)) in panel.lines.iter().enumerate() {
+            let colour = LINE_COLOURS[k % LINE_COLOURS.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    t.iter().copied().zip(values.iter().copied()),
+                    colour.stroke_width(1),
+                ))?
+                .label(name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font(("sans-serif", 11))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
