@@ -1,8 +1,11 @@
 //! `reachcast`: the command-line tool.
 
+mod data;
 mod demo;
 mod plot;
 mod simulate;
+mod test_model;
+mod train;
 
 use std::process::ExitCode;
 
@@ -25,6 +28,10 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Draw a session's channels with the offline REST/MOTION segmentation over them, as a PNG.
     PlotSession(plot::PlotArgs),
+    /// Train a model per subject: segmentation, HMM, reducer and GMMs, cross-validated thresholds.
+    Train(train::TrainArgs),
+    /// Test a trained model on other recordings, per segmented movement and through the live stages.
+    TestModel(test_model::TestModelArgs),
 }
 
 fn main() -> ExitCode {
@@ -32,6 +39,8 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::PlotSession(args) => plot::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::TestModel(args) => test_model::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -126,12 +126,42 @@ impl IntentionFilter {
     }
 }
 
+/// Motion direction per frame: the reducer and the per-class GMMs, giving ρ̃.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DirectionClassifier {
+    reducer: Reducer,
+    direction: DirectionModel,
+}
+
+impl DirectionClassifier {
+    /// A classifier from a fitted reducer and GMMs over its output.
+    pub fn new(reducer: Reducer, direction: DirectionModel) -> Self {
+        Self { reducer, direction }
+    }
+
+    /// Number of classes.
+    pub fn classes(&self) -> usize {
+        self.direction.classes()
+    }
+
+    /// The normalised class posteriors ρ̃ of one frame into `posteriors[..classes()]`; returns
+    /// `log Σ_l ρ_l`. Does not allocate.
+    #[inline]
+    pub fn posteriors(&self, frame: &Frame, posteriors: &mut [f64]) -> f64 {
+        let mut features = [0.0; MAX_DIM];
+        self.reducer.transform(frame, &mut features);
+        let mut log_likelihoods = [0.0; MAX_CLASSES];
+        self.direction
+            .log_likelihoods(&features[..self.reducer.dim()], &mut log_likelihoods);
+        DirectionModel::posteriors(&log_likelihoods[..self.classes()], posteriors)
+    }
+}
+
 /// The predictor stage.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Predictor {
     intention: IntentionFilter,
-    reducer: Reducer,
-    direction: DirectionModel,
+    direction: DirectionClassifier,
 }
 
 impl Predictor {
@@ -139,8 +169,7 @@ impl Predictor {
     pub fn new(model: &Model) -> Self {
         Self {
             intention: IntentionFilter::new(model),
-            reducer: model.reducer.clone(),
-            direction: model.direction.clone(),
+            direction: DirectionClassifier::new(model.reducer.clone(), model.direction.clone()),
         }
     }
 
@@ -150,15 +179,8 @@ impl Predictor {
     pub fn step(&mut self, frame: &Frame) -> Result<Prediction, FrameError> {
         validate_frame(frame)?;
         let (intention_feature, p_motion) = self.intention.step(gyro_speed(frame));
-        let mut features = [0.0; MAX_DIM];
-        self.reducer.transform(frame, &mut features);
-        let classes = self.direction.classes();
-        let mut log_likelihoods = [0.0; MAX_CLASSES];
-        self.direction
-            .log_likelihoods(&features[..self.reducer.dim()], &mut log_likelihoods);
         let mut posteriors = [0.0; MAX_CLASSES];
-        let log_likelihood_total =
-            DirectionModel::posteriors(&log_likelihoods[..classes], &mut posteriors);
+        let log_likelihood_total = self.direction.posteriors(frame, &mut posteriors);
         Ok(Prediction {
             p_motion,
             intention: if p_motion > 0.5 {
@@ -167,7 +189,7 @@ impl Predictor {
                 Intention::Rest
             },
             intention_feature,
-            classes,
+            classes: self.direction.classes(),
             posteriors,
             log_likelihood_total,
         })

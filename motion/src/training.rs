@@ -13,11 +13,11 @@ use crate::dsp::{ButterworthError, FilterBand, Section, butterworth};
 use crate::evidence::DecisionRule;
 use crate::features::{FrameError, gyro_speed, validate_frame};
 use crate::fsm::FsmParams;
-use crate::gmm::{DirectionParams, GmmError};
+use crate::gmm::{DirectionModel, DirectionParams, GmmError};
 use crate::hmm::{HmmError, HmmParams};
 use crate::model::{IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model, ModelError};
 use crate::predictor::SpeedFilter;
-use crate::reduce::{ReduceError, ReducerParams};
+use crate::reduce::{ReduceError, Reducer, ReducerParams};
 
 /// One recording: its frames and, per frame, the class of the forward movement it belongs to
 /// (`None` at rest and on the way back).
@@ -110,6 +110,21 @@ pub fn intention_feature(sections: &[Section], mean_speed: f64, frames: &[Frame]
     frames.iter().map(|f| filter.step(gyro_speed(f))).collect()
 }
 
+/// Fits motion direction alone: the reducer on frames `x` (`n × 28`) with class labels, then the
+/// per-class GMMs on the reduced frames.
+pub fn fit_direction(
+    x: &DMatrix<f64>,
+    labels: &[usize],
+    classes: usize,
+    reducer: &ReducerParams,
+    direction: &DirectionParams,
+) -> Result<(Reducer, DirectionModel), TrainingError> {
+    let reducer = reducer.fit(x, labels, classes)?;
+    let reduced = reducer.transform_rows(x);
+    let direction = direction.fit(&reduced, labels, classes)?;
+    Ok((reducer, direction))
+}
+
 /// Fits a model on labelled recordings with class names `classes`.
 pub fn fit_model(
     recordings: &[LabelledRecording<'_>],
@@ -171,9 +186,13 @@ pub fn fit_model(
     };
 
     let x = DMatrix::from_row_slice(labels.len(), CHANNELS, &rows);
-    let reducer = params.reducer.fit(&x, &labels, classes.len())?;
-    let reduced = reducer.transform_rows(&x);
-    let direction = params.direction.fit(&reduced, &labels, classes.len())?;
+    let (reducer, direction) = fit_direction(
+        &x,
+        &labels,
+        classes.len(),
+        &params.reducer,
+        &params.direction,
+    )?;
 
     let model = Model {
         format: MODEL_FORMAT.into(),

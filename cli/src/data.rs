@@ -1,0 +1,53 @@
+//! Reading `--data` folders into segmented, labelled subjects.
+
+use std::path::Path;
+
+use clap::Args;
+use reachcast_datasets::open;
+use reachcast_evaluation::Subject;
+
+/// Which recordings of a `--data` folder to use.
+#[derive(Debug, Args)]
+pub struct DataArgs {
+    /// A folder of session files (e.g. from `reachcast simulate`) or of two-Myo CSV files.
+    #[arg(long)]
+    pub data: std::path::PathBuf,
+    /// Only this subject (default: every subject in the folder).
+    #[arg(long)]
+    pub subject: Option<String>,
+    /// Only these session numbers, comma-separated (e.g. `0,1,2,3`; default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub sessions: Vec<u32>,
+}
+
+impl DataArgs {
+    /// Opens, filters, segments and labels.
+    pub fn subjects(&self) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
+        load(&self.data, self.subject.as_deref(), &self.sessions)
+    }
+}
+
+fn load(
+    dir: &Path,
+    subject: Option<&str>,
+    sessions: &[u32],
+) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
+    let dataset = open(dir)?;
+    let mut chosen: Vec<_> = dataset
+        .sessions
+        .into_iter()
+        .filter(|s| subject.is_none_or(|name| s.subject == name))
+        .filter(|s| sessions.is_empty() || sessions.contains(&s.session))
+        .collect();
+    if chosen.is_empty() {
+        return Err(format!(
+            "{}: no session matches (subject {}, sessions {:?})",
+            dir.display(),
+            subject.unwrap_or("any"),
+            sessions
+        )
+        .into());
+    }
+    chosen.sort_by(|a, b| (&a.subject, a.session).cmp(&(&b.subject, b.session)));
+    Ok(Subject::group(chosen, &dataset.segmentation)?)
+}

@@ -1,0 +1,94 @@
+//! `reachcast train`: cross-validated thresholds, X and Y, and the model file, per subject.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use reachcast_evaluation::train::{TrainOptions, train};
+use reachcast_motion::reduce::{ReducerKind, ReducerParams};
+
+use crate::data::DataArgs;
+
+/// Options of `reachcast train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu.
+    #[arg(long, default_value = "fda")]
+    reducer: ReducerKind,
+    /// Cross-validated accuracy the chosen thresholds must reach.
+    #[arg(long, default_value_t = 0.95)]
+    confidence: f64,
+    /// Cross-validation folds.
+    #[arg(long, default_value_t = 5)]
+    folds: usize,
+    /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// A progress bar over the folds of one subject.
+pub fn fold_bar(subject: &str, folds: usize) -> ProgressBar {
+    let bar = ProgressBar::new(folds as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} folds {elapsed}")
+            .expect("valid template"),
+    );
+    bar.set_prefix(subject.to_string());
+    bar
+}
+
+/// Runs `train`.
+pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
+    if !(args.confidence > 0.0 && args.confidence <= 1.0) {
+        return Err(format!("--confidence {} must be in (0, 1]", args.confidence).into());
+    }
+    let subjects = args.data.subjects()?;
+    let mut options = TrainOptions::new(ReducerParams::new(args.reducer));
+    options.confidence = args.confidence;
+    options.folds = args.folds;
+    if subjects.len() > 1 {
+        std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    }
+    for subject in &subjects {
+        let started = Instant::now();
+        let bar = fold_bar(&subject.name, options.folds);
+        let trained = train(subject, &options, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        let path = if subjects.len() > 1 {
+            args.out.join(format!("{}.model.json", subject.name))
+        } else {
+            args.out.clone()
+        };
+        trained.model.save(&path)?;
+        let cell = trained.selection.cell;
+        println!(
+            "{}: {} movements of {} classes; th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement){}; X = {}, Y = {}; {} ({:.1} s)",
+            subject.name,
+            trained.movements,
+            subject.classes.len(),
+            cell.ratio_threshold,
+            cell.sum_threshold,
+            100.0 * cell.accuracy,
+            100.0 * cell.accuracy_std,
+            1e3 * cell.time_s,
+            1e3 * cell.time_std_s,
+            100.0 * cell.share_of_movement,
+            if trained.selection.met {
+                String::new()
+            } else {
+                format!(
+                    " — no thresholds reach {:.0} %, the most accurate were taken",
+                    100.0 * args.confidence
+                )
+            },
+            trained.model.fsm.x,
+            trained.model.fsm.y,
+            path.display(),
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}

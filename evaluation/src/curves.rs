@@ -1,0 +1,107 @@
+//! Evidence accumulation along a movement, computed once and read at any threshold.
+
+use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator, SumCriterion};
+use reachcast_motion::gmm::MAX_CLASSES;
+use reachcast_motion::predictor::DirectionClassifier;
+use reachcast_shared_types::Frame;
+
+/// `φ_t` and `C_r(t)` after each sample of one movement, from its onset.
+///
+/// With the paper's sum criterion `C_s(t) = t + 1`, so these two sequences decide the rule for any
+/// `(th_r, th_s)`: the grid search scores all its cells from one pass over the posteriors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvidenceCurve {
+    /// The prediction after each sample.
+    pub prediction: Vec<usize>,
+    /// The ratio criterion after each sample.
+    pub ratio: Vec<f64>,
+}
+
+impl EvidenceCurve {
+    /// Runs the classifier over a movement's frames.
+    pub fn of(classifier: &DirectionClassifier, frames: &[Frame]) -> Self {
+        let mut evidence = EvidenceAccumulator::new(classifier.classes());
+        let mut posteriors = [0.0; MAX_CLASSES];
+        let mut prediction = Vec::with_capacity(frames.len());
+        let mut ratio = Vec::with_capacity(frames.len());
+        for frame in frames {
+            let total = classifier.posteriors(frame, &mut posteriors);
+            evidence.push(&posteriors[..classifier.classes()], total);
+            prediction.push(evidence.prediction());
+            ratio.push(evidence.ratio());
+        }
+        Self { prediction, ratio }
+    }
+
+    /// Samples in the movement.
+    pub fn len(&self) -> usize {
+        self.prediction.len()
+    }
+
+    /// Whether the movement had no sample.
+    pub fn is_empty(&self) -> bool {
+        self.prediction.is_empty()
+    }
+
+    /// The first sample index at which rule T holds (`C_r > th_r` or `C_s > th_s`, the paper's
+    /// sample-count `C_s`), and the class decided then; `None` if it never holds within the movement.
+    pub fn decision(&self, ratio_threshold: f64, sum_threshold: f64) -> Option<(usize, usize)> {
+        // C_s(t) = t + 1 > th_s from t = ⌊th_s⌋ on.
+        let by_sum = (sum_threshold.max(0.0).floor() as usize).min(self.len());
+        let by_ratio = self.ratio[..by_sum]
+            .iter()
+            .position(|&r| r > ratio_threshold);
+        let t = by_ratio.unwrap_or(by_sum);
+        (t < self.len()).then(|| (t, self.prediction[t]))
+    }
+
+    /// The decision under a model's rule (which must use the sample-count sum criterion).
+    pub fn decide(&self, rule: &DecisionRule) -> Option<(usize, usize)> {
+        debug_assert_eq!(rule.sum_criterion, SumCriterion::SampleCount);
+        self.decision(rule.ratio_threshold, rule.sum_threshold)
+    }
+
+    /// The prediction after a fraction (0-1] of the movement's samples.
+    pub fn prediction_at(&self, fraction: f64) -> usize {
+        let n = ((fraction * self.len() as f64).ceil() as usize).clamp(1, self.len());
+        self.prediction[n - 1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reachcast_motion::evidence::EvidenceAccumulator;
+
+    #[test]
+    fn decision_matches_the_rule_applied_sample_by_sample_works() {
+        // Evidence that drifts from class 0 to class 1.
+        let rows: Vec<[f64; 2]> = (0..60)
+            .map(|t| {
+                let p = (t as f64 / 60.0).clamp(0.05, 0.95);
+                [1.0 - p, p]
+            })
+            .collect();
+        let mut evidence = EvidenceAccumulator::new(2);
+        let (mut prediction, mut ratio) = (Vec::new(), Vec::new());
+        for r in &rows {
+            evidence.push(r, 0.0);
+            prediction.push(evidence.prediction());
+            ratio.push(evidence.ratio());
+        }
+        let sut = EvidenceCurve { prediction, ratio };
+        for th_r in [0.1, 0.3, 0.5, 0.9] {
+            for th_s in [5.0, 20.0, 59.0, 100.0] {
+                let rule = DecisionRule::new(th_r, th_s);
+                let mut step = EvidenceAccumulator::new(2);
+                let expected = rows.iter().enumerate().find_map(|(t, r)| {
+                    step.push(r, 0.0);
+                    rule.decide(&step).map(|c| (t, c))
+                });
+                assert_eq!(sut.decision(th_r, th_s), expected, "({th_r}, {th_s})");
+            }
+        }
+        assert_eq!(sut.prediction_at(0.1), 0);
+        assert_eq!(sut.prediction_at(1.0), sut.prediction[59]);
+    }
+}

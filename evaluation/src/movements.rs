@@ -1,0 +1,224 @@
+//! Labelled movements from sessions and their offline segmentation.
+
+use std::ops::Range;
+
+use reachcast_datasets::Session;
+use reachcast_motion::segmentation::{Segmentation, SegmentationParams, runs};
+
+use crate::EvalError;
+
+/// One forward movement: where it is and where it went.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Movement {
+    /// Index of its session in the subject.
+    pub session: usize,
+    /// Its frames, from the segmentation's onset to its end.
+    pub frames: Range<usize>,
+    /// Its class.
+    pub class: usize,
+}
+
+/// One subject's recordings, segmented, with the forward movements labelled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Subject {
+    /// The subject's name.
+    pub name: String,
+    /// Class names.
+    pub classes: Vec<String>,
+    /// The recordings.
+    pub sessions: Vec<Session>,
+    /// Their segmentations.
+    pub segmentations: Vec<Segmentation>,
+    /// The labelled forward movements, in session and time order.
+    pub movements: Vec<Movement>,
+}
+
+/// Labels the MOTION runs of a segmented session.
+///
+/// - A recording whose every movement has one class (the two-Myo files): every run, that class.
+/// - Trials with known times (simulated sessions): each trial's forward movement is the run that
+///   overlaps its true forward span most; a trial that no run overlaps is missed.
+/// - Trials without times: the runs alternate forward and backward, so there must be exactly two
+///   per trial.
+pub fn label(
+    index: usize,
+    session: &Session,
+    segmentation: &Segmentation,
+) -> Result<Vec<Movement>, EvalError> {
+    let found = segmentation.movements();
+    if let Some(class) = session.movement_class {
+        return Ok(found
+            .into_iter()
+            .map(|frames| Movement {
+                session: index,
+                frames,
+                class,
+            })
+            .collect());
+    }
+    if session.trials.iter().all(|t| t.forward.is_some()) {
+        let mut used = vec![false; found.len()];
+        let mut movements = Vec::new();
+        for trial in &session.trials {
+            let truth = trial.forward.clone().expect("checked above");
+            let overlap = |r: &Range<usize>| {
+                r.end
+                    .min(truth.end)
+                    .saturating_sub(r.start.max(truth.start))
+            };
+            let best = (0..found.len())
+                .filter(|&i| !used[i] && overlap(&found[i]) > 0)
+                .max_by_key(|&i| overlap(&found[i]));
+            if let Some(i) = best {
+                used[i] = true;
+                movements.push(Movement {
+                    session: index,
+                    frames: found[i].clone(),
+                    class: trial.class,
+                });
+            }
+        }
+        movements.sort_by_key(|m| m.frames.start);
+        return Ok(movements);
+    }
+    if found.len() != 2 * session.trials.len() {
+        return Err(EvalError::Data(format!(
+            "{} session {}: the segmentation found {} movements, the protocol has {} trials (2 movements each); adjust the segmentation",
+            session.subject,
+            session.session,
+            found.len(),
+            session.trials.len()
+        )));
+    }
+    Ok(found
+        .into_iter()
+        .step_by(2)
+        .zip(&session.trials)
+        .map(|(frames, trial)| Movement {
+            session: index,
+            frames,
+            class: trial.class,
+        })
+        .collect())
+}
+
+impl Subject {
+    /// Segments and labels one subject's sessions (all with the same class list).
+    pub fn new(
+        name: String,
+        sessions: Vec<Session>,
+        params: &SegmentationParams,
+    ) -> Result<Self, EvalError> {
+        let classes = sessions
+            .first()
+            .ok_or_else(|| EvalError::Data(format!("subject {name} has no session")))?
+            .classes
+            .clone();
+        if let Some(other) = sessions.iter().find(|s| s.classes != classes) {
+            return Err(EvalError::Data(format!(
+                "subject {name}: session {} has classes {:?}, session {} has {classes:?}",
+                other.session, other.classes, sessions[0].session
+            )));
+        }
+        let segmentations = sessions
+            .iter()
+            .map(|s| params.segment(&s.frames))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut movements = Vec::new();
+        for (i, (s, seg)) in sessions.iter().zip(&segmentations).enumerate() {
+            movements.extend(label(i, s, seg)?);
+        }
+        Ok(Self {
+            name,
+            classes,
+            sessions,
+            segmentations,
+            movements,
+        })
+    }
+
+    /// Groups sessions by subject, in order of first appearance, and segments each subject.
+    pub fn group(
+        sessions: Vec<Session>,
+        params: &SegmentationParams,
+    ) -> Result<Vec<Self>, EvalError> {
+        let mut names: Vec<String> = Vec::new();
+        for s in &sessions {
+            if !names.contains(&s.subject) {
+                names.push(s.subject.clone());
+            }
+        }
+        let mut by_name: Vec<Vec<Session>> = vec![Vec::new(); names.len()];
+        for s in sessions {
+            let i = names
+                .iter()
+                .position(|n| *n == s.subject)
+                .expect("collected above");
+            by_name[i].push(s);
+        }
+        names
+            .into_iter()
+            .zip(by_name)
+            .map(|(name, sessions)| Self::new(name, sessions, params))
+            .collect()
+    }
+
+    /// The same subject restricted to the named classes (the paper's 4-class set N, E, S, W out of
+    /// the 8 recorded directions), with the classes renumbered in the given order; `None` if a name is
+    /// missing.
+    pub fn restricted(&self, names: &[&str]) -> Option<Self> {
+        let map: Vec<usize> = names
+            .iter()
+            .map(|n| self.classes.iter().position(|c| c == n))
+            .collect::<Option<_>>()?;
+        let movements = self
+            .movements
+            .iter()
+            .filter_map(|m| {
+                map.iter()
+                    .position(|&c| c == m.class)
+                    .map(|class| Movement { class, ..m.clone() })
+            })
+            .collect();
+        Some(Self {
+            name: self.name.clone(),
+            classes: names.iter().map(|s| s.to_string()).collect(),
+            sessions: self.sessions.clone(),
+            segmentations: self.segmentations.clone(),
+            movements,
+        })
+    }
+
+    /// Per frame of each session, the class of the labelled forward movement it is in.
+    pub fn frame_labels(&self) -> Vec<Vec<Option<usize>>> {
+        let mut labels: Vec<Vec<Option<usize>>> = self
+            .sessions
+            .iter()
+            .map(|s| vec![None; s.frames.len()])
+            .collect();
+        for m in &self.movements {
+            for l in &mut labels[m.session][m.frames.clone()] {
+                *l = Some(m.class);
+            }
+        }
+        labels
+    }
+
+    /// Mean length in frames of the REST and of the MOTION runs of the segmentations.
+    pub fn mean_run_lengths(&self) -> (f64, f64) {
+        let mean = |value: bool| {
+            let lengths: Vec<usize> = self
+                .segmentations
+                .iter()
+                .flat_map(|s| runs(&s.motion, value).into_iter().map(|r| r.len()))
+                .collect();
+            lengths.iter().sum::<usize>() as f64 / lengths.len().max(1) as f64
+        };
+        (mean(false), mean(true))
+    }
+
+    /// Frame rate, Hz.
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.sessions[0].sample_rate_hz
+    }
+}

@@ -1,0 +1,284 @@
+//! Holding a trained model to other recordings: offline per movement, and through the live stages.
+
+use std::collections::BTreeMap;
+
+use reachcast_motion::decision::DecisionFsm;
+use reachcast_motion::fsm::{Action, FsmState, Intention};
+use reachcast_motion::model::Model;
+use reachcast_motion::predictor::{DirectionClassifier, Predictor};
+use reachcast_motion::segmentation::runs;
+
+use crate::curves::EvidenceCurve;
+use crate::grid::mean_std;
+use crate::{EvalError, Subject};
+
+/// The fractions of the movement at which `accuracy_at_pct` is read.
+pub const PERCENTS: [u32; 5] = [10, 20, 30, 50, 100];
+
+/// A class's share of the score.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClassScore {
+    /// Movements (segmented) or decisions (live) of this true class.
+    pub count: usize,
+    /// Share of them that were right.
+    pub accuracy: f64,
+}
+
+/// Offline: evidence from each segmented onset, stopped by the model's rule.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SegmentedReport {
+    /// Labelled movements scored.
+    pub movements: usize,
+    /// Share decided correctly (undecided ones count as wrong).
+    pub accuracy: f64,
+    /// Mean time from onset to decision over decided movements, ms.
+    pub mean_decision_ms: f64,
+    /// Its standard deviation, ms.
+    pub std_decision_ms: f64,
+    /// Movements the rule never decided.
+    pub undecided: usize,
+    /// Accuracy of the accumulated prediction at 10, 20, 30, 50 and 100 % of each movement.
+    pub accuracy_at_pct: BTreeMap<String, f64>,
+    /// Per true class.
+    pub per_class: BTreeMap<String, ClassScore>,
+}
+
+/// Online: the recordings run, frame by frame, through the predictor and the decision FSM.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LiveReport {
+    /// Commands to a target.
+    pub decisions: usize,
+    /// Share of them that fell in a labelled forward movement of that class.
+    pub accuracy: f64,
+    /// Mean time from the offline onset to the command, over correct decisions, ms.
+    pub mean_decision_ms: f64,
+    /// Its standard deviation, ms.
+    pub std_decision_ms: f64,
+    /// Commands that fell outside every labelled forward movement.
+    pub outside_movements: usize,
+    /// Labelled forward movements that got no command at all.
+    pub missed_movements: usize,
+    /// Share of frames where the HMM state equals the offline segmentation.
+    pub hmm_agreement: f64,
+    /// FSM transitions made.
+    pub transitions: usize,
+    /// Share of them that do not match the phase of the offline segmentation at that frame.
+    pub wrong_transitions: f64,
+    /// Per true class of the movement a decision fell in.
+    pub per_class: BTreeMap<String, ClassScore>,
+}
+
+/// Maps the data's class indices to the model's, by name.
+fn class_map(model: &Model, subject: &Subject) -> Result<Vec<usize>, EvalError> {
+    subject
+        .classes
+        .iter()
+        .map(|name| {
+            model.classes.iter().position(|c| c == name).ok_or_else(|| {
+                EvalError::Data(format!(
+                    "the recordings have class {name}, the model knows {:?}",
+                    model.classes
+                ))
+            })
+        })
+        .collect()
+}
+
+fn scores(model: &Model, tally: &[(usize, usize)]) -> BTreeMap<String, ClassScore> {
+    model
+        .classes
+        .iter()
+        .enumerate()
+        .filter_map(|(c, name)| {
+            let (count, correct) = tally[c];
+            (count > 0).then(|| {
+                (
+                    name.clone(),
+                    ClassScore {
+                        count,
+                        accuracy: correct as f64 / count as f64,
+                    },
+                )
+            })
+        })
+        .collect()
+}
+
+/// The offline block.
+pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport, EvalError> {
+    let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
+    let mut tally = vec![(0usize, 0usize); model.classes.len()];
+    let mut at_pct = [0usize; PERCENTS.len()];
+    let (mut movements, mut correct, mut undecided, mut delays) = (0, 0, 0, Vec::new());
+    for subject in subjects {
+        let map = class_map(model, subject)?;
+        let rate = subject.sample_rate_hz();
+        for m in &subject.movements {
+            let class = map[m.class];
+            let curve = EvidenceCurve::of(
+                &classifier,
+                &subject.sessions[m.session].frames[m.frames.clone()],
+            );
+            if curve.is_empty() {
+                continue;
+            }
+            movements += 1;
+            tally[class].0 += 1;
+            match curve.decide(&model.rule) {
+                Some((t, decided)) => {
+                    delays.push(t as f64 / rate * 1e3);
+                    if decided == class {
+                        correct += 1;
+                        tally[class].1 += 1;
+                    }
+                }
+                None => undecided += 1,
+            }
+            for (n, p) in at_pct.iter_mut().zip(PERCENTS) {
+                *n += usize::from(curve.prediction_at(f64::from(p) / 100.0) == class);
+            }
+        }
+    }
+    if movements == 0 {
+        return Err(EvalError::Data(
+            "no labelled movement in the recordings".into(),
+        ));
+    }
+    let (mean, std) = mean_std(&delays);
+    Ok(SegmentedReport {
+        movements,
+        accuracy: correct as f64 / movements as f64,
+        mean_decision_ms: mean,
+        std_decision_ms: std,
+        undecided,
+        accuracy_at_pct: PERCENTS
+            .iter()
+            .zip(at_pct)
+            .map(|(p, n)| (p.to_string(), n as f64 / movements as f64))
+            .collect(),
+        per_class: scores(model, &tally),
+    })
+}
+
+/// Where the subject is in the protocol at a frame, by the offline segmentation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Home,
+    Forward,
+    OnTarget,
+    Back,
+}
+
+/// The phase of every frame of a session: labelled forward movements, the rest after each, the other
+/// MOTION runs (on the way back), and the remaining rest (at home).
+fn phases(subject: &Subject, session: usize) -> Vec<Phase> {
+    let seg = &subject.segmentations[session];
+    let mut phase = vec![Phase::Home; seg.motion.len()];
+    for r in runs(&seg.motion, true) {
+        phase[r].fill(Phase::Back);
+    }
+    for m in subject.movements.iter().filter(|m| m.session == session) {
+        phase[m.frames.clone()].fill(Phase::Forward);
+        let after = m.frames.end;
+        let rest_end = (after..seg.motion.len())
+            .find(|&i| seg.motion[i])
+            .unwrap_or(seg.motion.len());
+        phase[after..rest_end].fill(Phase::OnTarget);
+    }
+    phase
+}
+
+/// Whether an FSM transition fits the phase of the protocol at its frame.
+fn transition_fits(from: FsmState, to: FsmState, phase: Phase) -> bool {
+    use FsmState::*;
+    match (from, to) {
+        (Home, _) => phase == Phase::Forward,
+        (EvidenceAccumulation, SendCommand | OnTarget) => {
+            matches!(phase, Phase::Forward | Phase::OnTarget)
+        }
+        (EvidenceAccumulation, Home) => phase != Phase::Forward,
+        (SendCommand, _) => true,
+        (OnTarget, BackMovement) => matches!(phase, Phase::Back | Phase::Forward),
+        (BackMovement, Home) => matches!(phase, Phase::Home | Phase::Back),
+        _ => false,
+    }
+}
+
+/// The live block.
+pub fn live(model: &Model, subjects: &[Subject]) -> Result<LiveReport, EvalError> {
+    let mut tally = vec![(0usize, 0usize); model.classes.len()];
+    let (mut decisions, mut correct, mut outside, mut missed) = (0, 0, 0, 0);
+    let (mut agree, mut frames, mut transitions, mut wrong) = (0usize, 0usize, 0usize, 0usize);
+    let mut delays = Vec::new();
+    for subject in subjects {
+        let map = class_map(model, subject)?;
+        let rate = subject.sample_rate_hz();
+        for (index, session) in subject.sessions.iter().enumerate() {
+            let segmentation = &subject.segmentations[index];
+            let phase = phases(subject, index);
+            let movements: Vec<_> = subject
+                .movements
+                .iter()
+                .filter(|m| m.session == index)
+                .collect();
+            let mut commanded = vec![false; movements.len()];
+            let mut predictor = Predictor::new(model);
+            let mut decision = DecisionFsm::new(model);
+            for (i, frame) in session.frames.iter().enumerate() {
+                let prediction = predictor.step(frame).map_err(|e| {
+                    EvalError::Data(format!(
+                        "{} session {}, frame {i}: {e}",
+                        session.subject, session.session
+                    ))
+                })?;
+                frames += 1;
+                agree += usize::from(
+                    (prediction.intention == Intention::Motion) == segmentation.motion[i],
+                );
+                let step = decision.step(&prediction);
+                if step.fsm.from != step.fsm.to {
+                    transitions += 1;
+                    wrong += usize::from(!transition_fits(step.fsm.from, step.fsm.to, phase[i]));
+                }
+                if let Some(Action::GoTo { target }) = step.fsm.action {
+                    decisions += 1;
+                    match movements.iter().position(|m| m.frames.contains(&i)) {
+                        Some(k) => {
+                            commanded[k] = true;
+                            let class = map[movements[k].class];
+                            tally[class].0 += 1;
+                            if class == target {
+                                correct += 1;
+                                tally[class].1 += 1;
+                                delays.push((i - movements[k].frames.start) as f64 / rate * 1e3);
+                            }
+                        }
+                        None => outside += 1,
+                    }
+                }
+            }
+            missed += commanded.iter().filter(|c| !**c).count();
+        }
+    }
+    let (mean, std) = mean_std(&delays);
+    Ok(LiveReport {
+        decisions,
+        accuracy: if decisions > 0 {
+            correct as f64 / decisions as f64
+        } else {
+            0.0
+        },
+        mean_decision_ms: mean,
+        std_decision_ms: std,
+        outside_movements: outside,
+        missed_movements: missed,
+        hmm_agreement: agree as f64 / frames.max(1) as f64,
+        transitions,
+        wrong_transitions: if transitions > 0 {
+            wrong as f64 / transitions as f64
+        } else {
+            0.0
+        },
+        per_class: scores(model, &tally),
+    })
+}
