@@ -2,6 +2,8 @@
 
 mod data;
 mod demo;
+mod evaluate;
+mod figures;
 mod plot;
 mod simulate;
 mod test_model;
@@ -32,6 +34,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Test a trained model on other recordings, per segmented movement and through the live stages.
     TestModel(test_model::TestModelArgs),
+    /// Cross-validated evaluation: the paper's figures and tables as PNG, Markdown, CSV and JSON.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +45,7 @@ fn main() -> ExitCode {
         Command::PlotSession(args) => plot::run(&args),
         Command::Train(args) => train::run(&args),
         Command::TestModel(args) => test_model::run(&args),
+        Command::Evaluate(args) => evaluate::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,14 +4,12 @@ use std::path::PathBuf;
 
 use clap::Args;
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 use reachcast_datasets::format::read_session;
 use reachcast_datasets::{Session, open};
 use reachcast_motion::segmentation::{Segmentation, SegmentationParams};
 use reachcast_shared_types::{Armband, Frame};
 
-/// The font every label is drawn with, shipped so that plots need no system fonts.
-const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+use crate::figures::COLOURS;
 
 /// Options of `reachcast plot-session`.
 #[derive(Debug, Args)]
@@ -32,16 +30,6 @@ pub struct PlotArgs {
     out: PathBuf,
 }
 
-const LINE_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
 const MOTION_SHADE: RGBColor = RGBColor(255, 226, 190);
 
 /// Runs `plot-session`.
@@ -65,8 +53,7 @@ pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
         (read_session(&args.path)?, SegmentationParams::default())
     };
     let segmentation = params.segment(&session.frames)?;
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| "the shipped font is unreadable")?;
+    crate::figures::register_font()?;
     draw(&session, &segmentation, args)?;
     println!(
         "{}: {} frames, {} movements found; written to {}",
@@ -199,7 +186,7 @@ fn draw(
             Rectangle::new([(s, lo - pad), (e, hi + pad)], MOTION_SHADE.filled())
         }))?;
         for (k, (name, values)) in panel.lines.iter().enumerate() {
-            let colour = LINE_COLOURS[k % LINE_COLOURS.len()];
+            let colour = COLOURS[k % COLOURS.len()];
             chart
                 .draw_series(LineSeries::new(
                     t.iter().copied().zip(values.iter().copied()),

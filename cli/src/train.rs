@@ -24,6 +24,9 @@ pub struct TrainArgs {
     /// Cross-validation folds.
     #[arg(long, default_value_t = 5)]
     folds: usize,
+    /// Most Gaussian components per class (chosen by BIC from 1 up to this).
+    #[arg(long, default_value_t = 3)]
+    max_components: usize,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
@@ -49,6 +52,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut options = TrainOptions::new(ReducerParams::new(args.reducer));
     options.confidence = args.confidence;
     options.folds = args.folds;
+    options.direction.max_components = args.max_components;
     if subjects.len() > 1 {
         std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     }

@@ -139,3 +139,166 @@ fn bad_input_fails_with_a_message_and_no_panic() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn train_test_model_and_evaluate_work_from_the_command_line() {
+    let dir = scratch("pipeline");
+    let data = dir.join("data");
+    let run = reachcast(&[
+        "simulate",
+        "--subjects",
+        "2",
+        "--classes",
+        "8",
+        "--sessions",
+        "3",
+        "--repetitions",
+        "2",
+        "--seed",
+        "6",
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let data = data.to_str().unwrap();
+
+    // Two subjects: --out becomes a folder of models.
+    let models = dir.join("models");
+    let run = reachcast(&[
+        "train",
+        "--data",
+        data,
+        "--sessions",
+        "0,1",
+        "--folds",
+        "3",
+        "--confidence",
+        "0.9",
+        "--out",
+        models.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("s1: 32 movements of 8 classes") && stdout.contains("th_r = "),
+        "{stdout}"
+    );
+    let model = models.join("s2.model.json");
+    assert!(reachcast_motion::model::Model::load(&model).is_ok());
+
+    let run = reachcast(&[
+        "test-model",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        data,
+        "--subject",
+        "s2",
+        "--sessions",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(report["segmented"]["movements"], 16);
+    for key in [
+        "accuracy",
+        "mean_decision_ms",
+        "std_decision_ms",
+        "accuracy_at_pct",
+        "per_class",
+    ] {
+        assert!(report["segmented"].get(key).is_some(), "segmented.{key}");
+    }
+    for key in [
+        "decisions",
+        "accuracy",
+        "mean_decision_ms",
+        "hmm_agreement",
+        "wrong_transitions",
+        "per_class",
+    ] {
+        assert!(report["live"].get(key).is_some(), "live.{key}");
+    }
+    assert!(
+        report["live"]["accuracy"].as_f64().unwrap() > 0.7,
+        "{report}"
+    );
+    assert_eq!(
+        report["segmented"]["accuracy_at_pct"]
+            .as_object()
+            .unwrap()
+            .len(),
+        5
+    );
+
+    let out = dir.join("report");
+    let run = reachcast(&[
+        "evaluate",
+        "--data",
+        data,
+        "--folds",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    for part in [
+        "## 4 classes",
+        "## 8 classes",
+        "## Comparison",
+        "accuracy-8-classes.png",
+        "grid-time-4-classes.png",
+    ] {
+        assert!(index.contains(part), "index.md lacks {part}");
+    }
+    for file in [
+        "accuracy-4-classes.png",
+        "grid-accuracy-8-classes.png",
+        "thresholds-8-classes.csv",
+        "comparison.csv",
+    ] {
+        assert!(out.join(file).is_file(), "{file}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["class_sets"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        summary["class_sets"][1]["comparison"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+
+    // A folder with nothing recognisable says what it expected.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let run = reachcast(&[
+        "train",
+        "--data",
+        empty.to_str().unwrap(),
+        "--out",
+        "/tmp/never.json",
+    ]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("no recordings found"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

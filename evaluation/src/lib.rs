@@ -10,6 +10,7 @@ pub mod curves;
 pub mod folds;
 pub mod grid;
 pub mod movements;
+pub mod report;
 pub mod test;
 pub mod train;
 

@@ -1,0 +1,184 @@
+//! Figures of the evaluation report: accuracy along the movement, and the threshold grid as heat maps.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use reachcast_evaluation::grid::{CellStats, Grid};
+use reachcast_evaluation::report::{CURVE_PERCENTS, ClassSetReport};
+
+/// The font every label is drawn with, shipped so that figures need no system fonts.
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Registers the shipped font as `sans-serif`.
+pub fn register_font() -> Result<(), Box<dyn std::error::Error>> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| "the shipped font is unreadable".into())
+}
+
+/// Line colours, one per series.
+pub const COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// Accuracy vs % of the movement, one line per reducer with a ±1 std band across subjects.
+pub fn accuracy_curves(
+    report: &ClassSetReport,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: accuracy along the movement (mean ± std over {} subjects, 5-fold CV)",
+                report.name,
+                report.subjects.len()
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(5.0..100.0, 0.0..100.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("% of the movement")
+        .y_desc("accuracy [%]")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    let x: Vec<f64> = CURVE_PERCENTS.iter().map(|&p| f64::from(p)).collect();
+    for (k, curve) in report.curves.iter().enumerate() {
+        let colour = COLOURS[k % COLOURS.len()];
+        let band: Vec<(f64, f64)> = x
+            .iter()
+            .zip(curve.mean.iter().zip(&curve.std))
+            .map(|(&x, (m, s))| (x, 100.0 * (m + s).min(1.0)))
+            .chain(
+                x.iter()
+                    .zip(curve.mean.iter().zip(&curve.std))
+                    .rev()
+                    .map(|(&x, (m, s))| (x, 100.0 * (m - s).max(0.0))),
+            )
+            .collect();
+        chart.draw_series(std::iter::once(Polygon::new(
+            band,
+            colour.mix(0.12).filled(),
+        )))?;
+        chart
+            .draw_series(LineSeries::new(
+                x.iter().zip(&curve.mean).map(|(&x, m)| (x, 100.0 * m)),
+                colour.stroke_width(2),
+            ))?
+            .label(curve.reducer.name())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+            });
+        chart.draw_series(
+            x.iter()
+                .zip(&curve.mean)
+                .map(|(&x, m)| Circle::new((x, 100.0 * m), 3, colour.filled())),
+        )?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// A colour on a blue → yellow ramp for `t` in 0-1.
+fn ramp(t: f64) -> RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let lerp = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+    RGBColor(lerp(40.0, 250.0), lerp(50.0, 230.0), lerp(120.0, 40.0))
+}
+
+/// One value of the grid as a heat map: th_s across, th_r up, the value in each cell's colour and text.
+pub fn heat_map(
+    grid: &Grid,
+    cells: &[Vec<CellStats>],
+    value: impl Fn(&CellStats) -> f64,
+    title: &str,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let values: Vec<Vec<f64>> = cells
+        .iter()
+        .map(|row| row.iter().map(&value).collect())
+        .collect();
+    let (lo, hi) = values
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let root = BitMapBackend::new(path, (1300, 720)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (nr, ns) = (grid.ratios.len(), grid.sums.len());
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..ns as f64, 0.0..nr as f64)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("th_s [samples]")
+        .y_desc("th_r")
+        .x_labels(ns)
+        .y_labels(nr)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.01 || i >= ns {
+                String::new()
+            } else {
+                format!("{:.0}", grid.sums[i])
+            }
+        })
+        .y_label_formatter(&|y| {
+            let i = y.floor() as usize;
+            if i >= nr {
+                String::new()
+            } else {
+                format!("{:.2}", grid.ratios[i])
+            }
+        })
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for (r, row) in values.iter().enumerate() {
+        for (s, &v) in row.iter().enumerate() {
+            let t = if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+            let (x, y) = (s as f64, r as f64);
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x, y), (x + 1.0, y + 1.0)],
+                ramp(t).filled(),
+            )))?;
+            let text = if hi <= 1.0 + 1e-9 && lo >= 0.0 && title.contains('%') {
+                format!("{:.0}", 100.0 * v)
+            } else {
+                format!("{v:.0}")
+            };
+            chart.draw_series(std::iter::once(Text::new(
+                text,
+                (x + 0.15, y + 0.75),
+                ("sans-serif", 10)
+                    .into_font()
+                    .color(&if t > 0.6 { BLACK } else { WHITE }),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}

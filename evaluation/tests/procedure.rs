@@ -1,0 +1,146 @@
+//! The training and evaluation procedure on simulated subjects, whose true movement times are known.
+
+use reachcast_datasets::Session;
+use reachcast_datasets::simulate::{SimParams, simulate_subject};
+use reachcast_evaluation::Subject;
+use reachcast_evaluation::test::{live, segmented};
+use reachcast_evaluation::train::{TrainOptions, fsm_counts, train};
+use reachcast_motion::reduce::{ReducerKind, ReducerParams};
+use reachcast_motion::segmentation::SegmentationParams;
+
+fn sessions(classes: usize, sessions: usize, repetitions: usize, seed: u64) -> Vec<Session> {
+    simulate_subject(
+        0,
+        &SimParams {
+            classes,
+            sessions,
+            repetitions,
+            seed,
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn simulated_movements_are_labelled_with_their_trials() {
+    let all = sessions(8, 2, 3, 5);
+    let trials: usize = all.iter().map(|s| s.trials.len()).sum();
+    let sut = Subject::new("s1".into(), all, &SegmentationParams::default()).unwrap();
+    assert_eq!(sut.movements.len(), trials);
+    for m in &sut.movements {
+        let session = &sut.sessions[m.session];
+        let trial = session
+            .trials
+            .iter()
+            .find(|t| {
+                let r = t.forward.clone().unwrap();
+                r.start < m.frames.end && m.frames.start < r.end
+            })
+            .unwrap();
+        assert_eq!(trial.class, m.class);
+        // The segmentation's span covers the true movement, widened by stage 2.
+        let truth = trial.forward.clone().unwrap();
+        assert!(
+            m.frames.start <= truth.start + 5 && m.frames.end + 5 >= truth.end,
+            "{:?} vs {truth:?}",
+            m.frames
+        );
+    }
+    let four = sut.restricted(&["N", "E", "S", "W"]).unwrap();
+    assert_eq!(four.classes, ["N", "E", "S", "W"]);
+    assert_eq!(four.movements.len(), trials / 2);
+    assert!(four.movements.iter().all(|m| m.class < 4));
+    assert!(sut.restricted(&["N", "X"]).is_none());
+}
+
+#[test]
+fn trained_thresholds_hold_on_held_out_sessions() {
+    let mut all = sessions(4, 6, 5, 8);
+    let held_out = all.split_off(4);
+    let params = SegmentationParams::default();
+    let subject = Subject::new("s1".into(), all, &params).unwrap();
+    let options = TrainOptions::new(ReducerParams::new(ReducerKind::Fda));
+    let folds = std::sync::atomic::AtomicUsize::new(0);
+    let trained = train(&subject, &options, &|| {
+        folds.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    })
+    .unwrap();
+    assert_eq!(folds.into_inner(), 5);
+    assert!(trained.selection.met, "{:?}", trained.selection);
+    assert!(trained.selection.cell.accuracy >= 0.95);
+    let model = &trained.model;
+    assert_eq!(
+        model.rule.ratio_threshold,
+        trained.selection.cell.ratio_threshold
+    );
+    assert_eq!(
+        model.rule.sum_threshold,
+        trained.selection.cell.sum_threshold
+    );
+    assert_eq!(model.fsm, fsm_counts(&subject));
+    // X: a tenth of a ~2 s rest; Y: about one (segmented) movement.
+    assert!(
+        (10..=30).contains(&model.fsm.x) && (80..=200).contains(&model.fsm.y),
+        "{:?}",
+        model.fsm
+    );
+
+    let test = [Subject::new("s1".into(), held_out, &params).unwrap()];
+    let offline = segmented(model, &test).unwrap();
+    assert_eq!(offline.movements, 40);
+    // Whole held-out movements are classified right…
+    assert!(offline.accuracy_at_pct["100"] >= 0.95, "{offline:?}");
+    assert!(offline.accuracy_at_pct["10"] < offline.accuracy_at_pct["50"]);
+    // …but stopping from the segmentation's onset is worse on a new session than in
+    // cross-validation: that onset leads the movement by ~0.14 s of rest, whose posteriors follow the
+    // session's posture, and the selected thresholds can fire there (see the README).
+    assert!(offline.accuracy >= 0.6, "{offline:?}");
+    let online = live(model, &test).unwrap();
+    assert!(online.accuracy >= 0.9, "{online:?}");
+    assert!(
+        online.decisions >= 36 && online.outside_movements <= 2,
+        "{online:?}"
+    );
+    assert!(online.hmm_agreement > 0.75, "{online:?}");
+    assert!(online.wrong_transitions < 0.05, "{online:?}");
+}
+
+#[test]
+fn too_few_movements_or_unknown_classes_fail_clearly() {
+    let few = sessions(4, 1, 2, 1);
+    let subject = Subject::new("s1".into(), few, &SegmentationParams::default()).unwrap();
+    let err = train(
+        &subject,
+        &TrainOptions::new(ReducerParams::new(ReducerKind::Fda)),
+        &|| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("movements; 5-fold cross-validation needs at least 5"),
+        "{err}"
+    );
+
+    let four = Subject::new(
+        "s1".into(),
+        sessions(4, 2, 3, 2),
+        &SegmentationParams::default(),
+    )
+    .unwrap();
+    let options = TrainOptions {
+        folds: 3,
+        ..TrainOptions::new(ReducerParams::new(ReducerKind::Fda))
+    };
+    let model = train(&four, &options, &|| {}).unwrap().model;
+    let eight = [Subject::new(
+        "s1".into(),
+        sessions(8, 1, 1, 3),
+        &SegmentationParams::default(),
+    )
+    .unwrap()];
+    let err = segmented(&model, &eight).unwrap_err().to_string();
+    assert!(
+        err.contains("class NE") && err.contains("the model knows"),
+        "{err}"
+    );
+}
