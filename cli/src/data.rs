@@ -5,6 +5,7 @@ use std::path::Path;
 use clap::Args;
 use reachcast_datasets::open;
 use reachcast_evaluation::Subject;
+use reachcast_motion::gmm::DirectionParams;
 
 /// Which recordings of a `--data` folder to use.
 #[derive(Debug, Args)]
@@ -50,4 +51,25 @@ fn load(
     }
     chosen.sort_by(|a, b| (&a.subject, a.session).cmp(&(&b.subject, b.session)));
     Ok(Subject::group(chosen, &dataset.segmentation)?)
+}
+
+/// How the cross-validated fits are made.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Cross-validation folds.
+    #[arg(long, default_value_t = 5)]
+    pub folds: usize,
+    /// Most Gaussian components per class (chosen by BIC from 1 up to this).
+    #[arg(long, default_value_t = 3)]
+    pub max_components: usize,
+}
+
+impl FitArgs {
+    /// The per-class GMM parameters.
+    pub fn direction(&self) -> DirectionParams {
+        DirectionParams {
+            max_components: self.max_components,
+            ..DirectionParams::default()
+        }
+    }
 }

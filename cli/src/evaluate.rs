@@ -8,10 +8,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::report::{CURVE_PERCENTS, ClassSetReport, TABLE_PERCENTS, class_set};
-use reachcast_motion::gmm::DirectionParams;
 use reachcast_motion::reduce::ReducerKind;
 
-use crate::data::DataArgs;
+use crate::data::{DataArgs, FitArgs};
 use crate::figures::{accuracy_curves, heat_map, register_font};
 
 /// Options of `reachcast evaluate`.
@@ -19,12 +18,8 @@ use crate::figures::{accuracy_curves, heat_map, register_font};
 pub struct EvaluateArgs {
     #[command(flatten)]
     data: DataArgs,
-    /// Cross-validation folds.
-    #[arg(long, default_value_t = 5)]
-    folds: usize,
-    /// Most Gaussian components per class (chosen by BIC from 1 up to this).
-    #[arg(long, default_value_t = 3)]
-    max_components: usize,
+    #[command(flatten)]
+    fit: FitArgs,
     /// Folder for the figures, tables, `index.md` and `summary.json` (created if missing).
     #[arg(long)]
     out: PathBuf,
@@ -66,7 +61,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
     register_font()?;
     let total: usize = sets
         .iter()
-        .map(|(_, s, _)| s.len() * ReducerKind::ALL.len() * args.folds)
+        .map(|(_, s, _)| s.len() * ReducerKind::ALL.len() * args.fit.folds)
         .sum();
     let bar = ProgressBar::new(total as u64);
     bar.set_style(
@@ -77,16 +72,12 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
     );
     let mut reports = Vec::new();
     for (name, subjects, confidences) in &sets {
-        let direction = DirectionParams {
-            max_components: args.max_components,
-            ..DirectionParams::default()
-        };
         reports.push(class_set(
             name.clone(),
             subjects,
             confidences,
-            args.folds,
-            direction,
+            args.fit.folds,
+            args.fit.direction(),
             &|| bar.inc(1),
         )?);
     }
@@ -99,7 +90,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         "Data: `{}`, {} subject(s); {}-fold stratified cross-validation per subject; the offline segmentation gives the movements and their onsets. Made in {:.0} s.\n",
         args.data.data.display(),
         reports[0].subjects.len(),
-        args.folds,
+        args.fit.folds,
         started.elapsed().as_secs_f64()
     )?;
     for report in &reports {

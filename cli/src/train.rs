@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::train::{TrainOptions, train};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::data::DataArgs;
+use crate::data::{DataArgs, FitArgs};
 
 /// Options of `reachcast train`.
 #[derive(Debug, Args)]
@@ -21,12 +21,8 @@ pub struct TrainArgs {
     /// Cross-validated accuracy the chosen thresholds must reach.
     #[arg(long, default_value_t = 0.95)]
     confidence: f64,
-    /// Cross-validation folds.
-    #[arg(long, default_value_t = 5)]
-    folds: usize,
-    /// Most Gaussian components per class (chosen by BIC from 1 up to this).
-    #[arg(long, default_value_t = 3)]
-    max_components: usize,
+    #[command(flatten)]
+    fit: FitArgs,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
@@ -51,8 +47,8 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let subjects = args.data.subjects()?;
     let mut options = TrainOptions::new(ReducerParams::new(args.reducer));
     options.confidence = args.confidence;
-    options.folds = args.folds;
-    options.direction.max_components = args.max_components;
+    options.folds = args.fit.folds;
+    options.direction = args.fit.direction();
     if subjects.len() > 1 {
         std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     }

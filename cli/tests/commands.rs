@@ -16,55 +16,30 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-#[test]
-fn simulate_writes_sessions_that_open_and_plot() {
-    let dir = scratch("simulate");
-    let out = dir.to_str().unwrap();
-    let run = reachcast(&[
-        "simulate",
-        "--subjects",
-        "2",
-        "--classes",
-        "4",
-        "--sessions",
-        "2",
-        "--repetitions",
-        "1",
-        "--seed",
-        "4",
-        "--out",
-        out,
-    ]);
+/// Two 4-class subjects of two short sessions each, seed 4.
+fn simulate_into(dir: &std::path::Path) {
+    let args = "simulate --subjects 2 --classes 4 --sessions 2 --repetitions 1 --seed 4 --out";
+    let mut args: Vec<&str> = args.split(' ').collect();
+    args.push(dir.to_str().unwrap());
+    let run = reachcast(&args);
     assert!(
         run.status.success(),
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
+}
+
+#[test]
+fn simulate_writes_sessions_that_open_and_plot() {
+    let dir = scratch("simulate");
+    simulate_into(&dir);
     let dataset = reachcast_datasets::open(&dir).unwrap();
     assert_eq!(dataset.sessions.len(), 4);
     assert_eq!(dataset.sessions[0].classes, ["N", "E", "S", "W"]);
     assert!(dataset.sessions.iter().all(|s| s.trials.len() == 4));
     // The same seed writes the same files.
     let again = scratch("simulate-again");
-    assert!(
-        reachcast(&[
-            "simulate",
-            "--subjects",
-            "2",
-            "--classes",
-            "4",
-            "--sessions",
-            "2",
-            "--repetitions",
-            "1",
-            "--seed",
-            "4",
-            "--out",
-            again.to_str().unwrap()
-        ])
-        .status
-        .success()
-    );
+    simulate_into(&again);
     let name = "s2-session1.session.csv";
     assert_eq!(
         std::fs::read(dir.join(name)).unwrap(),

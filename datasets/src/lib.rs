@@ -15,4 +15,4 @@ pub mod session;
 pub mod simulate;
 
 pub use folder::{Dataset, OpenError, Source, open};
-pub use session::{Session, Trial, class_names, fit_on_sessions};
+pub use session::{Session, Trial, class_names, fit_labelled, fit_on_sessions};

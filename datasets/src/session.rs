@@ -1,5 +1,7 @@
 //! One recording: frames and protocol.
 
+use reachcast_motion::model::Model;
+use reachcast_motion::training::{LabelledRecording, TrainingError, TrainingParams, fit_model};
 use reachcast_shared_types::Frame;
 use std::ops::Range;
 
@@ -70,9 +72,8 @@ pub fn class_names(classes: usize) -> Vec<String> {
 /// forward movement with its trial's class. All sessions must share one class list.
 pub fn fit_on_sessions(
     sessions: &[Session],
-    params: &reachcast_motion::training::TrainingParams,
-) -> Result<reachcast_motion::model::Model, reachcast_motion::training::TrainingError> {
-    use reachcast_motion::training::{LabelledRecording, TrainingError, fit_model};
+    params: &TrainingParams,
+) -> Result<Model, TrainingError> {
     let classes = sessions
         .first()
         .ok_or_else(|| TrainingError::Data("no session".into()))?
@@ -85,9 +86,27 @@ pub fn fit_on_sessions(
         )));
     }
     let labels: Vec<Vec<Option<usize>>> = sessions.iter().map(Session::forward_labels).collect();
+    fit_labelled(sessions, &labels, classes, params)
+}
+
+/// Fits a model with class names `classes` on sessions with, per session and frame, the class of the
+/// forward movement the frame belongs to (`None` elsewhere).
+pub fn fit_labelled(
+    sessions: &[Session],
+    labels: &[Vec<Option<usize>>],
+    classes: Vec<String>,
+    params: &TrainingParams,
+) -> Result<Model, TrainingError> {
+    if labels.len() != sessions.len() {
+        return Err(TrainingError::Data(format!(
+            "{} label sequences for {} sessions",
+            labels.len(),
+            sessions.len()
+        )));
+    }
     let recordings: Vec<LabelledRecording<'_>> = sessions
         .iter()
-        .zip(&labels)
+        .zip(labels)
         .map(|(s, l)| LabelledRecording {
             frames: &s.frames,
             labels: l,

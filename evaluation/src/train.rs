@@ -2,13 +2,14 @@
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
+use reachcast_datasets::fit_labelled;
 use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::fsm::FsmParams;
 use reachcast_motion::gmm::DirectionParams;
 use reachcast_motion::model::Model;
 use reachcast_motion::predictor::DirectionClassifier;
 use reachcast_motion::reduce::ReducerParams;
-use reachcast_motion::training::{LabelledRecording, TrainingParams, fit_direction, fit_model};
+use reachcast_motion::training::{TrainingParams, fit_direction};
 use reachcast_shared_types::CHANNELS;
 
 use crate::curves::EvidenceCurve;
@@ -163,17 +164,12 @@ pub fn train(
     let mut params = TrainingParams::new(options.reducer, rule, fsm_counts(subject));
     params.direction = options.direction;
     params.sample_rate_hz = subject.sample_rate_hz();
-    let labels = subject.frame_labels();
-    let recordings: Vec<LabelledRecording<'_>> = subject
-        .sessions
-        .iter()
-        .zip(&labels)
-        .map(|(s, l)| LabelledRecording {
-            frames: &s.frames,
-            labels: l,
-        })
-        .collect();
-    let model = fit_model(&recordings, subject.classes.clone(), &params)?;
+    let model = fit_labelled(
+        &subject.sessions,
+        &subject.frame_labels(),
+        subject.classes.clone(),
+        &params,
+    )?;
     Ok(Trained {
         model,
         cells,
