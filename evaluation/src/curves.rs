@@ -55,10 +55,18 @@ impl EvidenceCurve {
         (t < self.len()).then(|| (t, self.prediction[t]))
     }
 
-    /// The decision under a model's rule (which must use the sample-count sum criterion).
+    /// The decision under a model's rule; `None` for a rule whose sum criterion is not the sample
+    /// count, which a curve does not hold (check with [`reads`](Self::reads) first).
     pub fn decide(&self, rule: &DecisionRule) -> Option<(usize, usize)> {
-        debug_assert_eq!(rule.sum_criterion, SumCriterion::SampleCount);
-        self.decision(rule.ratio_threshold, rule.sum_threshold)
+        Self::reads(rule)
+            .then(|| self.decision(rule.ratio_threshold, rule.sum_threshold))
+            .flatten()
+    }
+
+    /// Whether curves can decide under `rule`: they hold `C_r` and the sample count, not the
+    /// likelihood mass.
+    pub fn reads(rule: &DecisionRule) -> bool {
+        rule.sum_criterion == SumCriterion::SampleCount
     }
 
     /// The prediction after a fraction (0-1] of the movement's samples.

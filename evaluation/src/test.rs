@@ -106,6 +106,11 @@ fn scores(model: &Model, tally: &[(usize, usize)]) -> BTreeMap<String, ClassScor
 
 /// The offline block.
 pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport, EvalError> {
+    if !EvidenceCurve::reads(&model.rule) {
+        return Err(EvalError::Data(
+            "the offline block scores the paper's sample-count sum criterion; this model's rule sums likelihood mass".into(),
+        ));
+    }
     let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
     let mut at_pct = [0usize; PERCENTS.len()];
