@@ -4,7 +4,7 @@
 //! protocol (which target each trial went to, and when, where that is known). [`simulate`] makes
 //! sessions of a planar two-link arm with two armbands, seeded and reproducible, so the whole project
 //! runs and is tested with no armband attached. [`emg`] turns raw sEMG into the envelopes frames carry.
-//! [`format`] is the session file; [`myo`] reads the real two-Myo CSV recordings; [`open`] takes a
+//! [`format`](mod@format) is the session file; [`myo`] reads the real two-Myo CSV recordings; [`open`] takes a
 //! folder of either.
 
 pub mod emg;

@@ -3,8 +3,9 @@
 //! [`movements`] turns sessions and their offline segmentation into labelled forward movements;
 //! [`folds`] splits them for stratified cross-validation; [`curves`] runs evidence accumulation along
 //! a movement once, so that every cell of the [`grid`] of thresholds is scored from the same
-//! per-sample posteriors; [`train`] picks the thresholds and X, Y and fits the model; [`test`] holds
-//! a model to other recordings, offline per movement and through the live stages.
+//! per-sample posteriors; [`train`] picks the thresholds and X, Y and fits the model; [`test`](mod@test) holds
+//! a model to other recordings, offline per movement and through the live stages; [`report`] computes
+//! the figures and tables of the paper's offline evaluation.
 
 pub mod curves;
 pub mod folds;

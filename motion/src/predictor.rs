@@ -1,6 +1,6 @@
 //! The predictor stage: one frame in, P(MOTION) and the class posteriors ρ̃ out.
 //!
-//! Per frame: [`validate_frame`](crate::features::validate_frame) → gyro speed → causal band-pass
+//! Per frame: [`validate_frame`] → gyro speed → causal band-pass
 //! (steady-state start on the first frame) → HMM forward step → P(MOTION); and frame → reducer →
 //! per-class GMM log-likelihoods → ρ̃ by log-sum-exp. Nothing allocates after [`Predictor::new`].
 

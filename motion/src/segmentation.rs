@@ -1,7 +1,7 @@
 //! Offline REST/MOTION segmentation: the ground truth that training and evaluation use.
 //!
 //! The paper's procedure is two cascaded stages, each a filter followed by a threshold, applied to the
-//! summed gyro magnitudes of both armbands ([`gyro_speed`](crate::features::gyro_speed)):
+//! summed gyro magnitudes of both armbands ([`gyro_speed`]):
 //!
 //! 1. zero-phase Butterworth band-pass (order 4, 0.01-3 Hz), then threshold 1 = mean + 6·std of the
 //!    band-passed signal over a reference stretch known to be rest (the first and last second);

@@ -1,7 +1,7 @@
 //! Fitting a whole [`Model`] from labelled recordings.
 //!
 //! The intention HMM sees exactly what the online predictor sees: the gyro speed through the causal
-//! band-pass started in its steady state ([`IntentionFilter`]'s filter), one sequence per recording.
+//! band-pass, started as [`SpeedFilter`] starts it, one sequence per recording.
 //! The reducer and the per-class GMMs are fitted on the frames of forward movements, each labelled
 //! with its class. Thresholds and FSM counts come in as parameters: choosing them is the job of
 //! cross-validation on top of this.
