@@ -366,6 +366,27 @@ fn resample<const N: usize>(t: &[f64], values: &[[f64; N]], grid: &[f64]) -> Vec
         .collect()
 }
 
+/// The sample rates of a task's streams, Hz: `[[IMU, EMG] of the upper arm, [IMU, EMG] of the
+/// forearm]`, as rows per second of recording (the Myo streams IMU at 50 Hz and two 8-value EMG
+/// samples per notification at 200 Hz; an EMG row is one sample).
+pub fn stream_rates(task: &MyoTask) -> Result<[[f64; 2]; 2], MyoError> {
+    let rate = |t: &[f64]| {
+        (t.len().saturating_sub(1)) as f64 / (t[t.len() - 1] - t[0]).max(f64::MIN_POSITIVE)
+    };
+    let mut rates = [[0.0; 2]; 2];
+    for (band, [imu, emg]) in task.files.iter().enumerate() {
+        let (imu, emg) = (read_imu(imu)?, read_emg(emg)?);
+        if imu.t.len() < 2 || emg.t.len() < 2 {
+            return Err(MyoError::NoOverlap {
+                task: task.task,
+                reason: "a stream has fewer than two rows".into(),
+            });
+        }
+        rates[band] = [rate(&imu.t), rate(&emg.t)];
+    }
+    Ok(rates)
+}
+
 /// The direction names of tasks.
 pub fn task_class_name(task: usize) -> String {
     TASK_NAMES

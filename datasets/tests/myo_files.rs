@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use reachcast_datasets::myo::{find_tasks, stream_rates};
 use reachcast_datasets::{OpenError, Source, open};
 use reachcast_motion::features::gyro_speed;
 use reachcast_shared_types::Armband;
@@ -30,6 +31,20 @@ fn real_recordings_load_with_rates_units_and_alignment() {
     let sut = open(&dir).unwrap();
     assert_eq!(sut.source, Source::MyoCsv);
     assert_eq!(sut.sessions.len(), 5);
+    for task in find_tasks(&dir).unwrap() {
+        for [imu, emg] in stream_rates(&task).unwrap() {
+            assert!(
+                (49.0..51.0).contains(&imu),
+                "task {}: IMU at {imu} Hz",
+                task.task
+            );
+            assert!(
+                (198.0..202.0).contains(&emg),
+                "task {}: EMG at {emg} Hz",
+                task.task
+            );
+        }
+    }
     for (k, session) in sut.sessions.iter().enumerate() {
         let name = format!("task {}", k + 1);
         assert_eq!(session.classes, ["E", "NE", "N", "NW", "W"]);
