@@ -23,6 +23,10 @@ pub struct TrainArgs {
     confidence: f64,
     #[command(flatten)]
     fit: FitArgs,
+    /// Order of the causal intention band-pass: 4 is the paper's; lower orders detect the onset
+    /// sooner (less group delay).
+    #[arg(long, default_value_t = 4)]
+    intention_order: usize,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
@@ -49,6 +53,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     options.confidence = args.confidence;
     options.folds = args.fit.folds;
     options.direction = args.fit.direction();
+    options.intention_order = args.intention_order;
     if subjects.len() > 1 {
         std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     }

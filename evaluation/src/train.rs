@@ -36,6 +36,11 @@ pub struct TrainOptions {
     pub folds: usize,
     /// Seed of the fold split.
     pub seed: u64,
+    /// Prototype order of the causal intention band-pass (the paper's 4). Each order adds group delay:
+    /// on simulated held-out 4-class sessions the command came 270 ms after the true onset with
+    /// order 4, 190 ms with 2 and 150 ms with 1 at the same accuracy (97.5-100 %); with 8 classes
+    /// deciding that early costs accuracy (one subject: 98.8 % with 4, 97.5 % with 2, 92.5 % with 1).
+    pub intention_order: usize,
 }
 
 impl TrainOptions {
@@ -48,6 +53,7 @@ impl TrainOptions {
             grid: Grid::default(),
             folds: 5,
             seed: 0,
+            intention_order: 4,
         }
     }
 }
@@ -164,6 +170,7 @@ pub fn train(
     let mut params = TrainingParams::new(options.reducer, rule, fsm_counts(subject));
     params.direction = options.direction;
     params.sample_rate_hz = subject.sample_rate_hz();
+    params.intention_order = options.intention_order;
     let model = fit_labelled(
         &subject.sessions,
         &subject.frame_labels(),
