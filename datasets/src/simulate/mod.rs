@@ -37,6 +37,10 @@ pub const REACH_M: f64 = 0.15;
 /// Standard gravity, m/s².
 const G: f64 = 9.80665;
 
+/// Step of the central differences that turn the hand path into rates and accelerations, s (the
+/// path is smooth, so the truncation error, O(h²), stays far below the sensor noise).
+const DIFFERENCE_STEP_S: f64 = 1e-3;
+
 /// EMG leads the movement it causes by this much, s.
 const ELECTROMECHANICAL_DELAY_S: f64 = 0.05;
 
@@ -441,7 +445,8 @@ fn simulate_session(
     let mut raw = [0.0; ELECTRODES];
     let mut emg = [[0.0; ELECTRODES]; 2];
     let (mut kin_cursor, mut emg_cursor) = (0, 0);
-    let h = 1e-3;
+    // Central differences of the analytic path: joint rates and strap-point accelerations.
+    let h = DIFFERENCE_STEP_S;
     let mut frames = Vec::with_capacity(frames_total);
     for f in 0..frames_total {
         for r in 0..raw_per_frame {
