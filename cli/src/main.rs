@@ -4,7 +4,9 @@ mod data;
 mod demo;
 mod evaluate;
 mod figures;
+mod live;
 mod plot;
+mod replay_eval;
 mod simulate;
 mod test_model;
 mod train;
@@ -36,6 +38,8 @@ enum Command {
     TestModel(test_model::TestModelArgs),
     /// Cross-validated evaluation: the paper's figures and tables as PNG, Markdown, CSV and JSON.
     Evaluate(evaluate::EvaluateArgs),
+    /// Replay recordings through the four live processes and score them as test-model's live block.
+    ReplayEval(replay_eval::ReplayEvalArgs),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +50,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train::run(&args),
         Command::TestModel(args) => test_model::run(&args),
         Command::Evaluate(args) => evaluate::run(&args),
+        Command::ReplayEval(args) => replay_eval::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

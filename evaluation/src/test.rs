@@ -209,57 +209,119 @@ fn transition_fits(from: FsmState, to: FsmState, phase: Phase) -> bool {
     }
 }
 
-/// The live block.
+/// What the live stages did over one session, frame by frame: what the pipeline's messages record
+/// too, so in-process and multi-process runs are scored by the same code.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct LiveRecord {
+    /// Per frame, whether the HMM said MOTION.
+    pub motion: Vec<bool>,
+    /// FSM transitions: frame, from, to.
+    pub transitions: Vec<(usize, FsmState, FsmState)>,
+    /// Commands to a target: frame, target class.
+    pub commands: Vec<(usize, usize)>,
+}
+
+/// Runs one session through the predictor and the decision FSM in this process.
+pub fn record_live(
+    model: &Model,
+    session: &reachcast_datasets::Session,
+) -> Result<LiveRecord, EvalError> {
+    let mut record = LiveRecord::default();
+    let mut predictor = Predictor::new(model);
+    let mut decision = DecisionFsm::new(model);
+    for (i, frame) in session.frames.iter().enumerate() {
+        let prediction = predictor.step(frame).map_err(|e| {
+            EvalError::Data(format!(
+                "{} session {}, frame {i}: {e}",
+                session.subject, session.session
+            ))
+        })?;
+        record
+            .motion
+            .push(prediction.intention == Intention::Motion);
+        let step = decision.step(&prediction);
+        if step.fsm.from != step.fsm.to {
+            record.transitions.push((i, step.fsm.from, step.fsm.to));
+        }
+        if let Some(Action::GoTo { target }) = step.fsm.action {
+            record.commands.push((i, target));
+        }
+    }
+    Ok(record)
+}
+
+/// The live block, running the stages in this process.
 pub fn live(model: &Model, subjects: &[Subject]) -> Result<LiveReport, EvalError> {
+    let records = subjects
+        .iter()
+        .map(|s| {
+            s.sessions
+                .iter()
+                .map(|session| record_live(model, session))
+                .collect()
+        })
+        .collect::<Result<Vec<Vec<_>>, _>>()?;
+    score_live(model, subjects, &records)
+}
+
+/// The live block from records, one per session of each subject.
+pub fn score_live(
+    model: &Model,
+    subjects: &[Subject],
+    records: &[Vec<LiveRecord>],
+) -> Result<LiveReport, EvalError> {
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
     let (mut decisions, mut correct, mut outside, mut missed) = (0, 0, 0, 0);
     let (mut agree, mut frames, mut transitions, mut wrong) = (0usize, 0usize, 0usize, 0usize);
     let mut delays = Vec::new();
-    for subject in subjects {
+    for (subject, records) in subjects.iter().zip(records) {
         let map = class_map(model, subject)?;
         let rate = subject.sample_rate_hz();
-        for (index, session) in subject.sessions.iter().enumerate() {
+        for (index, record) in records.iter().enumerate() {
             let segmentation = &subject.segmentations[index];
+            if record.motion.len() != segmentation.motion.len() {
+                return Err(EvalError::Data(format!(
+                    "{} session {}: {} frames recorded, {} in the session",
+                    subject.name,
+                    subject.sessions[index].session,
+                    record.motion.len(),
+                    segmentation.motion.len()
+                )));
+            }
             let phase = phases(subject, index);
             let movements: Vec<_> = subject
                 .movements
                 .iter()
                 .filter(|m| m.session == index)
                 .collect();
+            frames += record.motion.len();
+            agree += record
+                .motion
+                .iter()
+                .zip(&segmentation.motion)
+                .filter(|(a, b)| a == b)
+                .count();
+            transitions += record.transitions.len();
+            wrong += record
+                .transitions
+                .iter()
+                .filter(|&&(i, from, to)| !transition_fits(from, to, phase[i]))
+                .count();
             let mut commanded = vec![false; movements.len()];
-            let mut predictor = Predictor::new(model);
-            let mut decision = DecisionFsm::new(model);
-            for (i, frame) in session.frames.iter().enumerate() {
-                let prediction = predictor.step(frame).map_err(|e| {
-                    EvalError::Data(format!(
-                        "{} session {}, frame {i}: {e}",
-                        session.subject, session.session
-                    ))
-                })?;
-                frames += 1;
-                agree += usize::from(
-                    (prediction.intention == Intention::Motion) == segmentation.motion[i],
-                );
-                let step = decision.step(&prediction);
-                if step.fsm.from != step.fsm.to {
-                    transitions += 1;
-                    wrong += usize::from(!transition_fits(step.fsm.from, step.fsm.to, phase[i]));
-                }
-                if let Some(Action::GoTo { target }) = step.fsm.action {
-                    decisions += 1;
-                    match movements.iter().position(|m| m.frames.contains(&i)) {
-                        Some(k) => {
-                            commanded[k] = true;
-                            let class = map[movements[k].class];
-                            tally[class].0 += 1;
-                            if class == target {
-                                correct += 1;
-                                tally[class].1 += 1;
-                                delays.push((i - movements[k].frames.start) as f64 / rate * 1e3);
-                            }
+            for &(i, target) in &record.commands {
+                decisions += 1;
+                match movements.iter().position(|m| m.frames.contains(&i)) {
+                    Some(k) => {
+                        commanded[k] = true;
+                        let class = map[movements[k].class];
+                        tally[class].0 += 1;
+                        if class == target {
+                            correct += 1;
+                            tally[class].1 += 1;
+                            delays.push((i - movements[k].frames.start) as f64 / rate * 1e3);
                         }
-                        None => outside += 1,
                     }
+                    None => outside += 1,
                 }
             }
             missed += commanded.iter().filter(|c| !**c).count();

@@ -37,6 +37,22 @@ pub enum FsmState {
     BackMovement = 4,
 }
 
+impl FsmState {
+    /// All states, by their `u8` value.
+    pub const ALL: [FsmState; 5] = [
+        FsmState::Home,
+        FsmState::EvidenceAccumulation,
+        FsmState::SendCommand,
+        FsmState::OnTarget,
+        FsmState::BackMovement,
+    ];
+
+    /// The state with this `u8` value (as carried in messages).
+    pub fn from_index(index: u32) -> Option<Self> {
+        Self::ALL.get(usize::try_from(index).ok()?).copied()
+    }
+}
+
 /// Output of motion intention for one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Intention {
@@ -282,6 +298,14 @@ mod tests {
             assert_eq!(sut.step(M, None).to, EvidenceAccumulation);
         }
         assert_eq!(sut.step(M, None).to, OnTarget);
+    }
+
+    #[test]
+    fn states_round_trip_through_their_index_works() {
+        for state in FsmState::ALL {
+            assert_eq!(FsmState::from_index(state as u32), Some(state));
+        }
+        assert_eq!(FsmState::from_index(5), None);
     }
 
     #[test]

@@ -173,12 +173,14 @@ pub fn node<S: Service>(name: &str, isolation: &Isolation) -> Result<Node<S>, Tr
 
 /// The publishing end of a topic.
 pub struct Sender<S: Service, T: Topic> {
+    service: PortFactoryPubSub<S, T>,
     publisher: Publisher<S, T, ()>,
     notifier: Notifier<S>,
 }
 
 /// The receiving end of a topic.
 pub struct Receiver<S: Service, T: Topic> {
+    service: PortFactoryPubSub<S, T>,
     subscriber: Subscriber<S, T, ()>,
     listener: Listener<S>,
 }
@@ -227,6 +229,7 @@ pub fn sender<S: Service, T: Topic>(node: &Node<S>) -> Result<Sender<S, T>, Tran
             .notifier_builder()
             .create()
             .map_err(|e| failed(format!("notifying on {}", T::SERVICE))(&e))?,
+        service: data,
     })
 }
 
@@ -242,10 +245,16 @@ pub fn receiver<S: Service, T: Topic>(node: &Node<S>) -> Result<Receiver<S, T>, 
             .listener_builder()
             .create()
             .map_err(|e| failed(format!("listening on {}", T::SERVICE))(&e))?,
+        service: data,
     })
 }
 
 impl<S: Service, T: Topic> Sender<S, T> {
+    /// Receivers currently subscribed to the topic.
+    pub fn receivers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
     /// Publishes a message and wakes the receivers.
     pub fn send(&self, message: T) -> Result<(), TransportError> {
         let sample = self
@@ -264,6 +273,11 @@ impl<S: Service, T: Topic> Sender<S, T> {
 }
 
 impl<S: Service, T: Topic> Receiver<S, T> {
+    /// Senders currently publishing the topic (0 or 1).
+    pub fn senders(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
     /// The listener to attach to a WaitSet.
     pub fn listener(&self) -> &Listener<S> {
         &self.listener

@@ -1,0 +1,95 @@
+//! Running sessions through the four processes and turning what they said into the live record.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use reachcast_datasets::Session;
+use reachcast_datasets::format::write_session;
+use reachcast_evaluation::test::LiveRecord;
+use reachcast_motion::fsm::FsmState;
+use reachcast_shared_types::messages::command;
+use reachcast_shared_types::transport::Isolation;
+use reachcast_subscribers::pipeline::{Observation, Seen, binaries_dir, launch, run};
+
+/// The process binaries, or an error that says how to build them.
+pub fn binaries() -> Result<PathBuf, String> {
+    let dir = binaries_dir();
+    for name in ["sensor", "predictor", "fsm", "robot-driver"] {
+        if !dir.join(name).is_file() {
+            return Err(format!(
+                "{} has no `{name}` binary; build the processes first: cargo build --release --workspace (or ./launch.sh)",
+                dir.display()
+            ));
+        }
+    }
+    Ok(dir)
+}
+
+/// An isolation of this run's own.
+pub fn isolation(tag: &str) -> Isolation {
+    let id = std::process::id();
+    Isolation {
+        prefix: format!("rc{tag}{id}_"),
+        root: std::env::temp_dir()
+            .join(format!("reachcast-{tag}-{id}"))
+            .display()
+            .to_string(),
+    }
+}
+
+/// Writes `session` into `dir` and replays it through the processes of `model`.
+pub fn replay(
+    session: &Session,
+    model: &Path,
+    dir: &Path,
+    paced: bool,
+    seen: impl FnMut(Seen<'_>),
+) -> Result<Observation, Box<dyn std::error::Error>> {
+    let bin = binaries()?;
+    std::fs::create_dir_all(dir)?;
+    let file = dir.join(format!(
+        "{}-session{}.session.csv",
+        session.subject, session.session
+    ));
+    write_session(session, &file)?;
+    let mut sensor = vec![
+        "--source".to_string(),
+        "replay".into(),
+        "--path".into(),
+        file.display().to_string(),
+    ];
+    if !paced {
+        sensor.push("--as-fast-as-possible".into());
+    }
+    let config = launch(&bin, model, sensor, &isolation("replay"));
+    // Paced, a session takes its own duration; as fast as possible, a few seconds.
+    let timeout =
+        Duration::from_secs_f64(session.duration_s() * if paced { 1.5 } else { 0.5 } + 60.0);
+    Ok(run(config, timeout, seen)?)
+}
+
+/// The live record of a replay: what the pipeline's messages say, frame by frame.
+pub fn record(observation: &Observation, frames: usize) -> LiveRecord {
+    let mut motion = vec![false; frames];
+    for p in &observation.predictions {
+        if let Some(m) = motion.get_mut(p.seq as usize) {
+            *m = p.motion == 1;
+        }
+    }
+    let state = |v: u32| FsmState::from_index(v).unwrap_or(FsmState::Home);
+    LiveRecord {
+        motion,
+        transitions: observation
+            .statuses
+            .iter()
+            .filter(|s| s.from != s.to)
+            .map(|s| (s.seq as usize, state(s.from), state(s.to)))
+            .collect(),
+        commands: observation
+            .commands
+            .iter()
+            .filter(|c| c.kind == command::GO_TO)
+            .map(|c| (c.seq as usize, c.target as usize))
+            .collect(),
+    }
+}

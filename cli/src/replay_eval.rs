@@ -1,0 +1,66 @@
+//! `reachcast replay-eval`: held-out recordings through the live processes, scored like test-model.
+
+use clap::Args;
+use reachcast_evaluation::test::score_live;
+use reachcast_motion::model::Model;
+
+use crate::data::DataArgs;
+use crate::live::{record, replay};
+
+/// Options of `reachcast replay-eval`.
+#[derive(Debug, Args)]
+pub struct ReplayEvalArgs {
+    /// The model file.
+    #[arg(long)]
+    model: std::path::PathBuf,
+    #[command(flatten)]
+    data: DataArgs,
+    /// Replay at the recordings' rate instead of as fast as the chain takes the frames.
+    #[arg(long)]
+    paced: bool,
+    /// Print one JSON object with a `live` block (the keys of `test-model --json`'s).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `replay-eval`.
+pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
+    Model::load(&args.model)?;
+    let subjects = args.data.subjects()?;
+    let scratch = std::env::temp_dir().join(format!("reachcast-replay-{}", std::process::id()));
+    let mut records = Vec::new();
+    for subject in &subjects {
+        let mut per_session = Vec::new();
+        for session in &subject.sessions {
+            if !args.json {
+                eprintln!(
+                    "replaying {} session {} ({} frames)",
+                    session.subject,
+                    session.session,
+                    session.frames.len()
+                );
+            }
+            let observed = replay(session, &args.model, &scratch, args.paced, |_| {})?;
+            per_session.push(record(&observed, session.frames.len()));
+        }
+        records.push(per_session);
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+    let model = Model::load(&args.model)?;
+    let live = score_live(&model, &subjects, &records)?;
+    if args.json {
+        println!("{}", serde_json::json!({ "live": live }));
+    } else {
+        println!(
+            "live (processes): {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset; HMM agreement {:.1} %; {:.1} % of {} FSM transitions wrong",
+            live.decisions,
+            100.0 * live.accuracy,
+            live.mean_decision_ms,
+            live.std_decision_ms,
+            100.0 * live.hmm_agreement,
+            100.0 * live.wrong_transitions,
+            live.transitions
+        );
+    }
+    Ok(())
+}

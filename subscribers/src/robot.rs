@@ -1,0 +1,154 @@
+//! The kinematic stand-in for a robot: taught poses, motion at a fixed speed, arrival, holding.
+
+/// Tool speed of the stand-in, m/s.
+pub const SPEED_M_S: f64 = 0.5;
+
+/// Why a command was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum CommandError {
+    /// The target is not one of the taught poses.
+    #[error("target {target} is not a taught pose ({taught} are)")]
+    UnknownTarget {
+        /// Asked for.
+        target: u32,
+        /// Taught target poses.
+        taught: usize,
+    },
+    /// The command is older than the driver's deadline.
+    #[error("command is {age_ms} ms old, beyond the {deadline_ms} ms deadline")]
+    Stale {
+        /// Its age.
+        age_ms: u64,
+        /// The deadline.
+        deadline_ms: u64,
+    },
+}
+
+/// Where the robot is and where it goes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimRobot {
+    home: [f64; 2],
+    targets: Vec<[f64; 2]>,
+    position: [f64; 2],
+    /// `None` for home.
+    goal: Option<Option<usize>>,
+    holding: bool,
+}
+
+impl SimRobot {
+    /// A robot at home with target poses evenly around it at `reach` metres, class 0 straight ahead
+    /// (N) and the others clockwise, as the simulator lays the targets out.
+    pub fn taught(classes: usize, reach: f64) -> Self {
+        let targets = (0..classes)
+            .map(|c| {
+                let a = std::f64::consts::FRAC_PI_2
+                    - 2.0 * std::f64::consts::PI * c as f64 / classes as f64;
+                [reach * a.cos(), reach * a.sin()]
+            })
+            .collect();
+        Self {
+            home: [0.0, 0.0],
+            targets,
+            position: [0.0, 0.0],
+            goal: None,
+            holding: false,
+        }
+    }
+
+    /// Goes to target `target`, or refuses.
+    pub fn go_to(&mut self, target: u32) -> Result<(), CommandError> {
+        let index = usize::try_from(target)
+            .ok()
+            .filter(|&t| t < self.targets.len())
+            .ok_or(CommandError::UnknownTarget {
+                target,
+                taught: self.targets.len(),
+            })?;
+        self.goal = Some(Some(index));
+        self.holding = false;
+        Ok(())
+    }
+
+    /// Goes home.
+    pub fn go_home(&mut self) {
+        self.goal = Some(None);
+        self.holding = false;
+    }
+
+    /// Stops where it is until the next command.
+    pub fn hold(&mut self) {
+        if self.goal.is_some() {
+            self.goal = None;
+            self.holding = true;
+        }
+    }
+
+    /// Whether it stopped short of a goal because of [`hold`](Self::hold).
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// The goal: `Some(Some(class))`, `Some(None)` for home, `None` when still.
+    pub fn goal(&self) -> Option<Option<usize>> {
+        self.goal
+    }
+
+    /// Current tool position, m.
+    pub fn position(&self) -> [f64; 2] {
+        self.position
+    }
+
+    /// Advances by `dt` seconds; returns the pose reached, if it was reached in this step.
+    pub fn tick(&mut self, dt: f64) -> Option<Option<usize>> {
+        let goal = self.goal?;
+        let to = goal.map_or(self.home, |t| self.targets[t]);
+        let d = [to[0] - self.position[0], to[1] - self.position[1]];
+        let distance = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let step = SPEED_M_S * dt;
+        if distance <= step {
+            self.position = to;
+            self.goal = None;
+            Some(goal)
+        } else {
+            self.position = [
+                self.position[0] + d[0] / distance * step,
+                self.position[1] + d[1] / distance * step,
+            ];
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moves_arrives_holds_and_refuses_works() {
+        let mut sut = SimRobot::taught(4, 0.15);
+        assert_eq!(
+            sut.go_to(4),
+            Err(CommandError::UnknownTarget {
+                target: 4,
+                taught: 4
+            })
+        );
+        sut.go_to(1).unwrap(); // E
+        let mut arrived = None;
+        for _ in 0..100 {
+            if let Some(pose) = sut.tick(0.01) {
+                arrived = Some(pose);
+                break;
+            }
+        }
+        assert_eq!(arrived, Some(Some(1)));
+        assert!((sut.position()[0] - 0.15).abs() < 1e-9 && sut.position()[1].abs() < 1e-9);
+        sut.go_home();
+        sut.tick(0.1);
+        sut.hold();
+        let held = sut.position();
+        assert!(sut.holding());
+        assert_eq!(sut.tick(1.0), None);
+        assert_eq!(sut.position(), held);
+    }
+}
