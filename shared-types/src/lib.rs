@@ -11,6 +11,7 @@
 
 pub mod channels;
 pub mod messages;
+pub mod process;
 pub mod transport;
 
 pub use channels::{

@@ -52,7 +52,11 @@ const ACK_TIMEOUT: Duration = Duration::from_millis(500);
 /// How long the sensor waits for the rest of the chain to come up.
 const CHAIN_TIMEOUT: Duration = Duration::from_secs(20);
 
-fn main() -> Result<(), Box<dyn core::error::Error>> {
+fn main() -> std::process::ExitCode {
+    reachcast_shared_types::process::exit_code("sensor", run())
+}
+
+fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let path = || {
         args.path

@@ -14,7 +14,11 @@ struct Args {
     model: std::path::PathBuf,
 }
 
-fn main() -> Result<(), Box<dyn core::error::Error>> {
+fn main() -> std::process::ExitCode {
+    reachcast_shared_types::process::exit_code("predictor", run())
+}
+
+fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
     run_predictor(&model, &Isolation::from_env())?;

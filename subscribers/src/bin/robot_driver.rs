@@ -19,7 +19,11 @@ struct Args {
     deadline_ms: u64,
 }
 
-fn main() -> Result<(), Box<dyn core::error::Error>> {
+fn main() -> std::process::ExitCode {
+    reachcast_shared_types::process::exit_code("robot-driver", run())
+}
+
+fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
     run_robot_driver(

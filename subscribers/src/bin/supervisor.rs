@@ -14,7 +14,11 @@ struct Args {
     config: std::path::PathBuf,
 }
 
-fn main() -> Result<(), Box<dyn core::error::Error>> {
+fn main() -> std::process::ExitCode {
+    reachcast_shared_types::process::exit_code("supervisor", run())
+}
+
+fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let config = LaunchConfig::load(&args.config)?;
     let stop = Arc::new(AtomicBool::new(false));

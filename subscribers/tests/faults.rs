@@ -1,0 +1,388 @@
+//! Faults, for real: processes killed with SIGKILL under the supervisor, a silent FSM, stale and
+//! unknown commands, a model that does not fit, NaN frames. Every test has an iceoryx2 prefix and
+//! root path of its own.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use reachcast_shared_types::messages::{
+    FsmStatus, HOME_POSE, Prediction, RobotCommand, RobotStatus, SensorFrame, command, robot,
+};
+use reachcast_shared_types::transport::{Isolation, Receiver, node, now_ns, receiver, sender};
+use reachcast_subscribers::pipeline::launch;
+use reachcast_subscribers::supervisor::{Event, Supervisor};
+
+/// The workspace's binaries: the predictor's folder also holds the sensor's when the whole
+/// workspace is built (`cargo test --workspace`).
+fn bin() -> PathBuf {
+    let dir = Path::new(env!("CARGO_BIN_EXE_predictor"))
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    assert!(
+        dir.join("sensor").is_file(),
+        "{} has no sensor binary: run cargo test --workspace",
+        dir.display()
+    );
+    dir
+}
+
+fn isolation(tag: &str) -> Isolation {
+    let id = std::process::id();
+    Isolation {
+        prefix: format!("rcf{tag}{id}_"),
+        root: std::env::temp_dir()
+            .join(format!("reachcast-faults-{tag}-{id}"))
+            .display()
+            .to_string(),
+    }
+}
+
+/// A small model trained on the simulator, written once per test.
+fn model(dir: &Path) -> PathBuf {
+    use reachcast_datasets::fit_on_sessions;
+    use reachcast_datasets::simulate::{SimParams, simulate_subject};
+    use reachcast_motion::evidence::DecisionRule;
+    use reachcast_motion::fsm::FsmParams;
+    use reachcast_motion::reduce::{ReducerKind, ReducerParams};
+    use reachcast_motion::training::TrainingParams;
+    let sessions = simulate_subject(
+        0,
+        &SimParams {
+            classes: 4,
+            sessions: 2,
+            repetitions: 3,
+            seed: 1,
+        },
+    )
+    .unwrap();
+    let params = TrainingParams::new(
+        ReducerParams::new(ReducerKind::Fda),
+        DecisionRule::new(0.9, 40.0),
+        FsmParams { x: 10, y: 60 },
+    );
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("model.json");
+    fit_on_sessions(&sessions, &params)
+        .unwrap()
+        .save(&path)
+        .unwrap();
+    path
+}
+
+/// Waits up to `within` for `ready`, draining `rx` into `seen`.
+fn wait_for<T: reachcast_shared_types::transport::Topic>(
+    rx: &Receiver<ipc::Service, T>,
+    seen: &mut Vec<T>,
+    within: Duration,
+    ready: impl Fn(&[T]) -> bool,
+) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < within {
+        rx.drain(|m| seen.push(*m)).unwrap();
+        if ready(seen) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    false
+}
+
+#[test]
+fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the_fsm() {
+    let iso = isolation("kill");
+    let model = model(
+        Path::new(&iso.root)
+            .parent()
+            .unwrap()
+            .join(format!("model-kill-{}", std::process::id()))
+            .as_path(),
+    );
+    let sensor = [
+        "--source",
+        "sim",
+        "--seed",
+        "2",
+        "--classes",
+        "4",
+        "--repetitions",
+        "5",
+        "--index",
+        "1",
+    ]
+    .map(String::from)
+    .to_vec();
+    let mut config = launch(&bin(), &model, sensor, &iso);
+    for p in &mut config.process {
+        p.restart = true;
+        p.finish = false;
+    }
+    let observer = node::<ipc::Service>("observer", &iso).unwrap();
+    let statuses = receiver::<_, FsmStatus>(&observer).unwrap();
+    let mut events: Vec<(Instant, Event)> = Vec::new();
+    let mut supervisor =
+        Supervisor::start(config, &mut |e| events.push((Instant::now(), e.clone()))).unwrap();
+    let mut seen = Vec::new();
+    assert!(
+        wait_for(&statuses, &mut seen, Duration::from_secs(20), |s| s.len()
+            > 100),
+        "the pipeline never ran"
+    );
+
+    for name in ["robot-driver", "fsm", "predictor", "sensor"] {
+        let pid = supervisor.pid(name).unwrap();
+        let killed = Instant::now();
+        kill(Pid::from_raw(pid as i32), Signal::SIGKILL).unwrap();
+        let mut back = None;
+        while killed.elapsed() < Duration::from_secs(3) && back.is_none() {
+            supervisor
+                .poll(&mut |e| events.push((Instant::now(), e.clone())))
+                .unwrap();
+            back = events.iter().find_map(|(t, e)| match e {
+                Event::Started {
+                    name: n, restarts, ..
+                } if n == name && *restarts > 0 && *t > killed => Some(*t),
+                _ => None,
+            });
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let back = back.unwrap_or_else(|| panic!("{name} was not restarted"));
+        assert!(
+            back - killed < Duration::from_secs(1),
+            "{name} back after {:?}",
+            back - killed
+        );
+
+        // The chain runs again.
+        seen.clear();
+        let ok = wait_for(&statuses, &mut seen, Duration::from_secs(10), |s| {
+            s.len() > 50
+        });
+        assert!(ok, "no FSM status within 10 s of restarting {name}");
+        if name == "predictor" {
+            // A new predictor epoch sends the FSM Home: its first step after the restart starts at Home.
+            assert_eq!(
+                seen[0].from, 0,
+                "first status after the predictor restart: {:?}",
+                seen[0]
+            );
+        }
+    }
+    supervisor.stop();
+    drop((statuses, observer));
+    iso.remove_files().unwrap();
+}
+
+fn spawn(bin: &Path, name: &str, args: &[&str], iso: &Isolation) -> Child {
+    let mut command = Command::new(bin.join(name));
+    command.args(args);
+    for (k, v) in iso.env() {
+        command.env(k, v);
+    }
+    command.spawn().unwrap()
+}
+
+#[test]
+fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
+    let iso = isolation("robot");
+    let dir = std::env::temp_dir().join(format!(
+        "reachcast-faults-model-robot-{}",
+        std::process::id()
+    ));
+    let model = model(&dir);
+    let test = node::<ipc::Service>("test", &iso).unwrap();
+    let commands = sender::<_, RobotCommand>(&test).unwrap();
+    let heartbeats = sender::<_, FsmStatus>(&test).unwrap();
+    let status = receiver::<_, RobotStatus>(&test).unwrap();
+    let mut driver = spawn(
+        &bin(),
+        "robot-driver",
+        &["--model", model.to_str().unwrap(), "--deadline-ms", "150"],
+        &iso,
+    );
+    let start = Instant::now();
+    while commands.receivers() == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "robot-driver did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let beat = |seq| FsmStatus {
+        seq,
+        t_sensor_ns: now_ns(),
+        t_received_ns: 0,
+        t_sent_ns: now_ns(),
+        session: 1,
+        from: 0,
+        to: 0,
+        samples: 0,
+        commanded: 0,
+    };
+    let order = |seq, target, age_ms: u64| RobotCommand {
+        seq,
+        t_sensor_ns: now_ns() - age_ms * 1_000_000,
+        t_sent_ns: now_ns(),
+        session: 1,
+        kind: command::GO_TO,
+        target,
+    };
+    heartbeats.send(beat(1)).unwrap();
+    commands.send(order(1, 9, 0)).unwrap(); // not a taught pose
+    commands.send(order(2, 1, 500)).unwrap(); // stale
+    let mut seen = Vec::new();
+    assert!(
+        !wait_for(&status, &mut seen, Duration::from_millis(300), |s| !s
+            .is_empty()),
+        "moved on a refused command: {seen:?}"
+    );
+
+    // A fresh command with live heartbeats: the robot moves and arrives (15 cm at 0.5 m/s).
+    let mut beats = 2;
+    commands.send(order(3, 1, 0)).unwrap();
+    let arrived = {
+        let start = Instant::now();
+        loop {
+            heartbeats.send(beat(beats)).unwrap();
+            beats += 1;
+            status.drain(|s| seen.push(*s)).unwrap();
+            if seen
+                .iter()
+                .any(|s| s.state == robot::AT_POSE && s.pose == 1)
+                || start.elapsed() > Duration::from_secs(3)
+            {
+                break seen
+                    .iter()
+                    .any(|s| s.state == robot::AT_POSE && s.pose == 1);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    assert!(arrived, "{seen:?}");
+    assert!(
+        seen.iter()
+            .any(|s| s.state == robot::MOVING && s.command_seq == 3)
+    );
+
+    // Going home, the FSM falls silent: the robot holds within the deadline and a tick.
+    seen.clear();
+    commands
+        .send(RobotCommand {
+            kind: command::GO_HOME,
+            target: 0,
+            ..order(4, 0, 0)
+        })
+        .unwrap();
+    let silent = Instant::now();
+    assert!(
+        wait_for(&status, &mut seen, Duration::from_secs(2), |s| s
+            .iter()
+            .any(|s| s.state == robot::HOLDING)),
+        "{seen:?}"
+    );
+    assert!(
+        silent.elapsed() < Duration::from_millis(600),
+        "held after {:?}",
+        silent.elapsed()
+    );
+    assert!(
+        !seen
+            .iter()
+            .any(|s| s.state == robot::AT_POSE && s.pose == HOME_POSE),
+        "reached home without heartbeats"
+    );
+    driver.kill().unwrap();
+    driver.wait().unwrap();
+    drop((commands, heartbeats, status, test));
+    iso.remove_files().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
+    let iso = isolation("input");
+    let dir = std::env::temp_dir().join(format!(
+        "reachcast-faults-model-input-{}",
+        std::process::id()
+    ));
+    let model = model(&dir);
+
+    let broken = dir.join("broken.json");
+    let text = std::fs::read_to_string(&model).unwrap().replacen(
+        "\"channels\": 28",
+        "\"channels\": 27",
+        1,
+    );
+    std::fs::write(&broken, text).unwrap();
+    let refused = Command::new(bin().join("predictor"))
+        .args(["--model", broken.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("model does not fit") && stderr.contains("27 channels"),
+        "{stderr}"
+    );
+
+    let test = node::<ipc::Service>("test", &iso).unwrap();
+    let frames = sender::<_, SensorFrame>(&test).unwrap();
+    let predictions = receiver::<_, Prediction>(&test).unwrap();
+    let mut predictor = spawn(
+        &bin(),
+        "predictor",
+        &["--model", model.to_str().unwrap()],
+        &iso,
+    );
+    let start = Instant::now();
+    while frames.receivers() == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "predictor did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut values = [0.0; 28];
+    values[5] = 1.0;
+    values[19] = 1.0;
+    for seq in 0..10u64 {
+        let mut v = values;
+        if seq == 4 {
+            v[2] = f64::NAN;
+        }
+        if seq == 6 {
+            v[10] = 1e6; // beyond the sEMG range
+        }
+        frames
+            .send(SensorFrame {
+                seq,
+                t_sensor_ns: now_ns(),
+                t_sent_ns: now_ns(),
+                session: 3,
+                values: v,
+            })
+            .unwrap();
+    }
+    let mut seen = Vec::new();
+    assert!(wait_for(
+        &predictions,
+        &mut seen,
+        Duration::from_secs(5),
+        |p| p.len() >= 8
+    ));
+    let seqs: Vec<u64> = seen.iter().map(|p| p.seq).collect();
+    assert_eq!(seqs, [0, 1, 2, 3, 5, 7, 8, 9]);
+    assert!(
+        seen.iter()
+            .all(|p| p.p_motion.is_finite() && p.posteriors[..4].iter().all(|x| x.is_finite()))
+    );
+    predictor.kill().unwrap();
+    predictor.wait().unwrap();
+    drop((frames, predictions, test));
+    iso.remove_files().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
