@@ -277,3 +277,68 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("no recordings found"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn replay_eval_through_the_processes_gives_test_models_live_block() {
+    let dir = scratch("replay");
+    let data = dir.join("data");
+    let args = "simulate --subjects 1 --classes 4 --sessions 3 --repetitions 3 --seed 12 --out";
+    let mut args: Vec<&str> = args.split(' ').collect();
+    args.push(data.to_str().unwrap());
+    assert!(reachcast(&args).status.success());
+    let data = data.to_str().unwrap();
+    let model = dir.join("s1.json");
+    let run = reachcast(&[
+        "train",
+        "--data",
+        data,
+        "--sessions",
+        "0,1",
+        "--folds",
+        "3",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let model = model.to_str().unwrap();
+    let offline = reachcast(&[
+        "test-model",
+        "--model",
+        model,
+        "--data",
+        data,
+        "--sessions",
+        "2",
+        "--json",
+    ]);
+    let live = reachcast(&[
+        "replay-eval",
+        "--model",
+        model,
+        "--data",
+        data,
+        "--sessions",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        live.status.success(),
+        "{}",
+        String::from_utf8_lossy(&live.stderr)
+    );
+    let offline: serde_json::Value = serde_json::from_slice(&offline.stdout).unwrap();
+    let live: serde_json::Value = serde_json::from_slice(&live.stdout).unwrap();
+    assert!(
+        offline["live"]["decisions"].as_u64().unwrap() >= 10,
+        "{offline}"
+    );
+    assert_eq!(
+        live["live"], offline["live"],
+        "the processes changed the result"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -386,3 +386,72 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
     iso.remove_files().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn ctrl_c_stops_the_launch_and_leaves_no_shared_memory() {
+    let iso = isolation("sigint");
+    let dir = std::env::temp_dir().join(format!(
+        "reachcast-faults-model-sigint-{}",
+        std::process::id()
+    ));
+    let model = model(&dir);
+    let sensor = [
+        "--source",
+        "sim",
+        "--seed",
+        "3",
+        "--classes",
+        "4",
+        "--repetitions",
+        "5",
+    ]
+    .map(String::from)
+    .to_vec();
+    let config = launch(&bin(), &model, sensor, &iso);
+    let toml = format!(
+        "[isolation]\nprefix = \"{}\"\nroot = \"{}\"\n{}",
+        iso.prefix,
+        iso.root,
+        config
+            .process
+            .iter()
+            .map(|p| format!(
+                "[[process]]\nname = \"{}\"\nprogram = \"{}\"\nargs = {:?}\n",
+                p.name,
+                p.program.display(),
+                p.args
+            ))
+            .collect::<String>()
+    );
+    let file = dir.join("launch.toml");
+    std::fs::write(&file, toml).unwrap();
+    let mut supervisor = Command::new(bin().join("supervisor"))
+        .arg(&file)
+        .spawn()
+        .unwrap();
+    // Running: the services' files exist.
+    let start = Instant::now();
+    let ours = || {
+        std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(&iso.prefix))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    while ours() < 5 {
+        assert!(
+            start.elapsed() < Duration::from_secs(15),
+            "the launch never came up"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    kill(Pid::from_raw(supervisor.id() as i32), Signal::SIGINT).unwrap();
+    let status = supervisor.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    assert_eq!(ours(), 0, "shared-memory files left behind");
+    assert!(!Path::new(&iso.root).exists(), "{} left behind", iso.root);
+    let _ = std::fs::remove_dir_all(&dir);
+}
