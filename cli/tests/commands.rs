@@ -280,6 +280,14 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
 
 #[test]
 fn replay_eval_through_the_processes_gives_test_models_live_block() {
+    // replay-eval starts the processes from the folder of the `reachcast` binary.
+    let bin = reachcast_tests::process_binaries();
+    assert_eq!(
+        bin,
+        std::path::Path::new(env!("CARGO_BIN_EXE_reachcast"))
+            .parent()
+            .unwrap()
+    );
     let dir = scratch("replay");
     let data = dir.join("data");
     let args = "simulate --subjects 1 --classes 4 --sessions 3 --repetitions 3 --seed 12 --out";

@@ -16,19 +16,9 @@ use reachcast_shared_types::transport::{Isolation, Receiver, node, now_ns, recei
 use reachcast_subscribers::pipeline::launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
-/// The workspace's binaries: the predictor's folder also holds the sensor's when the whole
-/// workspace is built (`cargo test --workspace`).
+/// The workspace's process binaries, built if this test run has not built them.
 fn bin() -> PathBuf {
-    let dir = Path::new(env!("CARGO_BIN_EXE_predictor"))
-        .parent()
-        .unwrap()
-        .to_path_buf();
-    assert!(
-        dir.join("sensor").is_file(),
-        "{} has no sensor binary: run cargo test --workspace",
-        dir.display()
-    );
-    dir
+    reachcast_tests::process_binaries()
 }
 
 fn isolation(tag: &str) -> Isolation {

@@ -27,3 +27,31 @@ pub fn trained_on_simulation(classes: usize, reducer: ReducerKind, seed: u64) ->
     let model = fit_on_sessions(&sessions, &training).expect("simulated data trains");
     (model, held_out)
 }
+
+/// The folder of the workspace's process binaries (`sensor`, `predictor`, `fsm`, `robot-driver`,
+/// `supervisor`) for tests that start real processes, building them first if this test run has not:
+/// `cargo test` builds a package's binaries only for that package's own tests.
+pub fn process_binaries() -> std::path::PathBuf {
+    const NAMES: [&str; 5] = ["sensor", "predictor", "fsm", "robot-driver", "supervisor"];
+    let exe = std::env::current_exe().expect("the test knows its path");
+    let mut dir = exe.parent().expect("in a folder").to_path_buf();
+    if dir.ends_with("deps") {
+        dir.pop();
+    }
+    if NAMES.iter().any(|n| !dir.join(n).is_file()) {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = std::process::Command::new(cargo)
+            .args([
+                "build",
+                "--bins",
+                "-p",
+                "reachcast-publishers",
+                "-p",
+                "reachcast-subscribers",
+            ])
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building the process binaries failed");
+    }
+    dir
+}
