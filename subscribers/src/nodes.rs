@@ -20,7 +20,7 @@ use reachcast_shared_types::messages::{
     FsmStatus, HOME_POSE, Prediction, RobotCommand, RobotStatus, SensorFrame, command, robot,
 };
 use reachcast_shared_types::transport::{
-    Isolation, Sender, TransportError, node, now_ns, receiver, sender,
+    Isolation, Receiver, Sender, Topic, TransportError, node, now_ns, receiver, sender,
 };
 
 use crate::robot::{CommandError, SimRobot};
@@ -61,60 +61,41 @@ impl Throttle {
     }
 }
 
-/// The predictor process: frames in, predictions out.
-pub fn run_predictor(model: &Model, isolation: &Isolation) -> Result<(), NodeError> {
-    let node = node::<ipc::Service>("predictor", isolation)?;
-    let frames = receiver::<_, SensorFrame>(&node)?;
-    let out = sender::<_, Prediction>(&node)?;
+/// What a process does with its input.
+trait Handler<T> {
+    /// One message.
+    fn message(&mut self, message: &T) -> Result<(), TransportError>;
+    /// No message for the whole deadline.
+    fn silence(&mut self);
+}
+
+/// Waits on `input`'s events with `timeout` as a watchdog, handing every message and every missed
+/// deadline to `handler`. Returns on SIGINT/SIGTERM, or with the first transport error.
+fn serve<T: Topic>(
+    input: &Receiver<ipc::Service, T>,
+    timeout: Duration,
+    handler: &mut impl Handler<T>,
+) -> Result<(), NodeError> {
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(waitset_error)?;
     let guard = waitset
-        .attach_deadline(frames.listener(), PREDICTOR_TIMEOUT)
+        .attach_deadline(input.listener(), timeout)
         .map_err(waitset_error)?;
-    let epoch = now_ns();
-    let mut predictor = Predictor::new(model);
-    let mut last: Option<(u64, u64)> = None;
-    let mut rejected = Throttle(0);
     let mut failure = None;
     waitset
         .wait_and_process(|id| {
             if id.has_event_from(&guard) {
-                let drained = frames.drain(|f| {
-                    let t_received_ns = now_ns();
-                    if last != Some((f.session, f.seq.wrapping_sub(1))) {
-                        predictor.reset();
-                    }
-                    last = Some((f.session, f.seq));
-                    match predictor.step(&f.values) {
-                        Ok(p) => {
-                            let sent = out.send(Prediction {
-                                seq: f.seq,
-                                t_sensor_ns: f.t_sensor_ns,
-                                t_received_ns,
-                                t_sent_ns: now_ns(),
-                                session: f.session,
-                                epoch,
-                                p_motion: p.p_motion,
-                                log_likelihood_total: p.log_likelihood_total,
-                                posteriors: p.posteriors,
-                                classes: p.classes as u32,
-                                motion: u32::from(p.intention == Intention::Motion),
-                            });
-                            if let Err(e) = sent {
-                                failure = Some(e);
-                            }
-                        }
-                        Err(e) => {
-                            rejected.warn(|| format!("predictor: frame {} rejected: {e}", f.seq))
-                        }
+                let drained = input.drain(|m| {
+                    if failure.is_none() {
+                        failure = handler.message(m).err();
                     }
                 });
                 if let Err(e) = drained {
                     failure = Some(e);
                 }
-            } else if id.has_missed_deadline(&guard) && last.take().is_some() {
-                predictor.reset();
+            } else if id.has_missed_deadline(&guard) {
+                handler.silence();
             }
             if failure.is_some() {
                 CallbackProgression::Stop
@@ -124,6 +105,66 @@ pub fn run_predictor(model: &Model, isolation: &Isolation) -> Result<(), NodeErr
         })
         .map_err(waitset_error)?;
     failure.map_or(Ok(()), |e| Err(e.into()))
+}
+
+/// The predictor stage with what it needs to tell a continuous stream from a broken one.
+struct PredictorNode<'a> {
+    predictor: Predictor,
+    epoch: u64,
+    last: Option<(u64, u64)>,
+    rejected: Throttle,
+    out: &'a Sender<ipc::Service, Prediction>,
+}
+
+impl Handler<SensorFrame> for PredictorNode<'_> {
+    fn message(&mut self, f: &SensorFrame) -> Result<(), TransportError> {
+        let t_received_ns = now_ns();
+        if self.last != Some((f.session, f.seq.wrapping_sub(1))) {
+            self.predictor.reset();
+        }
+        self.last = Some((f.session, f.seq));
+        match self.predictor.step(&f.values) {
+            Ok(p) => self.out.send(Prediction {
+                seq: f.seq,
+                t_sensor_ns: f.t_sensor_ns,
+                t_received_ns,
+                t_sent_ns: now_ns(),
+                session: f.session,
+                epoch: self.epoch,
+                p_motion: p.p_motion,
+                log_likelihood_total: p.log_likelihood_total,
+                posteriors: p.posteriors,
+                classes: p.classes as u32,
+                motion: u32::from(p.intention == Intention::Motion),
+            }),
+            Err(e) => {
+                self.rejected
+                    .warn(|| format!("predictor: frame {} rejected: {e}", f.seq));
+                Ok(())
+            }
+        }
+    }
+
+    fn silence(&mut self) {
+        if self.last.take().is_some() {
+            self.predictor.reset();
+        }
+    }
+}
+
+/// The predictor process: frames in, predictions out.
+pub fn run_predictor(model: &Model, isolation: &Isolation) -> Result<(), NodeError> {
+    let node = node::<ipc::Service>("predictor", isolation)?;
+    let frames = receiver::<_, SensorFrame>(&node)?;
+    let out = sender::<_, Prediction>(&node)?;
+    let mut handler = PredictorNode {
+        predictor: Predictor::new(model),
+        epoch: now_ns(),
+        last: None,
+        rejected: Throttle(0),
+        out: &out,
+    };
+    serve(&frames, PREDICTOR_TIMEOUT, &mut handler)
 }
 
 /// The prediction as the decision stage takes it.
@@ -150,8 +191,8 @@ struct FsmNode<'a> {
     commands: &'a Sender<ipc::Service, RobotCommand>,
 }
 
-impl FsmNode<'_> {
-    fn on_prediction(&mut self, p: &Prediction) -> Result<(), TransportError> {
+impl Handler<Prediction> for FsmNode<'_> {
+    fn message(&mut self, p: &Prediction) -> Result<(), TransportError> {
         let t_received_ns = now_ns();
         if self.last != Some((p.session, p.epoch, p.seq.wrapping_sub(1))) {
             self.decision.reset();
@@ -186,7 +227,7 @@ impl FsmNode<'_> {
         })
     }
 
-    fn on_silence(&mut self) {
+    fn silence(&mut self) {
         if self.last.take().is_some() {
             self.decision.reset();
         }
@@ -199,41 +240,13 @@ pub fn run_fsm(model: &Model, isolation: &Isolation) -> Result<(), NodeError> {
     let predictions = receiver::<_, Prediction>(&node)?;
     let status = sender::<_, FsmStatus>(&node)?;
     let commands = sender::<_, RobotCommand>(&node)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(waitset_error)?;
-    let guard = waitset
-        .attach_deadline(predictions.listener(), FSM_TIMEOUT)
-        .map_err(waitset_error)?;
-    let mut fsm = FsmNode {
+    let mut handler = FsmNode {
         decision: DecisionFsm::new(model),
         last: None,
         status: &status,
         commands: &commands,
     };
-    let mut failure = None;
-    waitset
-        .wait_and_process(|id| {
-            if id.has_event_from(&guard) {
-                let drained = predictions.drain(|p| {
-                    if failure.is_none() {
-                        failure = fsm.on_prediction(p).err();
-                    }
-                });
-                if let Err(e) = drained {
-                    failure = Some(e);
-                }
-            } else if id.has_missed_deadline(&guard) {
-                fsm.on_silence();
-            }
-            if failure.is_some() {
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
-            }
-        })
-        .map_err(waitset_error)?;
-    failure.map_or(Ok(()), |e| Err(e.into()))
+    serve(&predictions, FSM_TIMEOUT, &mut handler)
 }
 
 /// The robot-driver process with the kinematic stand-in robot.
