@@ -25,18 +25,6 @@ pub fn binaries() -> Result<PathBuf, String> {
     Ok(dir)
 }
 
-/// An isolation of this run's own.
-pub fn isolation(tag: &str) -> Isolation {
-    let id = std::process::id();
-    Isolation {
-        prefix: format!("rc{tag}{id}_"),
-        root: std::env::temp_dir()
-            .join(format!("reachcast-{tag}-{id}"))
-            .display()
-            .to_string(),
-    }
-}
-
 /// Writes `session` into `dir` and replays it through the processes of `model`.
 pub fn replay(
     session: &Session,
@@ -61,7 +49,7 @@ pub fn replay(
     if !paced {
         sensor.push("--as-fast-as-possible".into());
     }
-    let config = launch(&bin, model, sensor, &isolation("replay"));
+    let config = launch(&bin, model, sensor, &Isolation::private("replay"));
     // Paced, a session takes its own duration; as fast as possible, a few seconds.
     let timeout =
         Duration::from_secs_f64(session.duration_s() * if paced { 1.5 } else { 0.5 } + 60.0);

@@ -10,6 +10,17 @@ fn reachcast(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// Runs a command that must succeed; a failure shows its stderr.
+fn reachcast_ok(args: &[&str]) -> Output {
+    let run = reachcast(args);
+    assert!(
+        run.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    run
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("reachcast-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -21,12 +32,7 @@ fn simulate_into(dir: &std::path::Path) {
     let args = "simulate --subjects 2 --classes 4 --sessions 2 --repetitions 1 --seed 4 --out";
     let mut args: Vec<&str> = args.split(' ').collect();
     args.push(dir.to_str().unwrap());
-    let run = reachcast(&args);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    reachcast_ok(&args);
 }
 
 #[test]
@@ -47,17 +53,12 @@ fn simulate_writes_sessions_that_open_and_plot() {
     );
 
     let png = dir.join("plot.png");
-    let run = reachcast(&[
+    let run = reachcast_ok(&[
         "plot-session",
         dir.join(name).to_str().unwrap(),
         "--out",
         png.to_str().unwrap(),
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
     let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
@@ -119,7 +120,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
 fn train_test_model_and_evaluate_work_from_the_command_line() {
     let dir = scratch("pipeline");
     let data = dir.join("data");
-    let run = reachcast(&[
+    reachcast_ok(&[
         "simulate",
         "--subjects",
         "2",
@@ -134,16 +135,11 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
         "--out",
         data.to_str().unwrap(),
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let data = data.to_str().unwrap();
 
     // Two subjects: --out becomes a folder of models.
     let models = dir.join("models");
-    let run = reachcast(&[
+    let run = reachcast_ok(&[
         "train",
         "--data",
         data,
@@ -158,18 +154,13 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
     ]);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    assert!(
         stdout.contains("s1: 32 movements of 8 classes") && stdout.contains("th_r = "),
         "{stdout}"
     );
     let model = models.join("s2.model.json");
     assert!(reachcast_motion::model::Model::load(&model).is_ok());
 
-    let run = reachcast(&[
+    let run = reachcast_ok(&[
         "test-model",
         "--model",
         model.to_str().unwrap(),
@@ -181,11 +172,6 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
         "2",
         "--json",
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     assert_eq!(report["segmented"]["movements"], 16);
     for key in [
@@ -220,7 +206,7 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
     );
 
     let out = dir.join("report");
-    let run = reachcast(&[
+    reachcast_ok(&[
         "evaluate",
         "--data",
         data,
@@ -229,11 +215,6 @@ fn train_test_model_and_evaluate_work_from_the_command_line() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let index = std::fs::read_to_string(out.join("index.md")).unwrap();
     for part in [
         "## 4 classes",
@@ -293,10 +274,10 @@ fn replay_eval_through_the_processes_gives_test_models_live_block() {
     let args = "simulate --subjects 1 --classes 4 --sessions 3 --repetitions 3 --seed 12 --out";
     let mut args: Vec<&str> = args.split(' ').collect();
     args.push(data.to_str().unwrap());
-    assert!(reachcast(&args).status.success());
+    reachcast_ok(&args);
     let data = data.to_str().unwrap();
     let model = dir.join("s1.json");
-    let run = reachcast(&[
+    reachcast_ok(&[
         "train",
         "--data",
         data,
@@ -307,11 +288,6 @@ fn replay_eval_through_the_processes_gives_test_models_live_block() {
         "--out",
         model.to_str().unwrap(),
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let model = model.to_str().unwrap();
     let offline = reachcast(&[
         "test-model",
@@ -323,7 +299,7 @@ fn replay_eval_through_the_processes_gives_test_models_live_block() {
         "2",
         "--json",
     ]);
-    let live = reachcast(&[
+    let live = reachcast_ok(&[
         "replay-eval",
         "--model",
         model,
@@ -333,11 +309,6 @@ fn replay_eval_through_the_processes_gives_test_models_live_block() {
         "2",
         "--json",
     ]);
-    assert!(
-        live.status.success(),
-        "{}",
-        String::from_utf8_lossy(&live.stderr)
-    );
     let offline: serde_json::Value = serde_json::from_slice(&offline.stdout).unwrap();
     let live: serde_json::Value = serde_json::from_slice(&live.stdout).unwrap();
     assert!(

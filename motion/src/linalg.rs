@@ -11,9 +11,6 @@ pub enum LinalgError {
     /// The symmetric eigen-solver did not converge within its iteration limit.
     #[error("symmetric eigen-decomposition did not converge")]
     NoConvergence,
-    /// A matrix that must be positive definite is not (within rounding).
-    #[error("matrix is not positive definite")]
-    NotPositiveDefinite,
 }
 
 /// Column means and the biased covariance of the rows of `x`.

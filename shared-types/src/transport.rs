@@ -116,6 +116,19 @@ impl Isolation {
         }
     }
 
+    /// An isolation of this process's own, for a launch, a replay or a test: prefix
+    /// `rc{tag}{pid}_`, root `{temp}/reachcast-{tag}-{pid}`.
+    pub fn private(tag: &str) -> Self {
+        let id = std::process::id();
+        Self {
+            prefix: format!("rc{tag}{id}_"),
+            root: std::env::temp_dir()
+                .join(format!("reachcast-{tag}-{id}"))
+                .display()
+                .to_string(),
+        }
+    }
+
     /// The iceoryx2 configuration: defaults with this prefix and root path.
     pub fn config(&self) -> Result<Config, TransportError> {
         let mut config = Config::default();

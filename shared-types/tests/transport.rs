@@ -9,12 +9,8 @@ use reachcast_shared_types::transport::{Isolation, node, now_ns, receiver, sende
 
 #[test]
 fn messages_cross_the_services_and_a_second_publisher_is_refused() {
-    let id = std::process::id();
-    let root = std::env::temp_dir().join(format!("reachcast-iox-transport-{id}"));
-    let isolation = Isolation {
-        prefix: format!("rct{id}_"),
-        root: root.to_str().unwrap().into(),
-    };
+    let isolation = Isolation::private("transport");
+    let root = std::path::PathBuf::from(&isolation.root);
     run(&isolation);
     assert!(isolation.remove_files().unwrap() > 0);
     let left = std::fs::read_dir("/dev/shm").unwrap().flatten();

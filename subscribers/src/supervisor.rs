@@ -189,13 +189,7 @@ impl Supervisor {
         events: &mut impl FnMut(&Event),
     ) -> Result<Self, LaunchError> {
         let isolation = config.isolation.map_or_else(
-            || Isolation {
-                prefix: format!("rc{}_", std::process::id()),
-                root: std::env::temp_dir()
-                    .join(format!("reachcast-{}", std::process::id()))
-                    .display()
-                    .to_string(),
-            },
+            || Isolation::private("launch"),
             |i| Isolation {
                 prefix: i.prefix,
                 root: i.root,

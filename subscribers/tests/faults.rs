@@ -21,17 +21,6 @@ fn bin() -> PathBuf {
     reachcast_tests::process_binaries()
 }
 
-fn isolation(tag: &str) -> Isolation {
-    let id = std::process::id();
-    Isolation {
-        prefix: format!("rcf{tag}{id}_"),
-        root: std::env::temp_dir()
-            .join(format!("reachcast-faults-{tag}-{id}"))
-            .display()
-            .to_string(),
-    }
-}
-
 /// A small model trained on the simulator, written once per test.
 fn model(dir: &Path) -> PathBuf {
     use reachcast_datasets::fit_on_sessions;
@@ -84,7 +73,7 @@ fn wait_for<T: reachcast_shared_types::transport::Topic>(
 
 #[test]
 fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the_fsm() {
-    let iso = isolation("kill");
+    let iso = Isolation::private("faultkill");
     let model = model(
         Path::new(&iso.root)
             .parent()
@@ -167,6 +156,18 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
     iso.remove_files().unwrap();
 }
 
+/// Waits up to 10 s for a spawned process to subscribe.
+fn up(subscribed: impl Fn() -> bool, what: &str) {
+    let start = Instant::now();
+    while !subscribed() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{what} did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 fn spawn(bin: &Path, name: &str, args: &[&str], iso: &Isolation) -> Child {
     let mut command = Command::new(bin.join(name));
     command.args(args);
@@ -178,7 +179,7 @@ fn spawn(bin: &Path, name: &str, args: &[&str], iso: &Isolation) -> Child {
 
 #[test]
 fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
-    let iso = isolation("robot");
+    let iso = Isolation::private("faultrobot");
     let dir = std::env::temp_dir().join(format!(
         "reachcast-faults-model-robot-{}",
         std::process::id()
@@ -194,14 +195,7 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
         &["--model", model.to_str().unwrap(), "--deadline-ms", "150"],
         &iso,
     );
-    let start = Instant::now();
-    while commands.receivers() == 0 {
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "robot-driver did not come up"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    up(|| commands.receivers() > 0, "robot-driver");
     let beat = |seq| FsmStatus {
         seq,
         t_sensor_ns: now_ns(),
@@ -294,7 +288,7 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
 
 #[test]
 fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
-    let iso = isolation("input");
+    let iso = Isolation::private("faultinput");
     let dir = std::env::temp_dir().join(format!(
         "reachcast-faults-model-input-{}",
         std::process::id()
@@ -328,14 +322,7 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
         &["--model", model.to_str().unwrap()],
         &iso,
     );
-    let start = Instant::now();
-    while frames.receivers() == 0 {
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "predictor did not come up"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    up(|| frames.receivers() > 0, "predictor");
     let mut values = [0.0; 28];
     values[5] = 1.0;
     values[19] = 1.0;
@@ -379,7 +366,7 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
 
 #[test]
 fn ctrl_c_stops_the_launch_and_leaves_no_shared_memory() {
-    let iso = isolation("sigint");
+    let iso = Isolation::private("faultsigint");
     let dir = std::env::temp_dir().join(format!(
         "reachcast-faults-model-sigint-{}",
         std::process::id()

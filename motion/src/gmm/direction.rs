@@ -4,8 +4,8 @@ use nalgebra::DMatrix;
 
 use super::{GaussianMixture, GmmError, GmmParams};
 
-/// The most classes (directions) a model may have.
-pub const MAX_CLASSES: usize = 16;
+/// The most classes (directions) a model may have: as many as a `Prediction` message carries.
+pub use reachcast_shared_types::messages::MAX_CLASSES;
 
 /// Unchecked parameters of a [`DirectionModel`] fit.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
