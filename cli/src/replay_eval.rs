@@ -25,7 +25,8 @@ pub struct ReplayEvalArgs {
 
 /// Runs `replay-eval`.
 pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
-    Model::load(&args.model)?;
+    // Read (and checked) once up front: a model that does not fit fails before any replay.
+    let model = Model::load(&args.model)?;
     let subjects = args.data.subjects()?;
     let scratch = std::env::temp_dir().join(format!("reachcast-replay-{}", std::process::id()));
     let mut records = Vec::new();
@@ -46,7 +47,6 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
         records.push(per_session);
     }
     let _ = std::fs::remove_dir_all(&scratch);
-    let model = Model::load(&args.model)?;
     let live = score_live(&model, &subjects, &records)?;
     if args.json {
         println!("{}", serde_json::json!({ "live": live }));
