@@ -69,8 +69,8 @@ trait Handler<T> {
     fn silence(&mut self);
 }
 
-/// Waits on `input`'s events with `timeout` as a watchdog, handing every message and every missed
-/// deadline to `handler`. Returns on SIGINT/SIGTERM, or with the first transport error.
+/// Waits on `input`'s events with `timeout` as a watchdog, handing every message to `handler`, and
+/// a deadline that passes with no message at all to its `silence`. Returns on SIGINT/SIGTERM, or with the first transport error.
 fn serve<T: Topic>(
     input: &Receiver<ipc::Service, T>,
     timeout: Duration,
@@ -85,17 +85,20 @@ fn serve<T: Topic>(
     let mut failure = None;
     waitset
         .wait_and_process(|id| {
-            if id.has_event_from(&guard) {
+            // A missed deadline also drains: a message whose wake-up was sent before this
+            // process's listener existed (between subscribing and listening) is still handled.
+            let woken = id.has_event_from(&guard);
+            if woken || id.has_missed_deadline(&guard) {
                 let drained = input.drain(|m| {
                     if failure.is_none() {
                         failure = handler.message(m).err();
                     }
                 });
-                if let Err(e) = drained {
-                    failure = Some(e);
+                match drained {
+                    Err(e) => failure = Some(e),
+                    Ok(0) if !woken => handler.silence(),
+                    Ok(_) => {}
                 }
-            } else if id.has_missed_deadline(&guard) {
-                handler.silence();
             }
             if failure.is_some() {
                 CallbackProgression::Stop
@@ -286,12 +289,15 @@ pub fn run_robot_driver(
     waitset
         .wait_and_process(|id| {
             let now = now_ns();
-            if id.has_event_from(&on_heartbeat)
+            // The tick drains too, so a wake-up lost before the listeners existed delays a
+            // message by one tick at most.
+            let ticked = id.has_event_from(&on_tick);
+            if (ticked || id.has_event_from(&on_heartbeat))
                 && let Err(e) = heartbeats.drain(|_| last_heartbeat_ns = Some(now))
             {
                 failure = Some(e);
             }
-            if id.has_event_from(&on_command) {
+            if ticked || id.has_event_from(&on_command) {
                 let mut taken = Vec::new();
                 if let Err(e) = commands.drain(|c| taken.push(*c)) {
                     failure = Some(e);
@@ -329,7 +335,7 @@ pub fn run_robot_driver(
                     }
                 }
             }
-            if id.has_event_from(&on_tick) {
+            if ticked {
                 let dt = (now.saturating_sub(last_tick_ns)) as f64 * 1e-9;
                 last_tick_ns = now;
                 let stale = last_heartbeat_ns.is_none_or(|h| now.saturating_sub(h) > deadline_ns);
