@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use reachcast_datasets::format::read_session;
 use reachcast_datasets::{Session, open};
 use reachcast_motion::segmentation::{Segmentation, SegmentationParams};
-use reachcast_shared_types::{Armband, Frame};
+use reachcast_motion::{Armband, Frame};
 
 use crate::figures::COLOURS;
 

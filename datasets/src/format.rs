@@ -18,7 +18,7 @@
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
 
-use reachcast_shared_types::{CHANNEL_NAMES, CHANNELS, Frame};
+use reachcast_motion::{CHANNEL_NAMES, CHANNELS, Frame};
 
 use crate::session::{Session, Trial};
 

@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use reachcast_shared_types::{Armband, CHANNELS};
+use reachcast_motion::{Armband, CHANNELS};
 
 use crate::emg::Envelope;
 use crate::session::Session;

@@ -1,8 +1,8 @@
 //! One recording: frames and protocol.
 
+use reachcast_motion::Frame;
 use reachcast_motion::model::Model;
 use reachcast_motion::training::{LabelledRecording, TrainingError, TrainingParams, fit_model};
-use reachcast_shared_types::Frame;
 use std::ops::Range;
 
 /// One trial of the protocol: home → target, rest on target, target → home.

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use reachcast_datasets::myo::{find_tasks, stream_rates};
 use reachcast_datasets::{OpenError, Source, open};
+use reachcast_motion::Armband;
 use reachcast_motion::features::gyro_speed;
-use reachcast_shared_types::Armband;
 
 fn shared_recordings() -> Option<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/myo-reaching-5dir");

@@ -6,7 +6,7 @@ use reachcast_datasets::Session;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_motion::features::gyro_speed;
 use reachcast_motion::reduce::FisherProjection;
-use reachcast_shared_types::{Armband, CHANNELS};
+use reachcast_motion::{Armband, CHANNELS};
 
 fn subject(classes: usize, seed: u64, index: usize) -> Vec<Session> {
     simulate_subject(

@@ -1,9 +1,9 @@
 //! Evidence accumulation along a movement, computed once and read at any threshold.
 
+use reachcast_motion::Frame;
 use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator, SumCriterion};
 use reachcast_motion::gmm::MAX_CLASSES;
 use reachcast_motion::predictor::DirectionClassifier;
-use reachcast_shared_types::Frame;
 
 /// `φ_t` and `C_r(t)` after each sample of one movement, from its onset.
 ///

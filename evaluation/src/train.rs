@@ -3,6 +3,7 @@
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use reachcast_datasets::fit_labelled;
+use reachcast_motion::CHANNELS;
 use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::fsm::FsmParams;
 use reachcast_motion::gmm::DirectionParams;
@@ -10,7 +11,6 @@ use reachcast_motion::model::Model;
 use reachcast_motion::predictor::DirectionClassifier;
 use reachcast_motion::reduce::ReducerParams;
 use reachcast_motion::training::{TrainingParams, fit_direction};
-use reachcast_shared_types::CHANNELS;
 
 use crate::curves::EvidenceCurve;
 use crate::grid::{CellStats, Grid, Scored, Selection, evaluate, select};

@@ -1,6 +1,6 @@
 //! Per-frame features shared by the offline and the online paths.
 
-use reachcast_shared_types::{Armband, CHANNELS, Frame};
+use crate::{Armband, CHANNELS, Frame};
 
 /// Largest angular velocity a frame may carry, rad/s: the Myo gyro's ±2000 °/s range.
 pub const GYRO_LIMIT_RAD_S: f64 = 2000.0 * std::f64::consts::PI / 180.0;

@@ -7,6 +7,7 @@
 //! robot state machine ([`fsm`]). [`model`] is the file that carries every fitted part from training
 //! to the processes; [`training`] fits one from labelled frames.
 
+pub mod channels;
 pub mod decision;
 pub mod dsp;
 pub mod evidence;
@@ -20,3 +21,8 @@ pub mod predictor;
 pub mod reduce;
 pub mod segmentation;
 pub mod training;
+
+pub use channels::{
+    Armband, CHANNEL_NAMES, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS,
+};
+pub use gmm::MAX_CLASSES;

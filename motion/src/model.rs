@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use reachcast_shared_types::CHANNELS;
+use crate::CHANNELS;
 
 use crate::dsp::{FilterBand, Section};
 use crate::evidence::DecisionRule;

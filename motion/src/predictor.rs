@@ -4,7 +4,7 @@
 //! (steady-state start on the first frame) → HMM forward step → P(MOTION); and frame → reducer →
 //! per-class GMM log-likelihoods → ρ̃ by log-sum-exp. Nothing allocates after [`Predictor::new`].
 
-use reachcast_shared_types::Frame;
+use crate::Frame;
 
 use crate::dsp::{Section, SosFilter, SosFilterError};
 use crate::features::{FrameError, gyro_speed, validate_frame};

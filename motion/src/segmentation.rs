@@ -16,7 +16,7 @@
 
 use std::ops::Range;
 
-use reachcast_shared_types::Frame;
+use crate::Frame;
 
 use crate::dsp::{
     ButterworthError, FilterBand, SosFilterError, butterworth, moving_average, sosfiltfilt,

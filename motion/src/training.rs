@@ -6,8 +6,8 @@
 //! with its class. Thresholds and FSM counts come in as parameters: choosing them is the job of
 //! cross-validation on top of this.
 
+use crate::{CHANNELS, Frame};
 use nalgebra::DMatrix;
-use reachcast_shared_types::{CHANNELS, Frame};
 
 use crate::dsp::{ButterworthError, FilterBand, Section, butterworth};
 use crate::evidence::DecisionRule;

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_datasets::{Session, format::read_session, open};
-use reachcast_shared_types::Frame;
+use reachcast_motion::Frame;
 
 /// Where the frames come from.
 #[derive(Debug, Clone, PartialEq)]

@@ -7,10 +7,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::channels::CHANNELS;
-
-/// The most classes a message can carry posteriors for.
-pub const MAX_CLASSES: usize = 16;
+use reachcast_motion::{CHANNELS, MAX_CLASSES};
 
 /// One 10 ms sample of both armbands.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]

@@ -9,10 +9,7 @@ use reachcast_motion::reduce::ReducerKind;
 use reachcast_tests::trained_on_simulation;
 
 /// Every command with the frame it was sent at.
-fn commands(
-    model: &Model,
-    frames: &[reachcast_shared_types::Frame],
-) -> Vec<(usize, Action, FsmState)> {
+fn commands(model: &Model, frames: &[reachcast_motion::Frame]) -> Vec<(usize, Action, FsmState)> {
     let mut predictor = Predictor::new(model);
     let mut decision = DecisionFsm::new(model);
     frames

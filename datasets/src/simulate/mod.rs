@@ -17,7 +17,7 @@ use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use reachcast_shared_types::{Armband, CHANNELS, Frame};
+use reachcast_motion::{Armband, CHANNELS, Frame};
 use std::f64::consts::PI;
 
 use crate::emg::Envelope;

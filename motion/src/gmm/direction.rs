@@ -4,8 +4,9 @@ use nalgebra::DMatrix;
 
 use super::{GaussianMixture, GmmError, GmmParams};
 
-/// The most classes (directions) a model may have: as many as a `Prediction` message carries.
-pub use reachcast_shared_types::messages::MAX_CLASSES;
+/// The most classes (directions) a model may have. Fixed so that the per-frame posteriors live in
+/// arrays (no allocation per step) and fixed-size messages can carry them.
+pub const MAX_CLASSES: usize = 16;
 
 /// Unchecked parameters of a [`DirectionModel`] fit.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -19,8 +19,8 @@ pub use fisher::FisherProjection;
 pub use nmf::{Nmf, NmfParams, NmfRank, multiplicative_updates};
 pub use pca::{Pca, PcaComponents};
 
+use crate::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
 use nalgebra::{DMatrix, DVector};
-use reachcast_shared_types::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
 
 use crate::linalg::{LinalgError, mean_and_covariance};
 
