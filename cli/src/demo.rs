@@ -1,17 +1,19 @@
 //! `reachcast demo`: the whole job on the built-in simulator — train, then run a held-out session
 //! through the four processes and report what the robot was told.
 
+use std::ops::Range;
 use std::time::{Duration, Instant};
 
 use clap::Args;
 use reachcast_datasets::fit_on_sessions;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
+use reachcast_evaluation::test::{CommandScore, Verdict, judge};
 use reachcast_latency::Latency;
 use reachcast_motion::evidence::DecisionRule;
-use reachcast_motion::fsm::{FsmParams, FsmState};
+use reachcast_motion::fsm::{Action, FsmParams};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_motion::training::TrainingParams;
-use reachcast_shared_types::messages::{HOME_POSE, command, robot};
+use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_subscribers::pipeline::Seen;
 use reachcast_subscribers::supervisor::Event;
 
@@ -96,14 +98,12 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
     );
 
     let rate = held_out.sample_rate_hz;
-    let trial_at = |seq: u64| {
-        held_out.trials.iter().find(|t| {
-            t.forward
-                .as_ref()
-                .is_some_and(|r| r.contains(&(seq as usize)))
-        })
-    };
-    let (mut correct, mut wrong, mut delays) = (0usize, 0usize, Vec::new());
+    let class_name = |c: usize| held_out.classes.get(c).map_or("?", String::as_str);
+    let movements: Vec<(Range<usize>, usize)> = held_out
+        .trials
+        .iter()
+        .filter_map(|t| t.forward.clone().map(|r| (r, t.class)))
+        .collect();
     let quiet = args.quiet;
     let observed = replay(
         &held_out,
@@ -114,67 +114,38 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
             Seen::Process(Event::Exited { name, status, .. }) if !quiet => {
                 println!("            [{name} exited: {status}]")
             }
-            Seen::Transition(s) if !quiet => {
-                let state =
-                    |v: u32| FsmState::from_index(v).map_or("?".to_string(), |s| format!("{s:?}"));
+            Seen::Transition { seq, from, to } if !quiet => {
+                println!("{:8.2} s  {from:?} → {to:?}", seq as f64 / rate);
+            }
+            Seen::Command { seq, action } if !quiet => {
+                let (what, verdict) = match action {
+                    Action::GoHome => ("go home".to_string(), String::new()),
+                    Action::GoTo { target } => (
+                        format!("go to {}", class_name(target)),
+                        match judge(&movements, seq as usize, target) {
+                            Verdict::Right { after, .. } => format!(
+                                "✓ {:.0} ms after the movement began",
+                                after as f64 / rate * 1e3
+                            ),
+                            Verdict::Wrong { class, .. } => {
+                                format!("✗ the subject reaches {}", class_name(class))
+                            }
+                            Verdict::Outside => "✗ outside any forward movement".into(),
+                        },
+                    ),
+                };
                 println!(
-                    "{:8.2} s  {} → {}",
-                    s.seq as f64 / rate,
-                    state(s.from),
-                    state(s.to)
+                    "{:8.2} s      robot ← {what:<9} {verdict}",
+                    seq as f64 / rate
                 );
             }
-            Seen::Command(c) => {
-                let verdict = if c.kind == command::GO_HOME {
-                    String::new()
-                } else {
-                    match trial_at(c.seq) {
-                        Some(t) if t.class == c.target as usize => {
-                            correct += 1;
-                            let onset = t.forward.as_ref().map_or(c.seq as usize, |r| r.start);
-                            delays.push((c.seq as usize - onset) as f64 / rate * 1e3);
-                            format!(
-                                "✓ {:.0} ms after the movement began",
-                                delays[delays.len() - 1]
-                            )
-                        }
-                        Some(t) => {
-                            wrong += 1;
-                            format!("✗ the subject reaches {}", held_out.classes[t.class])
-                        }
-                        None => {
-                            wrong += 1;
-                            "✗ outside any forward movement".into()
-                        }
-                    }
-                };
-                if !quiet {
-                    let what = if c.kind == command::GO_TO {
-                        format!(
-                            "go to {}",
-                            held_out
-                                .classes
-                                .get(c.target as usize)
-                                .map_or("?", String::as_str)
-                        )
-                    } else {
-                        "go home".into()
-                    };
-                    println!(
-                        "{:8.2} s      robot ← {what:<9} {verdict}",
-                        c.seq as f64 / rate
-                    );
-                }
-            }
-            Seen::Robot(r) if !quiet && r.state == robot::AT_POSE => {
-                let pose = if r.pose == HOME_POSE {
-                    "home".into()
-                } else {
-                    held_out
-                        .classes
-                        .get(r.pose as usize)
-                        .cloned()
-                        .unwrap_or_default()
+            Seen::Robot {
+                state: RobotState::AtPose,
+                pose,
+            } if !quiet => {
+                let pose = match pose {
+                    Pose::Home => "home",
+                    Pose::Target(t) => class_name(t),
                 };
                 println!("            robot at {pose}");
             }
@@ -182,13 +153,29 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         },
     )?;
 
+    let commands: Vec<(usize, usize)> = observed
+        .commands
+        .iter()
+        .filter_map(|c| match Action::try_from(c) {
+            Ok(Action::GoTo { target }) => Some((c.seq as usize, target)),
+            _ => None,
+        })
+        .collect();
+    let score = CommandScore::of(&movements, &commands, held_out.classes.len());
     let trials = held_out.trials.len();
+    let delays: Vec<f64> = score
+        .delays
+        .iter()
+        .map(|&d| d as f64 / rate * 1e3)
+        .collect();
     let (mean, sd) = reachcast_evaluation::grid::mean_std(&delays);
     println!("\nsummary:");
     println!(
-        "  trials {trials}: {correct} correct commands ({:.1} %), {wrong} wrong, {} without a command",
-        100.0 * correct as f64 / trials as f64,
-        trials.saturating_sub(correct + wrong)
+        "  trials {trials}: {} correct commands ({:.1} %), {} wrong, {} without a command",
+        score.correct,
+        100.0 * score.correct as f64 / trials as f64,
+        score.decisions - score.correct,
+        score.missed
     );
     println!("  time from movement onset to command: {mean:.0} ± {sd:.0} ms");
     let summary = |pairs: &mut dyn Iterator<Item = (u64, u64)>| {

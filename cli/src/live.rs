@@ -6,10 +6,11 @@ use std::time::Duration;
 use reachcast_datasets::Session;
 use reachcast_datasets::format::write_session;
 use reachcast_evaluation::test::LiveRecord;
-use reachcast_motion::fsm::FsmState;
-use reachcast_shared_types::messages::command;
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::transport::Isolation;
-use reachcast_subscribers::pipeline::{Observation, Seen, binaries_dir, launch, run};
+use reachcast_subscribers::launch::binaries_dir;
+use reachcast_subscribers::pipeline::{Observation, Seen, run, session_launch};
 
 /// The process binaries, or an error that says how to build them.
 pub fn binaries() -> Result<PathBuf, String> {
@@ -25,7 +26,8 @@ pub fn binaries() -> Result<PathBuf, String> {
     Ok(dir)
 }
 
-/// Writes `session` into `dir` and replays it through the processes of `model`.
+/// Writes `session` into `dir` and replays it through the processes of the pipeline's launch with
+/// `model`.
 pub fn replay(
     session: &Session,
     model: &Path,
@@ -33,7 +35,7 @@ pub fn replay(
     paced: bool,
     seen: impl FnMut(Seen<'_>),
 ) -> Result<Observation, Box<dyn std::error::Error>> {
-    let bin = binaries()?;
+    binaries()?;
     std::fs::create_dir_all(dir)?;
     let file = dir.join(format!(
         "{}-session{}.session.csv",
@@ -49,35 +51,26 @@ pub fn replay(
     if !paced {
         sensor.push("--as-fast-as-possible".into());
     }
-    let config = launch(&bin, model, sensor, &Isolation::private("replay"));
+    let config = session_launch(model, sensor, &Isolation::private("replay"))?;
     // Paced, a session takes its own duration; as fast as possible, a few seconds.
     let timeout =
         Duration::from_secs_f64(session.duration_s() * if paced { 1.5 } else { 0.5 } + 60.0);
-    Ok(run(config, timeout, seen)?)
+    Ok(run(&config, timeout, seen)?)
 }
 
-/// The live record of a replay: what the pipeline's messages say, frame by frame.
+/// The live record of a replay: what the pipeline's messages say, frame by frame, read through the
+/// seam (a message that does not decode counts as not received).
 pub fn record(observation: &Observation, frames: usize) -> LiveRecord {
-    let mut motion = vec![false; frames];
+    let mut record = LiveRecord::new(frames);
     for p in &observation.predictions {
-        if let Some(m) = motion.get_mut(p.seq as usize) {
-            *m = p.motion == 1;
+        if let Ok(prediction) = FramePrediction::try_from(p) {
+            record.record_prediction(p.seq as usize, &prediction);
         }
     }
-    let state = |v: u32| FsmState::from_index(v).unwrap_or(FsmState::Home);
-    LiveRecord {
-        motion,
-        transitions: observation
-            .statuses
-            .iter()
-            .filter(|s| s.from != s.to)
-            .map(|s| (s.seq as usize, state(s.from), state(s.to)))
-            .collect(),
-        commands: observation
-            .commands
-            .iter()
-            .filter(|c| c.kind == command::GO_TO)
-            .map(|c| (c.seq as usize, c.target as usize))
-            .collect(),
+    for s in &observation.statuses {
+        if let Ok(step) = DecisionStep::try_from(s) {
+            record.record_decision(s.seq as usize, &step);
+        }
     }
+    record
 }

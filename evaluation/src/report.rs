@@ -5,9 +5,8 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use reachcast_latency::{Latency, Summary};
-use reachcast_motion::decision::DecisionFsm;
 use reachcast_motion::gmm::DirectionParams;
-use reachcast_motion::predictor::Predictor;
+use reachcast_motion::online::{OnlineChain, Stamp};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::grid::{CellStats, Grid, Scored, Selection, evaluate, mean_std, select};
@@ -227,23 +226,22 @@ pub fn class_set(
     })
 }
 
-/// Trains the subject's model and times every predictor + decision step over its recordings.
+/// Trains the subject's model and times every step of the online chain (predictor + decision)
+/// over its recordings.
 fn time_steps(subject: &Subject, options: &TrainOptions) -> Result<StepTime, EvalError> {
     let model = train(subject, options, &|| {})?.model;
     let mut latency = Latency::new();
     for session in &subject.sessions {
-        let mut predictor = Predictor::new(&model);
-        let mut decision = DecisionFsm::new(&model);
-        for frame in &session.frames {
+        let mut chain = OnlineChain::new(&model);
+        for (seq, frame) in session.frames.iter().enumerate() {
+            let stamp = Stamp {
+                session: 0,
+                seq: seq as u64,
+            };
             let t = Instant::now();
-            let prediction = predictor.step(frame).map_err(|e| {
-                EvalError::Data(format!(
-                    "{} session {}: {e}",
-                    session.subject, session.session
-                ))
-            })?;
-            std::hint::black_box(decision.step(&prediction));
+            let step = chain.step(stamp, frame);
             latency.record(t.elapsed());
+            std::hint::black_box(step).ok();
         }
     }
     Ok(latency.summary().into())

@@ -1,11 +1,13 @@
 //! Holding a trained model to other recordings: offline per movement, and through the live stages.
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 
-use reachcast_motion::decision::DecisionFsm;
+use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState, Intention};
 use reachcast_motion::model::Model;
-use reachcast_motion::predictor::{DirectionClassifier, Predictor};
+use reachcast_motion::online::{OnlineChain, Stamp};
+use reachcast_motion::predictor::{DirectionClassifier, FramePrediction};
 use reachcast_motion::segmentation::runs;
 
 use crate::curves::EvidenceCurve;
@@ -58,6 +60,9 @@ pub struct LiveReport {
     pub outside_movements: usize,
     /// Labelled forward movements that got no command at all.
     pub missed_movements: usize,
+    /// Frames that got no prediction (rejected as NaN or out of range, or lost): the decision
+    /// stage went Home at each.
+    pub unpredicted_frames: usize,
     /// Share of frames where the HMM state equals the offline segmentation.
     pub hmm_agreement: f64,
     /// FSM transitions made.
@@ -209,50 +214,79 @@ fn transition_fits(from: FsmState, to: FsmState, phase: Phase) -> bool {
     }
 }
 
-/// What the live stages did over one session, frame by frame: what the pipeline's messages record
-/// too, so in-process and multi-process runs are scored by the same code.
+/// What the live stages did over one session, frame by frame: built by the same calls from the
+/// stages in this process ([`record_live`]) and from the pipeline's messages (`replay-eval`), so
+/// both are scored by the same code and agree by construction.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct LiveRecord {
-    /// Per frame, whether the HMM said MOTION.
+    /// Per frame, whether the HMM said MOTION (false for a frame with no prediction).
     pub motion: Vec<bool>,
+    /// Per frame, whether it got a prediction.
+    pub predicted: Vec<bool>,
     /// FSM transitions: frame, from, to.
     pub transitions: Vec<(usize, FsmState, FsmState)>,
     /// Commands to a target: frame, target class.
     pub commands: Vec<(usize, usize)>,
 }
 
-/// Runs one session through the predictor and the decision FSM in this process.
-pub fn record_live(
-    model: &Model,
-    session: &reachcast_datasets::Session,
-) -> Result<LiveRecord, EvalError> {
-    let mut record = LiveRecord::default();
-    let mut predictor = Predictor::new(model);
-    let mut decision = DecisionFsm::new(model);
-    for (i, frame) in session.frames.iter().enumerate() {
-        let prediction = predictor.step(frame).map_err(|e| {
-            EvalError::Data(format!(
-                "{} session {}, frame {i}: {e}",
-                session.subject, session.session
-            ))
-        })?;
-        record
-            .motion
-            .push(prediction.intention == Intention::Motion);
-        let step = decision.step(&prediction);
-        if step.fsm.from != step.fsm.to {
-            record.transitions.push((i, step.fsm.from, step.fsm.to));
-        }
-        if let Some(Action::GoTo { target }) = step.fsm.action {
-            record.commands.push((i, target));
+impl LiveRecord {
+    /// An empty record of a session of `frames` frames.
+    pub fn new(frames: usize) -> Self {
+        Self {
+            motion: vec![false; frames],
+            predicted: vec![false; frames],
+            ..Self::default()
         }
     }
-    Ok(record)
+
+    /// The predictor's output for frame `frame` (ignored beyond the session's end).
+    pub fn record_prediction(&mut self, frame: usize, prediction: &FramePrediction) {
+        if let (Some(m), Some(p)) = (self.motion.get_mut(frame), self.predicted.get_mut(frame)) {
+            *m = prediction.intention == Intention::Motion;
+            *p = true;
+        }
+    }
+
+    /// The decision stage's step at frame `frame` (ignored beyond the session's end).
+    pub fn record_decision(&mut self, frame: usize, step: &DecisionStep) {
+        if frame >= self.motion.len() {
+            return;
+        }
+        if step.fsm.from != step.fsm.to {
+            self.transitions.push((frame, step.fsm.from, step.fsm.to));
+        }
+        if let Some(Action::GoTo { target }) = step.fsm.action {
+            self.commands.push((frame, target));
+        }
+    }
+
+    /// Frames that got no prediction: rejected (NaN or out of range) or lost.
+    pub fn unpredicted(&self) -> usize {
+        self.predicted.iter().filter(|p| !**p).count()
+    }
+}
+
+/// Runs one session through [`OnlineChain`] in this process. A frame the predictor rejects gets no
+/// prediction, and the decision stage sees the gap, exactly as in the processes.
+pub fn record_live(model: &Model, session: &reachcast_datasets::Session) -> LiveRecord {
+    let mut record = LiveRecord::new(session.frames.len());
+    let mut chain = OnlineChain::new(model);
+    for (i, frame) in session.frames.iter().enumerate() {
+        let stamp = Stamp {
+            session: 0,
+            seq: i as u64,
+        };
+        if let Ok(step) = chain.step(stamp, frame) {
+            record.record_prediction(i, &step.prediction);
+            record.record_decision(i, &step.decision);
+        }
+    }
+    record
 }
 
 /// The live block, running the stages in this process.
 pub fn live(model: &Model, subjects: &[Subject]) -> Result<LiveReport, EvalError> {
-    let records = subjects
+    let records: Vec<Vec<LiveRecord>> = subjects
         .iter()
         .map(|s| {
             s.sessions
@@ -260,8 +294,100 @@ pub fn live(model: &Model, subjects: &[Subject]) -> Result<LiveReport, EvalError
                 .map(|session| record_live(model, session))
                 .collect()
         })
-        .collect::<Result<Vec<Vec<_>>, _>>()?;
+        .collect();
     score_live(model, subjects, &records)
+}
+
+/// Where a command to a target falls among the labelled movements of its session, and whether it
+/// was right: the one rule by which `test-model`, `replay-eval` and the demo score commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Inside movement `movement`, towards its class, `after` frames after its onset.
+    Right {
+        /// Index of the movement.
+        movement: usize,
+        /// Frames from its onset to the command.
+        after: usize,
+    },
+    /// Inside movement `movement`, which went to `class`.
+    Wrong {
+        /// Index of the movement.
+        movement: usize,
+        /// The class it went to.
+        class: usize,
+    },
+    /// Outside every movement.
+    Outside,
+}
+
+/// Judges a command to `target` at `frame` against `movements` (frames and class of each, in time
+/// order).
+pub fn judge(movements: &[(Range<usize>, usize)], frame: usize, target: usize) -> Verdict {
+    match movements
+        .iter()
+        .position(|(frames, _)| frames.contains(&frame))
+    {
+        Some(movement) if movements[movement].1 == target => Verdict::Right {
+            movement,
+            after: frame - movements[movement].0.start,
+        },
+        Some(movement) => Verdict::Wrong {
+            movement,
+            class: movements[movement].1,
+        },
+        None => Verdict::Outside,
+    }
+}
+
+/// The commands of one session against its labelled movements.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct CommandScore {
+    /// Commands to a target.
+    pub decisions: usize,
+    /// Those that were right.
+    pub correct: usize,
+    /// Those outside every movement.
+    pub outside: usize,
+    /// Movements that got no command at all.
+    pub missed: usize,
+    /// Per right command, frames from the movement's onset.
+    pub delays: Vec<usize>,
+    /// Per class: commands that fell in a movement of that class, and the right ones.
+    pub per_class: Vec<(usize, usize)>,
+}
+
+impl CommandScore {
+    /// Scores `commands` (frame, target) against `movements` (frames, class) of `classes` classes.
+    pub fn of(
+        movements: &[(Range<usize>, usize)],
+        commands: &[(usize, usize)],
+        classes: usize,
+    ) -> Self {
+        let mut score = Self {
+            per_class: vec![(0, 0); classes],
+            ..Self::default()
+        };
+        let mut commanded = vec![false; movements.len()];
+        for &(frame, target) in commands {
+            score.decisions += 1;
+            match judge(movements, frame, target) {
+                Verdict::Right { movement, after } => {
+                    commanded[movement] = true;
+                    score.correct += 1;
+                    score.delays.push(after);
+                    score.per_class[target].0 += 1;
+                    score.per_class[target].1 += 1;
+                }
+                Verdict::Wrong { movement, class } => {
+                    commanded[movement] = true;
+                    score.per_class[class].0 += 1;
+                }
+                Verdict::Outside => score.outside += 1,
+            }
+        }
+        score.missed = commanded.iter().filter(|c| !**c).count();
+        score
+    }
 }
 
 /// The live block from records, one per session of each subject.
@@ -273,6 +399,7 @@ pub fn score_live(
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
     let (mut decisions, mut correct, mut outside, mut missed) = (0, 0, 0, 0);
     let (mut agree, mut frames, mut transitions, mut wrong) = (0usize, 0usize, 0usize, 0usize);
+    let mut unpredicted = 0;
     let mut delays = Vec::new();
     for (subject, records) in subjects.iter().zip(records) {
         let map = class_map(model, subject)?;
@@ -289,12 +416,8 @@ pub fn score_live(
                 )));
             }
             let phase = phases(subject, index);
-            let movements: Vec<_> = subject
-                .movements
-                .iter()
-                .filter(|m| m.session == index)
-                .collect();
             frames += record.motion.len();
+            unpredicted += record.unpredicted();
             agree += record
                 .motion
                 .iter()
@@ -307,24 +430,22 @@ pub fn score_live(
                 .iter()
                 .filter(|&&(i, from, to)| !transition_fits(from, to, phase[i]))
                 .count();
-            let mut commanded = vec![false; movements.len()];
-            for &(i, target) in &record.commands {
-                decisions += 1;
-                match movements.iter().position(|m| m.frames.contains(&i)) {
-                    Some(k) => {
-                        commanded[k] = true;
-                        let class = map[movements[k].class];
-                        tally[class].0 += 1;
-                        if class == target {
-                            correct += 1;
-                            tally[class].1 += 1;
-                            delays.push((i - movements[k].frames.start) as f64 / rate * 1e3);
-                        }
-                    }
-                    None => outside += 1,
-                }
+            let movements: Vec<(Range<usize>, usize)> = subject
+                .movements
+                .iter()
+                .filter(|m| m.session == index)
+                .map(|m| (m.frames.clone(), map[m.class]))
+                .collect();
+            let score = CommandScore::of(&movements, &record.commands, model.classes.len());
+            decisions += score.decisions;
+            correct += score.correct;
+            outside += score.outside;
+            missed += score.missed;
+            delays.extend(score.delays.iter().map(|&d| d as f64 / rate * 1e3));
+            for (t, s) in tally.iter_mut().zip(&score.per_class) {
+                t.0 += s.0;
+                t.1 += s.1;
             }
-            missed += commanded.iter().filter(|c| !**c).count();
         }
     }
     let (mean, std) = mean_std(&delays);
@@ -339,6 +460,7 @@ pub fn score_live(
         std_decision_ms: std,
         outside_movements: outside,
         missed_movements: missed,
+        unpredicted_frames: unpredicted,
         hmm_agreement: agree as f64 / frames.max(1) as f64,
         transitions,
         wrong_transitions: if transitions > 0 {

@@ -3,9 +3,10 @@
 //! `cargo bench -p reachcast-latency --bench predictor_step`
 //!
 //! For 4 and 8 classes, trains a model (FDA + per-class GMMs) on a simulated subject, then times
-//! every step over repeated passes of a held-out session: the predictor step (validation, causal
-//! filter, HMM step, Fisher projection, GMM class posteriors) and the decision step (evidence,
-//! rule T, FSM). Prints the percentiles of each, and of the timer itself for reference.
+//! every step of the online stages over repeated passes of a held-out session, as the processes run
+//! them: the prediction stage (stream check, frame validation, causal filter, HMM step, Fisher
+//! projection, GMM class posteriors) and the decision stage (stream check, evidence, rule T, FSM).
+//! Prints the percentiles of each, and of the timer itself for reference.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -13,10 +14,10 @@ use std::time::Instant;
 use reachcast_datasets::fit_on_sessions;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_latency::Latency;
-use reachcast_motion::decision::DecisionFsm;
+
 use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::fsm::FsmParams;
-use reachcast_motion::predictor::Predictor;
+use reachcast_motion::online::{CHAIN_EPOCH, DecisionStage, PredictionStage, Stamp};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_motion::training::TrainingParams;
 
@@ -54,14 +55,20 @@ fn main() {
             .map(|g| g.n_components())
             .sum();
 
-        let mut predictor = Predictor::new(&model);
-        let mut decision = DecisionFsm::new(&model);
+        let mut predictor = PredictionStage::new(&model);
+        let mut decision = DecisionStage::new(&model);
         let (mut predict, mut decide, mut both) = (Latency::new(), Latency::new(), Latency::new());
-        for frame in held_out.frames.iter().cycle().take(STEPS) {
+        for (seq, frame) in held_out.frames.iter().cycle().take(STEPS).enumerate() {
+            let stamp = Stamp {
+                session: 0,
+                seq: seq as u64,
+            };
             let t0 = Instant::now();
-            let prediction = predictor.step(black_box(frame)).expect("valid frames");
+            let prediction = predictor
+                .step(stamp, black_box(frame))
+                .expect("valid frames");
             let t1 = Instant::now();
-            black_box(decision.step(black_box(&prediction)));
+            black_box(decision.step(CHAIN_EPOCH, stamp, black_box(&prediction))).ok();
             let t2 = Instant::now();
             predict.record(t1 - t0);
             decide.record(t2 - t1);
@@ -71,8 +78,8 @@ fn main() {
             "{classes} classes, {}-D features, {components} Gaussians in all:",
             model.reducer.dim()
         );
-        println!("  predictor step          {}", predict.summary());
-        println!("  decision step           {}", decide.summary());
+        println!("  prediction stage step   {}", predict.summary());
+        println!("  decision stage step     {}", decide.summary());
         println!("  predictor + decision    {}", both.summary());
     }
 }

@@ -3,7 +3,7 @@
 use crate::evidence::{DecisionRule, EvidenceAccumulator};
 use crate::fsm::{Fsm, FsmState, FsmStep};
 use crate::model::Model;
-use crate::predictor::Prediction;
+use crate::predictor::FramePrediction;
 
 /// One step of the decision stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,7 +44,7 @@ impl DecisionFsm {
 
     /// One prediction in.
     #[inline]
-    pub fn step(&mut self, prediction: &Prediction) -> DecisionStep {
+    pub fn step(&mut self, prediction: &FramePrediction) -> DecisionStep {
         let mut decision = None;
         if self.fsm.accumulates(prediction.intention) {
             if self.fsm.state() != FsmState::EvidenceAccumulation {

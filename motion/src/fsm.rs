@@ -23,22 +23,21 @@
 
 /// State of the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[repr(u8)]
 pub enum FsmState {
     /// The subject rests at home; the robot keeps its state.
-    Home = 0,
+    Home,
     /// The subject moves towards a target; evidence accumulates.
-    EvidenceAccumulation = 1,
+    EvidenceAccumulation,
     /// A decision was made; the command goes out (lasts one step).
-    SendCommand = 2,
+    SendCommand,
     /// The subject is at (or still reaching) the target; the robot keeps its state.
-    OnTarget = 3,
+    OnTarget,
     /// The subject moves back home; so does the robot.
-    BackMovement = 4,
+    BackMovement,
 }
 
 impl FsmState {
-    /// All states, by their `u8` value.
+    /// All states, in the order of a movement.
     pub const ALL: [FsmState; 5] = [
         FsmState::Home,
         FsmState::EvidenceAccumulation,
@@ -46,11 +45,6 @@ impl FsmState {
         FsmState::OnTarget,
         FsmState::BackMovement,
     ];
-
-    /// The state with this `u8` value (as carried in messages).
-    pub fn from_index(index: u32) -> Option<Self> {
-        Self::ALL.get(usize::try_from(index).ok()?).copied()
-    }
 }
 
 /// Output of motion intention for one sample.
@@ -298,14 +292,6 @@ mod tests {
             assert_eq!(sut.step(M, None).to, EvidenceAccumulation);
         }
         assert_eq!(sut.step(M, None).to, OnTarget);
-    }
-
-    #[test]
-    fn states_round_trip_through_their_index_works() {
-        for state in FsmState::ALL {
-            assert_eq!(FsmState::from_index(state as u32), Some(state));
-        }
-        assert_eq!(FsmState::from_index(5), None);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! causally filtered gyro speed; [`reduce`] projects the 28 channels to a few features; [`gmm`] models
 //! each direction's features. Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and
 //! normalised class posteriors ρ̃, and [`decision`] accumulates evidence ([`evidence`]) and drives the
-//! robot state machine ([`fsm`]). [`model`] is the file that carries every fitted part from training
+//! robot state machine ([`fsm`]); [`online`] puts both behind the semantics of a stream (gaps, resets,
+//! timeouts), the one way every caller runs them. [`model`] is the file that carries every fitted part from training
 //! to the processes; [`training`] fits one from labelled frames.
 
 pub mod channels;
@@ -17,6 +18,7 @@ pub mod gmm;
 pub mod hmm;
 pub mod linalg;
 pub mod model;
+pub mod online;
 pub mod predictor;
 pub mod reduce;
 pub mod segmentation;

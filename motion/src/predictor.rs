@@ -16,7 +16,7 @@ use crate::reduce::{MAX_DIM, Reducer};
 
 /// What the predictor says about one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Prediction {
+pub struct FramePrediction {
     /// Filtered posterior of the MOTION state.
     pub p_motion: f64,
     /// The more probable HMM state.
@@ -176,12 +176,12 @@ impl Predictor {
     /// Processes one frame. A frame with a NaN or out-of-range value is rejected with its channel and
     /// leaves the state untouched, as if it had not arrived.
     #[inline]
-    pub fn step(&mut self, frame: &Frame) -> Result<Prediction, FrameError> {
+    pub fn step(&mut self, frame: &Frame) -> Result<FramePrediction, FrameError> {
         validate_frame(frame)?;
         let (intention_feature, p_motion) = self.intention.step(gyro_speed(frame));
         let mut posteriors = [0.0; MAX_CLASSES];
         let log_likelihood_total = self.direction.posteriors(frame, &mut posteriors);
-        Ok(Prediction {
+        Ok(FramePrediction {
             p_motion,
             intention: if p_motion > 0.5 {
                 Intention::Motion
@@ -207,7 +207,7 @@ mod tests {
     use crate::dsp::{FilterBand, butterworth};
 
     #[test]
-    fn a_dc_blocking_filter_starts_at_the_rest_level_of_typical_activity_works() {
+    fn a_dc_blocking_filter_starts_at_the_rest_level_of_typical_activity() {
         let band = butterworth(
             4,
             FilterBand::BandPass {

@@ -4,7 +4,11 @@
 //! carry frames in the channel layout of `reachcast-motion` and posteriors up to its `MAX_CLASSES`,
 //! so the algorithms define the limits and the wire follows them. [`transport`] names their services,
 //! fixes the services' settings, and is the one way every process opens them.
+//! [`seam`] turns domain values into messages and back, the only place that knows how a message
+//! encodes them; [`serve`] is the loop every process runs around its handler.
 
 pub mod messages;
 pub mod process;
+pub mod seam;
+pub mod serve;
 pub mod transport;

@@ -1,12 +1,16 @@
 //! The fixed-size messages of the pipeline, one per service.
 //!
 //! `#[repr(C)]`, `Copy`, no heap: they live in shared memory and are read in place by other
-//! processes. Every message carries the `seq` and `t_sensor_ns` of the frame it derives from, so any
-//! process can tell what a message is about and how old it is; `t_*_ns` are CLOCK_MONOTONIC
-//! nanoseconds, comparable across processes of one machine.
+//! processes. Every message carries the `seq`, `session` and `t_sensor_ns` of the frame it derives
+//! from, so any process can tell what a message is about and how old it is; `t_*_ns` are
+//! CLOCK_MONOTONIC nanoseconds, comparable across processes of one machine, and `t_sent_ns` is
+//! stamped by the transport as the message goes out.
+//!
+//! The header fields are public. The payload — codes of states, commands and intention, class
+//! counts — is written and read only through [`seam`](crate::seam), which turns it into the
+//! domain types of `reachcast-motion` and back, so no process decodes a number by hand.
 
 use iceoryx2::prelude::ZeroCopySend;
-
 use reachcast_motion::{CHANNELS, MAX_CLASSES};
 
 /// One 10 ms sample of both armbands.
@@ -22,7 +26,7 @@ pub struct SensorFrame {
     pub t_sent_ns: u64,
     /// Identifies the sensor's session: a new value starts a new stream.
     pub session: u64,
-    /// The 28 channels in `channels` order.
+    /// The 28 channels in the frame order of `reachcast_motion::channels`.
     pub values: [f64; CHANNELS],
 }
 
@@ -44,20 +48,16 @@ pub struct Prediction {
     /// Identifies the predictor process instance: it changes when the predictor restarts, so the
     /// FSM knows to drop evidence it accumulated before.
     pub epoch: u64,
-    /// Filtered posterior of MOTION.
-    pub p_motion: f64,
-    /// `log Σ_l ρ_l`.
-    pub log_likelihood_total: f64,
-    /// ρ̃, `posteriors[..classes]`.
-    pub posteriors: [f64; MAX_CLASSES],
-    /// Number of classes.
-    pub classes: u32,
-    /// 1 for MOTION, 0 for REST.
-    pub motion: u32,
+    pub(crate) p_motion: f64,
+    pub(crate) intention_feature: f64,
+    pub(crate) log_likelihood_total: f64,
+    pub(crate) posteriors: [f64; MAX_CLASSES],
+    pub(crate) classes: u32,
+    pub(crate) intention: u32,
 }
 
 /// What the FSM did with one prediction; published every step (also the FSM's heartbeat).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("reachcast::FsmStatus")]
 pub struct FsmStatus {
@@ -71,22 +71,13 @@ pub struct FsmStatus {
     pub t_sent_ns: u64,
     /// The frame's sensor session.
     pub session: u64,
-    /// State before the step (`FsmState` as `u8`, widened).
-    pub from: u32,
-    /// State after the step.
-    pub to: u32,
-    /// Samples of evidence accumulated.
-    pub samples: u32,
-    /// 1 if this step sent a [`RobotCommand`].
-    pub commanded: u32,
-}
-
-/// What a [`RobotCommand`] asks.
-pub mod command {
-    /// Go to the taught pose of `target`.
-    pub const GO_TO: u32 = 1;
-    /// Go to the home pose.
-    pub const GO_HOME: u32 = 2;
+    pub(crate) ratio: f64,
+    pub(crate) from: u32,
+    pub(crate) to: u32,
+    pub(crate) action: u32,
+    pub(crate) target: u32,
+    pub(crate) samples: u32,
+    pub(crate) prediction: u32,
 }
 
 /// A command to the robot.
@@ -94,28 +85,16 @@ pub mod command {
 #[repr(C)]
 #[type_name("reachcast::RobotCommand")]
 pub struct RobotCommand {
-    /// The frame's `seq` that triggered it.
+    /// The `seq` of the frame that triggered it.
     pub seq: u64,
-    /// The frame's `t_sensor_ns`: the driver refuses commands older than its deadline.
+    /// That frame's `t_sensor_ns`: the driver refuses commands older than its deadline.
     pub t_sensor_ns: u64,
     /// When the FSM sent it.
     pub t_sent_ns: u64,
     /// The frame's sensor session.
     pub session: u64,
-    /// [`command::GO_TO`] or [`command::GO_HOME`].
-    pub kind: u32,
-    /// Target class index for [`command::GO_TO`].
-    pub target: u32,
-}
-
-/// What the robot is doing.
-pub mod robot {
-    /// Still at a pose.
-    pub const AT_POSE: u32 = 0;
-    /// Moving towards `pose`.
-    pub const MOVING: u32 = 1;
-    /// Stopped where it was: commands or FSM heartbeats are stale.
-    pub const HOLDING: u32 = 2;
+    pub(crate) kind: u32,
+    pub(crate) target: u32,
 }
 
 /// The robot driver's state, published on every change and with every command it takes.
@@ -131,18 +110,13 @@ pub struct RobotStatus {
     pub t_received_ns: u64,
     /// When the driver sent this status.
     pub t_sent_ns: u64,
-    /// [`robot::AT_POSE`], [`robot::MOVING`] or [`robot::HOLDING`].
-    pub state: u32,
-    /// The pose reached or aimed at: a class index, or `u32::MAX` for home.
-    pub pose: u32,
+    pub(crate) state: u32,
+    pub(crate) pose: u32,
 }
-
-/// The home pose in [`RobotStatus::pose`].
-pub const HOME_POSE: u32 = u32::MAX;
 
 // Fixed sizes: a change here changes every process's shared memory layout.
 const _: () = assert!(core::mem::size_of::<SensorFrame>() == 32 + 8 * CHANNELS);
-const _: () = assert!(core::mem::size_of::<Prediction>() == 64 + 8 * MAX_CLASSES + 8);
-const _: () = assert!(core::mem::size_of::<FsmStatus>() == 56);
+const _: () = assert!(core::mem::size_of::<Prediction>() == 72 + 8 * MAX_CLASSES + 8);
+const _: () = assert!(core::mem::size_of::<FsmStatus>() == 72);
 const _: () = assert!(core::mem::size_of::<RobotCommand>() == 40);
 const _: () = assert!(core::mem::size_of::<RobotStatus>() == 40);

@@ -11,27 +11,21 @@
 //! `REACHCAST_IOX_PREFIX` and `REACHCAST_IOX_ROOT`, so a launch, a test or a benchmark never meets
 //! another's services.
 
-use core::fmt;
 use core::fmt::Debug;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::service::service_name::ServiceNameError;
+use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
 
 use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
-
-/// Service of the frames.
-pub const SENSOR_FRAME: &str = "reachcast/sensor-frame";
-/// Service of the predictions.
-pub const PREDICTION: &str = "reachcast/prediction";
-/// Service of the FSM statuses.
-pub const FSM_STATUS: &str = "reachcast/fsm-status";
-/// Service of the robot commands.
-pub const ROBOT_COMMAND: &str = "reachcast/robot-command";
-/// Service of the robot statuses.
-pub const ROBOT_STATUS: &str = "reachcast/robot-status";
 
 /// Publishers per service.
 pub const MAX_PUBLISHERS: usize = 1;
@@ -51,48 +45,216 @@ pub const ROOT_VAR: &str = "REACHCAST_IOX_ROOT";
 
 /// Which service a message type travels on.
 pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
-    /// The service name.
+    /// The topic's name in launch files (`sensor-frame`, …).
+    const NAME: &'static str;
+    /// The iceoryx2 service name: `reachcast/` and the topic's name.
     const SERVICE: &'static str;
+    /// Stamps the time the message goes out: the sender does it, so a handler never reads a clock
+    /// to fill a message in.
+    fn stamp_sent(&mut self, t_sent_ns: u64);
 }
 
-impl Topic for SensorFrame {
-    const SERVICE: &'static str = SENSOR_FRAME;
-}
-impl Topic for Prediction {
-    const SERVICE: &'static str = PREDICTION;
-}
-impl Topic for FsmStatus {
-    const SERVICE: &'static str = FSM_STATUS;
-}
-impl Topic for RobotCommand {
-    const SERVICE: &'static str = ROBOT_COMMAND;
-}
-impl Topic for RobotStatus {
-    const SERVICE: &'static str = ROBOT_STATUS;
+/// Ties a message type to its topic.
+macro_rules! topic {
+    ($message:ty, $name:literal) => {
+        impl Topic for $message {
+            const NAME: &'static str = $name;
+            const SERVICE: &'static str = concat!("reachcast/", $name);
+            fn stamp_sent(&mut self, t_sent_ns: u64) {
+                self.t_sent_ns = t_sent_ns;
+            }
+        }
+    };
 }
 
-/// A transport failure, with what was being done.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TransportError {
-    /// What was being done.
-    pub doing: String,
-    /// What iceoryx2 said.
-    pub detail: String,
+topic!(SensorFrame, "sensor-frame");
+topic!(Prediction, "prediction");
+topic!(FsmStatus, "fsm-status");
+topic!(RobotCommand, "robot-command");
+topic!(RobotStatus, "robot-status");
+
+/// Every topic's name, in pipeline order.
+pub const TOPICS: [&str; 5] = [
+    SensorFrame::NAME,
+    Prediction::NAME,
+    FsmStatus::NAME,
+    RobotCommand::NAME,
+    RobotStatus::NAME,
+];
+
+/// Why a transport operation failed: what was being done, on which service, with iceoryx2's own
+/// error kept as the source.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// The shared-memory prefix is not a valid file name.
+    #[error("iceoryx2 prefix {prefix:?} is not a valid file name: {source}")]
+    Prefix {
+        /// The prefix.
+        prefix: String,
+        /// What iceoryx2 said.
+        #[source]
+        source: SemanticStringError,
+    },
+    /// The root path is not a valid path.
+    #[error("iceoryx2 root path {root:?} is not a valid path: {source}")]
+    Root {
+        /// The root path.
+        root: String,
+        /// What iceoryx2 said.
+        #[source]
+        source: SemanticStringError,
+    },
+    /// The node name is not valid.
+    #[error("node name {name:?}: {source}")]
+    NodeName {
+        /// The name.
+        name: String,
+        /// What iceoryx2 said.
+        #[source]
+        source: SemanticStringError,
+    },
+    /// The node could not be created.
+    #[error("creating node {name}: {source}")]
+    Node {
+        /// The node's name.
+        name: String,
+        /// What iceoryx2 said.
+        #[source]
+        source: NodeCreationFailure,
+    },
+    /// A service name is not valid.
+    #[error("service name {service}: {source}")]
+    ServiceName {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: ServiceNameError,
+    },
+    /// The publish-subscribe service could not be opened or created.
+    #[error("opening service {service}: {source}")]
+    Service {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// The event service could not be opened or created.
+    #[error("opening event service {service}: {source}")]
+    EventService {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: EventOpenOrCreateError,
+    },
+    /// No publisher: typically another process publishes the service already.
+    #[error("publishing on {service}: {source}{}", publisher_hint(source))]
+    Publisher {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: PublisherCreateError,
+    },
+    /// No notifier.
+    #[error("notifying on {service}: {source}")]
+    Notifier {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: NotifierCreateError,
+    },
+    /// No subscriber.
+    #[error("subscribing to {service}: {source}")]
+    Subscriber {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: SubscriberCreateError,
+    },
+    /// No listener.
+    #[error("listening on {service}: {source}")]
+    Listener {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: ListenerCreateError,
+    },
+    /// No sample to write into.
+    #[error("loaning a sample on {service}: {source}")]
+    Loan {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: LoanError,
+    },
+    /// A sample could not be sent.
+    #[error("sending on {service}: {source}")]
+    Send {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: SendError,
+    },
+    /// The receivers could not be woken.
+    #[error("waking the receivers of {service}: {source}")]
+    Notify {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: NotifierNotifyError,
+    },
+    /// A sample could not be received.
+    #[error("receiving on {service}: {source}")]
+    Receive {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: ReceiveError,
+    },
+    /// The wake-ups could not be consumed.
+    #[error("consuming the wake-ups of {service}: {source}")]
+    Wake {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: ListenerWaitError,
+    },
+    /// A WaitSet could not be created.
+    #[error("creating a waitset: {0}")]
+    WaitSet(#[source] WaitSetCreateError),
+    /// Something could not be attached to the WaitSet.
+    #[error("attaching {what} to the waitset: {source}")]
+    Attach {
+        /// What.
+        what: &'static str,
+        /// What iceoryx2 said.
+        #[source]
+        source: WaitSetAttachmentError,
+    },
+    /// Waiting failed.
+    #[error("waiting on the waitset: {0}")]
+    Wait(#[source] WaitSetRunError),
+    /// The interval timer failed.
+    #[error("interval timer: {0}")]
+    Timer(#[source] nix::Error),
 }
 
-impl fmt::Display for TransportError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.doing, self.detail)
-    }
-}
-
-impl core::error::Error for TransportError {}
-
-fn failed(doing: impl Into<String>) -> impl FnOnce(&dyn Debug) -> TransportError {
-    let doing = doing.into();
-    move |e| TransportError {
-        doing,
-        detail: format!("{e:?}"),
+fn publisher_hint(source: &PublisherCreateError) -> &'static str {
+    if *source == PublisherCreateError::ExceedsMaxSupportedPublishers {
+        " (another process publishes it already; each service has one publisher)"
+    } else {
+        ""
     }
 }
 
@@ -132,15 +294,20 @@ impl Isolation {
     /// The iceoryx2 configuration: defaults with this prefix and root path.
     pub fn config(&self) -> Result<Config, TransportError> {
         let mut config = Config::default();
-        config.global.prefix = FileName::new(self.prefix.as_bytes())
-            .map_err(|e| failed(format!("prefix {:?}", self.prefix))(&e))?;
+        config.global.prefix =
+            FileName::new(self.prefix.as_bytes()).map_err(|source| TransportError::Prefix {
+                prefix: self.prefix.clone(),
+                source,
+            })?;
         let root = if self.root.ends_with('/') {
             self.root.clone()
         } else {
             format!("{}/", self.root)
         };
-        let path =
-            Path::new(root.as_bytes()).map_err(|e| failed(format!("root path {root:?}"))(&e))?;
+        let path = Path::new(root.as_bytes()).map_err(|source| TransportError::Root {
+            root: root.clone(),
+            source,
+        })?;
         config.global.set_root_path(&path);
         Ok(config)
     }
@@ -176,12 +343,18 @@ impl Isolation {
 /// A node of the pipeline named `name`.
 pub fn node<S: Service>(name: &str, isolation: &Isolation) -> Result<Node<S>, TransportError> {
     let config = isolation.config()?;
-    let node_name = NodeName::new(name).map_err(|e| failed(format!("node name {name}"))(&e))?;
+    let node_name = NodeName::new(name).map_err(|source| TransportError::NodeName {
+        name: name.into(),
+        source,
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&config)
         .create::<S>()
-        .map_err(|e| failed(format!("creating node {name}"))(&e))
+        .map_err(|source| TransportError::Node {
+            name: name.into(),
+            source,
+        })
 }
 
 /// The publishing end of a topic.
@@ -202,7 +375,9 @@ pub struct Receiver<S: Service, T: Topic> {
 fn open<S: Service, T: Topic>(
     node: &Node<S>,
 ) -> Result<(PortFactoryPubSub<S, T>, PortFactoryEvent<S>), TransportError> {
-    let name = ServiceName::new(T::SERVICE).map_err(|e| failed(T::SERVICE)(&e))?;
+    let service = T::SERVICE;
+    let name = ServiceName::new(service)
+        .map_err(|source| TransportError::ServiceName { service, source })?;
     let data = node
         .service_builder(&name)
         .publish_subscribe::<T>()
@@ -212,7 +387,7 @@ fn open<S: Service, T: Topic>(
         .history_size(0)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| failed(format!("opening service {}", T::SERVICE))(&e))?;
+        .map_err(|source| TransportError::Service { service, source })?;
     let event = node
         .service_builder(&name)
         .event()
@@ -220,7 +395,7 @@ fn open<S: Service, T: Topic>(
         .max_listeners(MAX_EVENT_PORTS)
         .max_notifiers(MAX_EVENT_PORTS)
         .open_or_create()
-        .map_err(|e| failed(format!("opening event service {}", T::SERVICE))(&e))?;
+        .map_err(|source| TransportError::EventService { service, source })?;
     Ok((data, event))
 }
 
@@ -231,17 +406,16 @@ type PortFactoryEvent<S> = iceoryx2::service::port_factory::event::PortFactory<S
 /// The sender of topic `T`; fails if the topic already has its publisher.
 pub fn sender<S: Service, T: Topic>(node: &Node<S>) -> Result<Sender<S, T>, TransportError> {
     let (data, event) = open::<S, T>(node)?;
+    let service = T::SERVICE;
     Ok(Sender {
-        publisher: data.publisher_builder().create().map_err(|e| {
-            failed(format!(
-                "publishing on {} (another process may publish it already)",
-                T::SERVICE
-            ))(&e)
-        })?,
+        publisher: data
+            .publisher_builder()
+            .create()
+            .map_err(|source| TransportError::Publisher { service, source })?,
         notifier: event
             .notifier_builder()
             .create()
-            .map_err(|e| failed(format!("notifying on {}", T::SERVICE))(&e))?,
+            .map_err(|source| TransportError::Notifier { service, source })?,
         service: data,
     })
 }
@@ -249,15 +423,16 @@ pub fn sender<S: Service, T: Topic>(node: &Node<S>) -> Result<Sender<S, T>, Tran
 /// A receiver of topic `T`.
 pub fn receiver<S: Service, T: Topic>(node: &Node<S>) -> Result<Receiver<S, T>, TransportError> {
     let (data, event) = open::<S, T>(node)?;
+    let service = T::SERVICE;
     Ok(Receiver {
         subscriber: data
             .subscriber_builder()
             .create()
-            .map_err(|e| failed(format!("subscribing to {}", T::SERVICE))(&e))?,
+            .map_err(|source| TransportError::Subscriber { service, source })?,
         listener: event
             .listener_builder()
             .create()
-            .map_err(|e| failed(format!("listening on {}", T::SERVICE))(&e))?,
+            .map_err(|source| TransportError::Listener { service, source })?,
         service: data,
     })
 }
@@ -268,19 +443,21 @@ impl<S: Service, T: Topic> Sender<S, T> {
         self.service.dynamic_config().number_of_subscribers()
     }
 
-    /// Publishes a message and wakes the receivers.
-    pub fn send(&self, message: T) -> Result<(), TransportError> {
+    /// Stamps the message's `t_sent_ns`, publishes it and wakes the receivers.
+    pub fn send(&self, mut message: T) -> Result<(), TransportError> {
+        let service = T::SERVICE;
+        message.stamp_sent(now_ns());
         let sample = self
             .publisher
             .loan_uninit()
-            .map_err(|e| failed(format!("loaning on {}", T::SERVICE))(&e))?;
+            .map_err(|source| TransportError::Loan { service, source })?;
         sample
             .write_payload(message)
             .send()
-            .map_err(|e| failed(format!("sending on {}", T::SERVICE))(&e))?;
+            .map_err(|source| TransportError::Send { service, source })?;
         self.notifier
             .notify()
-            .map_err(|e| failed(format!("notifying on {}", T::SERVICE))(&e))?;
+            .map_err(|source| TransportError::Notify { service, source })?;
         Ok(())
     }
 }
@@ -299,20 +476,52 @@ impl<S: Service, T: Topic> Receiver<S, T> {
     /// Consumes the pending wake-ups (a WaitSet callback must, or the WaitSet spins) and hands every
     /// received message, oldest first, to `each`; returns how many there were.
     pub fn drain(&self, mut each: impl FnMut(&T)) -> Result<usize, TransportError> {
+        let service = T::SERVICE;
         self.listener
             .try_wait(|_| {})
-            .map_err(|e| failed(format!("listening on {}", T::SERVICE))(&e))?;
+            .map_err(|source| TransportError::Wake { service, source })?;
         let mut count = 0;
         while let Some(sample) = self
             .subscriber
             .receive()
-            .map_err(|e| failed(format!("receiving on {}", T::SERVICE))(&e))?
+            .map_err(|source| TransportError::Receive { service, source })?
         {
             each(&sample);
             count += 1;
         }
         Ok(count)
     }
+}
+
+/// How [`wait_until`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Waited {
+    /// The condition held.
+    Ready,
+    /// SIGINT or SIGTERM came first.
+    Signal,
+    /// The time ran out.
+    TimedOut,
+}
+
+/// Checks `ready` every 10 ms until it holds, a signal comes or `timeout` passes: how a process
+/// waits for its peers to come up (history is 0, so a message sent before its receiver exists is
+/// lost).
+pub fn wait_until<S: Service>(
+    node: &Node<S>,
+    timeout: core::time::Duration,
+    ready: impl Fn() -> bool,
+) -> Waited {
+    let start = std::time::Instant::now();
+    while !ready() {
+        if start.elapsed() > timeout {
+            return Waited::TimedOut;
+        }
+        if node.wait(core::time::Duration::from_millis(10)).is_err() {
+            return Waited::Signal;
+        }
+    }
+    Waited::Ready
 }
 
 /// CLOCK_MONOTONIC now, in nanoseconds: the same clock in every process of the machine.

@@ -1,17 +1,30 @@
-//! The services over real iceoryx2 shared memory, isolated by a prefix and root path of this test's
-//! own.
+//! The services and the serve loop over real iceoryx2 shared memory, each test isolated by a prefix
+//! and root path of its own.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
+use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::prelude::*;
-use reachcast_shared_types::messages::{Prediction, RobotCommand, SensorFrame, command};
-use reachcast_shared_types::transport::{Isolation, node, now_ns, receiver, sender};
+use reachcast_motion::fsm::Action;
+use reachcast_motion::online::Stamp;
+use reachcast_shared_types::messages::{Prediction, RobotCommand, SensorFrame};
+use reachcast_shared_types::seam::FrameOrigin;
+use reachcast_shared_types::serve::{Ended, Flow, Handler, Receive, Serve};
+use reachcast_shared_types::transport::{
+    Isolation, TransportError, node, now_ns, receiver, sender,
+};
 
-#[test]
-fn messages_cross_the_services_and_a_second_publisher_is_refused() {
-    let isolation = Isolation::private("transport");
-    let root = std::path::PathBuf::from(&isolation.root);
-    run(&isolation);
+fn origin(session: u64, seq: u64) -> FrameOrigin {
+    FrameOrigin {
+        stamp: Stamp { session, seq },
+        t_sensor_ns: now_ns(),
+    }
+}
+
+/// Runs `test` in an isolation of its own, then checks that removing its files leaves nothing.
+fn isolated(tag: &str, test: impl FnOnce(&Isolation)) {
+    let isolation = Isolation::private(tag);
+    test(&isolation);
     assert!(isolation.remove_files().unwrap() > 0);
     let left = std::fs::read_dir("/dev/shm").unwrap().flatten();
     assert!(!left.into_iter().any(|e| {
@@ -19,90 +32,189 @@ fn messages_cross_the_services_and_a_second_publisher_is_refused() {
             .to_string_lossy()
             .starts_with(&isolation.prefix)
     }));
-    assert!(!root.exists());
+    assert!(!std::path::Path::new(&isolation.root).exists());
 }
 
-fn run(isolation: &Isolation) {
-    let node = node::<ipc::Service>("transport-test", isolation).unwrap();
-    let frames = sender::<_, SensorFrame>(&node).unwrap();
-    let received = receiver::<_, SensorFrame>(&node).unwrap();
-    let commands = receiver::<_, RobotCommand>(&node).unwrap();
+#[test]
+fn messages_cross_the_services_and_a_second_publisher_is_refused() {
+    isolated("transport", |isolation| {
+        let node = node::<ipc::Service>("transport-test", isolation).unwrap();
+        let frames = sender::<_, SensorFrame>(&node).unwrap();
+        let received = receiver::<_, SensorFrame>(&node).unwrap();
+        let commands = receiver::<_, RobotCommand>(&node).unwrap();
 
-    let second = sender::<_, SensorFrame>(&node)
-        .err()
-        .expect("a second publisher is refused");
-    assert!(
-        second
-            .to_string()
-            .contains("another process may publish it already"),
-        "{second}"
-    );
-    assert!(
-        second.detail.contains("ExceedsMaxSupportedPublishers"),
-        "{second}"
-    );
+        let second = sender::<_, SensorFrame>(&node)
+            .err()
+            .expect("a second publisher is refused");
+        assert!(
+            matches!(
+                second,
+                TransportError::Publisher {
+                    service: "reachcast/sensor-frame",
+                    source: PublisherCreateError::ExceedsMaxSupportedPublishers,
+                }
+            ),
+            "{second:?}"
+        );
+        assert!(
+            second
+                .to_string()
+                .contains("another process publishes it already"),
+            "{second}"
+        );
 
-    for seq in 0..5u64 {
-        let mut values = [0.0; 28];
-        values[3] = seq as f64 * 0.5;
-        frames
-            .send(SensorFrame {
-                seq,
-                t_sensor_ns: now_ns(),
-                t_sent_ns: now_ns(),
-                session: 7,
-                values,
-            })
+        let before = now_ns();
+        for seq in 0..5u64 {
+            let mut values = [0.0; 28];
+            values[3] = seq as f64 * 0.5;
+            frames
+                .send(SensorFrame::new(origin(7, seq), values))
+                .unwrap();
+        }
+        let mut got = Vec::new();
+        let start = Instant::now();
+        while got.len() < 5 && start.elapsed() < Duration::from_secs(2) {
+            received.drain(|f| got.push(*f)).unwrap();
+        }
+        assert_eq!(
+            got.iter().map(|f| f.seq).collect::<Vec<_>>(),
+            [0, 1, 2, 3, 4]
+        );
+        assert_eq!(got[4].values[3], 2.0);
+        // The sender stamps the time each message goes out.
+        assert!(
+            got.iter()
+                .all(|f| f.t_sent_ns >= before && f.t_sent_ns >= f.t_sensor_ns)
+        );
+        // Nothing was sent on the command service: history 0 means nothing old arrives either.
+        assert_eq!(commands.drain(|_| {}).unwrap(), 0);
+        let command_sender = sender::<_, RobotCommand>(&node).unwrap();
+        command_sender
+            .send(RobotCommand::new(origin(7, 9), Action::GoTo { target: 3 }))
             .unwrap();
+        let late = receiver::<_, RobotCommand>(&node).unwrap();
+        assert_eq!(
+            late.drain(|_| {}).unwrap(),
+            0,
+            "a late receiver gets no old command"
+        );
+        let mut seen = Vec::new();
+        commands.drain(|c| seen.push(*c)).unwrap();
+        assert_eq!(seen.len(), 1);
+        assert_eq!(Action::try_from(&seen[0]), Ok(Action::GoTo { target: 3 }));
+        assert!(receiver::<_, Prediction>(&node).is_ok());
+    });
+}
+
+/// Records what the serve loop calls, and stops after `frames` frames.
+#[derive(Default)]
+struct Recorder {
+    frames: usize,
+    started: Option<u64>,
+    seqs: Vec<u64>,
+    ticks: Vec<u64>,
+    silences: Vec<u64>,
+}
+
+impl Handler for Recorder {
+    fn start(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        self.started = Some(now_ns);
+        Ok(Flow::Continue)
     }
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>().unwrap();
-    let guard = waitset
-        .attach_deadline(received.listener(), Duration::from_millis(200))
-        .unwrap();
-    let mut got = Vec::new();
-    let mut timeouts = 0;
-    waitset
-        .wait_and_process(|id| {
-            if id.has_event_from(&guard) {
-                received.drain(|f| got.push(*f)).unwrap();
-            } else if id.has_missed_deadline(&guard) {
-                timeouts += 1;
+
+    fn tick(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        self.ticks.push(now_ns);
+        Ok(Flow::Continue)
+    }
+
+    fn silence(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        self.silences.push(now_ns);
+        Ok(Flow::Continue)
+    }
+}
+
+impl Receive<SensorFrame> for Recorder {
+    fn receive(&mut self, frame: &SensorFrame, _now_ns: u64) -> Result<Flow, TransportError> {
+        self.seqs.push(frame.seq);
+        Ok(if self.seqs.len() == self.frames {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        })
+    }
+}
+
+/// Serves a [`Recorder`] with a 10 ms interval and a 50 ms deadline while another thread sends 3
+/// frames, then 5 more after 150 ms of silence.
+fn serve_a_burst_a_silence_and_a_burst<S: Service>(isolation: &Isolation)
+where
+    iceoryx2::port::listener::Listener<S>: SynchronousMultiplexing,
+{
+    let serving = node::<S>("serve-test", isolation).unwrap();
+    let frames = receiver::<_, SensorFrame>(&serving).unwrap();
+    let sending = {
+        let isolation = isolation.clone();
+        std::thread::spawn(move || {
+            let node = node::<S>("serve-sender", &isolation).unwrap();
+            let out = sender::<_, SensorFrame>(&node).unwrap();
+            std::thread::sleep(Duration::from_millis(30));
+            for seq in 0..3 {
+                out.send(SensorFrame::new(origin(1, seq), [0.0; 28]))
+                    .unwrap();
             }
-            if got.len() == 5 || timeouts > 0 {
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
+            std::thread::sleep(Duration::from_millis(150));
+            for seq in 3..8 {
+                out.send(SensorFrame::new(origin(1, seq), [0.0; 28]))
+                    .unwrap();
             }
         })
+    };
+    let mut recorder = Recorder {
+        frames: 8,
+        ..Recorder::default()
+    };
+    let started = Instant::now();
+    let ended = Serve::new()
+        .input(&frames)
+        .interval(Duration::from_millis(10))
+        .deadline(Duration::from_millis(50))
+        .run(&mut recorder)
         .unwrap();
-    assert_eq!(
-        got.iter().map(|f| f.seq).collect::<Vec<_>>(),
-        [0, 1, 2, 3, 4]
+    let elapsed = started.elapsed();
+    sending.join().unwrap();
+    assert_eq!(ended, Ended::Done);
+    assert_eq!(recorder.seqs, (0..8).collect::<Vec<_>>());
+    // About 180 ms of serving: a tick every 10 ms from the start, on schedule.
+    let expected = elapsed.as_millis() as usize / 10;
+    assert!(
+        recorder.ticks.len().abs_diff(expected) <= 2,
+        "{} ticks in {elapsed:?}",
+        recorder.ticks.len()
     );
-    assert_eq!(got[4].values[3], 2.0);
-    assert!(got.windows(2).all(|w| w[0].t_sensor_ns <= w[1].t_sensor_ns));
-    // Nothing was sent on the command service: history 0 means nothing old arrives either.
-    assert_eq!(commands.drain(|_| {}).unwrap(), 0);
-    let command_sender = sender::<_, RobotCommand>(&node).unwrap();
-    command_sender
-        .send(RobotCommand {
-            seq: 9,
-            t_sensor_ns: 1,
-            t_sent_ns: 2,
-            session: 7,
-            kind: command::GO_TO,
-            target: 3,
-        })
-        .unwrap();
-    let late = receiver::<_, RobotCommand>(&node).unwrap();
-    assert_eq!(
-        late.drain(|_| {}).unwrap(),
-        0,
-        "a late receiver gets no old command"
+    let start = recorder.started.unwrap();
+    for (k, t) in recorder.ticks.iter().enumerate() {
+        let due = start + k as u64 * 10_000_000;
+        assert!(
+            t + 1_000_000 >= due,
+            "tick {k} came {} ms early",
+            (due - t) / 1_000_000
+        );
+    }
+    // The 150 ms pause holds two 50 ms deadlines (the third falls after the second burst).
+    assert!(
+        (2..=3).contains(&recorder.silences.len()),
+        "{:?}",
+        recorder.silences
     );
-    let mut seen = Vec::new();
-    commands.drain(|c| seen.push(*c)).unwrap();
-    assert_eq!(seen.len(), 1);
-    assert_eq!((seen[0].kind, seen[0].target), (command::GO_TO, 3));
-    assert!(receiver::<_, Prediction>(&node).is_ok());
+}
+
+#[test]
+fn the_serve_loop_delivers_ticks_and_silences_over_ipc_and_local_services() {
+    isolated(
+        "serveipc",
+        serve_a_burst_a_silence_and_a_burst::<ipc::Service>,
+    );
+    let isolation = Isolation::private("servelocal");
+    serve_a_burst_a_silence_and_a_burst::<local::Service>(&isolation);
+    let _ = isolation.remove_files();
 }

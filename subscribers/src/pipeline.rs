@@ -1,69 +1,37 @@
-//! Runs one session through the four processes under a supervisor, and watches what they say.
+//! Runs one session through a launch of the pipeline under a supervisor, and watches what the
+//! processes say.
 //!
 //! The observer subscribes to every service before the processes start (history is 0), and the
 //! sensor waits for its chain, so nothing the processes publish is missed.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
+use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_shared_types::transport::{Isolation, TransportError, node, receiver};
 
-use crate::supervisor::{
-    Event, IsolationConfig, LaunchConfig, LaunchError, ProcessConfig, RestartPolicy, Supervisor,
-};
+use crate::launch::{LaunchConfig, LaunchError};
+use crate::supervisor::{Event, Supervisor};
 
-/// Where the process binaries are: next to the running executable (all of the workspace's binaries
-/// land in one target folder).
-pub fn binaries_dir() -> PathBuf {
-    std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf))
-        .map(|dir| {
-            if dir.ends_with("deps") {
-                dir.parent().map_or(dir.clone(), Path::to_path_buf)
-            } else {
-                dir
-            }
-        })
-        .unwrap_or_else(|| PathBuf::from("."))
-}
-
-/// A launch of the four processes: robot driver, fsm, predictor, then the sensor with `sensor_args`,
-/// which ends the launch when its session is over.
-pub fn launch(
-    bin: &Path,
+/// The pipeline ([`LaunchConfig::pipeline`]) with `model`, in `isolation`, and a sensor with
+/// `sensor_args` that ends the launch when its session is over (it is not restarted).
+pub fn session_launch(
     model: &Path,
     sensor_args: Vec<String>,
     isolation: &Isolation,
-) -> LaunchConfig {
-    let model = model.display().to_string();
-    let process = |name: &str, args: Vec<String>| ProcessConfig {
-        name: name.into(),
-        program: bin.join(name),
-        args,
-        restart: true,
-        finish: false,
-    };
-    let with_model = vec!["--model".to_string(), model];
-    LaunchConfig {
-        isolation: Some(IsolationConfig {
-            prefix: isolation.prefix.clone(),
-            root: isolation.root.clone(),
-        }),
-        restart: RestartPolicy::default(),
-        process: vec![
-            process("robot-driver", with_model.clone()),
-            process("fsm", with_model.clone()),
-            process("predictor", with_model),
-            ProcessConfig {
-                restart: false,
-                finish: true,
-                ..process("sensor", sensor_args)
-            },
-        ],
-    }
+) -> Result<LaunchConfig, LaunchError> {
+    let mut config = LaunchConfig::pipeline();
+    config.set_var("model", model.display().to_string());
+    config.isolation = Some(isolation.into());
+    let sensor = config.process_mut("sensor")?;
+    sensor.args = sensor_args;
+    sensor.restart = false;
+    sensor.finish = true;
+    Ok(config)
 }
 
 /// Everything the processes published during one launch, in arrival order.
@@ -79,17 +47,35 @@ pub struct Observation {
     pub robot: Vec<RobotStatus>,
 }
 
-/// What the observer reports as it happens.
+/// What the observer reports as it happens, read through the seam (a message that does not
+/// decode is kept in the [`Observation`] but not reported).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Seen<'a> {
     /// A supervisor event.
     Process(&'a Event),
-    /// An FSM status with a transition.
-    Transition(&'a FsmStatus),
-    /// A robot command.
-    Command(&'a RobotCommand),
+    /// An FSM step with a transition, at frame `seq`.
+    Transition {
+        /// The frame.
+        seq: u64,
+        /// The state before.
+        from: FsmState,
+        /// The state after.
+        to: FsmState,
+    },
+    /// A robot command, triggered by frame `seq`.
+    Command {
+        /// The frame.
+        seq: u64,
+        /// What the robot is told.
+        action: Action,
+    },
     /// A robot status.
-    Robot(&'a RobotStatus),
+    Robot {
+        /// What the robot does.
+        state: RobotState,
+        /// Where it is or goes.
+        pose: Pose,
+    },
 }
 
 /// Why a pipeline run failed.
@@ -101,27 +87,20 @@ pub enum PipelineError {
     /// The launch failed.
     #[error(transparent)]
     Launch(#[from] LaunchError),
-    /// The observer's WaitSet failed.
-    #[error("observer waitset: {0}")]
-    WaitSet(String),
+
     /// The launch did not end in time.
     #[error("the session did not end within {0:?}")]
     Timeout(Duration),
 }
 
-/// Launches `config`, observes until the sensor is done (or `timeout`), stops everything.
+/// Launches `config`, observes until the sensor is done (or `timeout`), stops everything and
+/// removes the launch's files.
 pub fn run(
-    config: LaunchConfig,
+    config: &LaunchConfig,
     timeout: Duration,
     mut seen: impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
-    let isolation = config
-        .isolation
-        .as_ref()
-        .map_or_else(Isolation::from_env, |i| Isolation {
-            prefix: i.prefix.clone(),
-            root: i.root.clone(),
-        });
+    let isolation = config.isolation();
     let observed = observe(&isolation, config, timeout, &mut seen);
     let _ = isolation.remove_files();
     observed
@@ -129,7 +108,7 @@ pub fn run(
 
 fn observe(
     isolation: &Isolation,
-    config: LaunchConfig,
+    config: &LaunchConfig,
     timeout: Duration,
     seen: &mut impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
@@ -138,27 +117,26 @@ fn observe(
     let statuses = receiver::<_, FsmStatus>(&node)?;
     let commands = receiver::<_, RobotCommand>(&node)?;
     let robot = receiver::<_, RobotStatus>(&node)?;
-    let waitset_error = |e: &dyn core::fmt::Debug| PipelineError::WaitSet(format!("{e:?}"));
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
-        .map_err(|e| waitset_error(&e))?;
+        .map_err(TransportError::WaitSet)?;
+    let attach = |what, listener| {
+        waitset
+            .attach_notification(listener)
+            .map_err(|source| TransportError::Attach { what, source })
+    };
     let guards = [
-        waitset
-            .attach_notification(predictions.listener())
-            .map_err(|e| waitset_error(&e))?,
-        waitset
-            .attach_notification(statuses.listener())
-            .map_err(|e| waitset_error(&e))?,
-        waitset
-            .attach_notification(commands.listener())
-            .map_err(|e| waitset_error(&e))?,
-        waitset
-            .attach_notification(robot.listener())
-            .map_err(|e| waitset_error(&e))?,
+        attach("the predictions' listener", predictions.listener())?,
+        attach("the FSM statuses' listener", statuses.listener())?,
+        attach("the robot commands' listener", commands.listener())?,
+        attach("the robot statuses' listener", robot.listener())?,
     ];
     let tick = waitset
         .attach_interval(Duration::from_millis(20))
-        .map_err(|e| waitset_error(&e))?;
+        .map_err(|source| TransportError::Attach {
+            what: "the supervisor's interval",
+            source,
+        })?;
 
     let mut supervisor = Supervisor::start(config, &mut |e| seen(Seen::Process(e)))?;
     let mut observed = Observation::default();
@@ -174,21 +152,31 @@ fn observe(
                 if id.has_event_from(&guards[1]) {
                     statuses.drain(|s| {
                         observed.statuses.push(*s);
-                        if s.from != s.to {
-                            seen(Seen::Transition(s));
+                        if let Ok(step) = DecisionStep::try_from(s)
+                            && step.fsm.from != step.fsm.to
+                        {
+                            seen(Seen::Transition {
+                                seq: s.seq,
+                                from: step.fsm.from,
+                                to: step.fsm.to,
+                            });
                         }
                     })?;
                 }
                 if id.has_event_from(&guards[2]) {
                     commands.drain(|c| {
                         observed.commands.push(*c);
-                        seen(Seen::Command(c));
+                        if let Ok(action) = Action::try_from(c) {
+                            seen(Seen::Command { seq: c.seq, action });
+                        }
                     })?;
                 }
                 if id.has_event_from(&guards[3]) {
                     robot.drain(|r| {
                         observed.robot.push(*r);
-                        seen(Seen::Robot(r));
+                        if let (Ok(state), Ok(pose)) = (r.state(), r.pose()) {
+                            seen(Seen::Robot { state, pose });
+                        }
                     })?;
                 }
                 if id.has_event_from(&tick) {
@@ -213,7 +201,7 @@ fn observe(
             }
             CallbackProgression::Continue
         })
-        .map_err(|e| waitset_error(&e))?;
+        .map_err(TransportError::Wait)?;
     supervisor.stop();
     failure.map_or(Ok(observed), Err)
 }

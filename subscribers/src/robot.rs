@@ -1,16 +1,21 @@
 //! The kinematic stand-in for a robot: taught poses, motion at a fixed speed, arrival, holding.
 
+use reachcast_shared_types::seam::{Pose, WireError};
+
 /// Tool speed of the stand-in, m/s.
 pub const SPEED_M_S: f64 = 0.5;
 
 /// Why a command was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum CommandError {
+    /// The command does not decode.
+    #[error("unreadable command: {0}")]
+    Unreadable(#[from] WireError),
     /// The target is not one of the taught poses.
     #[error("target {target} is not a taught pose ({taught} are)")]
     UnknownTarget {
         /// Asked for.
-        target: u32,
+        target: usize,
         /// Taught target poses.
         taught: usize,
     },
@@ -30,8 +35,7 @@ pub struct SimRobot {
     home: [f64; 2],
     targets: Vec<[f64; 2]>,
     position: [f64; 2],
-    /// `None` for home.
-    goal: Option<Option<usize>>,
+    goal: Option<Pose>,
     holding: bool,
 }
 
@@ -55,23 +59,22 @@ impl SimRobot {
         }
     }
 
-    /// Goes to target `target`, or refuses.
-    pub fn go_to(&mut self, target: u32) -> Result<(), CommandError> {
-        let index = usize::try_from(target)
-            .ok()
-            .filter(|&t| t < self.targets.len())
-            .ok_or(CommandError::UnknownTarget {
+    /// Goes to the taught pose of `target`, or refuses a target that is not taught.
+    pub fn go_to(&mut self, target: usize) -> Result<(), CommandError> {
+        if target >= self.targets.len() {
+            return Err(CommandError::UnknownTarget {
                 target,
                 taught: self.targets.len(),
-            })?;
-        self.goal = Some(Some(index));
+            });
+        }
+        self.goal = Some(Pose::Target(target));
         self.holding = false;
         Ok(())
     }
 
     /// Goes home.
     pub fn go_home(&mut self) {
-        self.goal = Some(None);
+        self.goal = Some(Pose::Home);
         self.holding = false;
     }
 
@@ -88,8 +91,8 @@ impl SimRobot {
         self.holding
     }
 
-    /// The goal: `Some(Some(class))`, `Some(None)` for home, `None` when still.
-    pub fn goal(&self) -> Option<Option<usize>> {
+    /// Where it is going; `None` when still.
+    pub fn goal(&self) -> Option<Pose> {
         self.goal
     }
 
@@ -99,9 +102,12 @@ impl SimRobot {
     }
 
     /// Advances by `dt` seconds; returns the pose reached, if it was reached in this step.
-    pub fn tick(&mut self, dt: f64) -> Option<Option<usize>> {
+    pub fn tick(&mut self, dt: f64) -> Option<Pose> {
         let goal = self.goal?;
-        let to = goal.map_or(self.home, |t| self.targets[t]);
+        let to = match goal {
+            Pose::Home => self.home,
+            Pose::Target(t) => self.targets[t],
+        };
         let d = [to[0] - self.position[0], to[1] - self.position[1]];
         let distance = (d[0] * d[0] + d[1] * d[1]).sqrt();
         let step = SPEED_M_S * dt;
@@ -124,7 +130,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn moves_arrives_holds_and_refuses_works() {
+    fn refuses_untaught_targets_then_moves_arrives_and_holds() {
         let mut sut = SimRobot::taught(4, 0.15);
         assert_eq!(
             sut.go_to(4),
@@ -141,7 +147,7 @@ mod tests {
                 break;
             }
         }
-        assert_eq!(arrived, Some(Some(1)));
+        assert_eq!(arrived, Some(Pose::Target(1)));
         assert!((sut.position()[0] - 0.15).abs() < 1e-9 && sut.position()[1].abs() < 1e-9);
         sut.go_home();
         sut.tick(0.1);

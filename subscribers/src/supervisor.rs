@@ -1,28 +1,12 @@
-//! Starts the processes of one launch, restarts one that dies, stops all on request.
+//! Starts the processes of one launch ([`LaunchConfig`]), restarts one that dies, stops all on
+//! request.
 //!
-//! The launch is one TOML file:
-//!
-//! ```toml
-//! [isolation]                 # optional; default: a prefix and root path of this supervisor's own
-//! prefix = "reachcast_"
-//! root = "/tmp/reachcast/iceoryx2"
-//!
-//! [restart]                   # optional
-//! initial_backoff_ms = 100    # first restart after this; doubles while a process keeps dying
-//! max_backoff_ms = 2000
-//!
-//! [[process]]
-//! name = "predictor"
-//! program = "target/release/predictor"   # relative to the config file's folder
-//! args = ["--model", "model.json"]
-//! restart = true              # default
-//! finish = false              # true: the launch ends when this process exits successfully
-//! ```
-//!
-//! Processes start in file order. On stop, each gets SIGTERM, then SIGKILL after 2 s; [`Supervisor::run`]
-//! then removes the launch's iceoryx2 files.
+//! Processes start in the file's order, each with the launch's isolation in its environment. One
+//! that exits is restarted after the policy's back-off, which doubles while it keeps dying and starts
+//! over once it has run for 10 s; a `finish` process that exits successfully ends the launch. Stop
+//! sends SIGTERM to every process, then SIGKILL to those still alive after 2 s.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -31,112 +15,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use reachcast_shared_types::transport::Isolation;
 
-/// Restart back-off.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
-pub struct RestartPolicy {
-    /// Delay of the first restart, ms.
-    pub initial_backoff_ms: u64,
-    /// Largest delay, ms.
-    pub max_backoff_ms: u64,
-}
-
-impl Default for RestartPolicy {
-    fn default() -> Self {
-        Self {
-            initial_backoff_ms: 100,
-            max_backoff_ms: 2000,
-        }
-    }
-}
-
-/// One process of the launch.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]
-pub struct ProcessConfig {
-    /// Its name in reports.
-    pub name: String,
-    /// The executable.
-    pub program: PathBuf,
-    /// Its arguments.
-    #[serde(default)]
-    pub args: Vec<String>,
-    /// Restart it when it exits.
-    #[serde(default = "yes")]
-    pub restart: bool,
-    /// End the launch when it exits successfully.
-    #[serde(default)]
-    pub finish: bool,
-}
-
-fn yes() -> bool {
-    true
-}
-
-/// Where the launch's iceoryx2 files go.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]
-pub struct IsolationConfig {
-    /// Shared-memory prefix.
-    pub prefix: String,
-    /// Root path.
-    pub root: String,
-}
-
-/// A launch file.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]
-pub struct LaunchConfig {
-    /// Optional isolation.
-    pub isolation: Option<IsolationConfig>,
-    /// Restart policy.
-    #[serde(default)]
-    pub restart: RestartPolicy,
-    /// The processes.
-    pub process: Vec<ProcessConfig>,
-}
-
-/// Why a launch failed.
-#[derive(Debug, thiserror::Error)]
-pub enum LaunchError {
-    /// The launch file could not be read.
-    #[error("{path}: {reason}")]
-    Config {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// A process could not be started.
-    #[error("starting {name} ({program}): {source}")]
-    Spawn {
-        /// The process.
-        name: String,
-        /// Its program.
-        program: String,
-        /// What the OS said.
-        #[source]
-        source: std::io::Error,
-    },
-}
-
-impl LaunchConfig {
-    /// Reads a launch file; relative programs are taken relative to its folder.
-    pub fn load(path: &Path) -> Result<Self, LaunchError> {
-        let error = |reason: String| LaunchError::Config {
-            path: path.display().to_string(),
-            reason,
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| error(e.to_string()))?;
-        let mut config: LaunchConfig = toml::from_str(&text).map_err(|e| error(e.to_string()))?;
-        if config.process.is_empty() {
-            return Err(error("no [[process]]".into()));
-        }
-        let base = path.parent().unwrap_or(Path::new("."));
-        for p in &mut config.process {
-            if p.program.is_relative() && p.program.components().count() > 1 {
-                p.program = base.join(&p.program);
-            }
-        }
-        Ok(config)
-    }
-}
+use crate::launch::{LaunchConfig, LaunchError, RestartPolicy};
 
 /// Something that happened to a process.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -162,7 +41,11 @@ pub enum Event {
 }
 
 struct Slot {
-    config: ProcessConfig,
+    name: String,
+    program: PathBuf,
+    args: Vec<String>,
+    restart: bool,
+    finish: bool,
     child: Option<Child>,
     restarts: u32,
     backoff: Duration,
@@ -183,27 +66,23 @@ pub struct Supervisor {
 const STABLE: Duration = Duration::from_secs(10);
 
 impl Supervisor {
-    /// Starts every process of `config`, in order.
+    /// Checks the launch's graph, then starts every process, in order.
     pub fn start(
-        config: LaunchConfig,
+        config: &LaunchConfig,
         events: &mut impl FnMut(&Event),
     ) -> Result<Self, LaunchError> {
-        let isolation = config.isolation.map_or_else(
-            || Isolation::private("launch"),
-            |i| Isolation {
-                prefix: i.prefix,
-                root: i.root,
-            },
-        );
+        config.check()?;
         let initial = Duration::from_millis(config.restart.initial_backoff_ms);
-        let mut sut = Self {
-            isolation,
-            policy: config.restart,
-            slots: config
-                .process
-                .into_iter()
-                .map(|config| Slot {
-                    config,
+        let slots = config
+            .process
+            .iter()
+            .map(|p| {
+                Ok(Slot {
+                    name: p.name.clone(),
+                    program: config.program(p),
+                    args: config.args(p)?,
+                    restart: p.restart,
+                    finish: p.finish,
                     child: None,
                     restarts: 0,
                     backoff: initial,
@@ -211,16 +90,21 @@ impl Supervisor {
                     due: None,
                     done: false,
                 })
-                .collect(),
+            })
+            .collect::<Result<_, LaunchError>>()?;
+        let mut supervisor = Self {
+            isolation: config.isolation(),
+            policy: config.restart,
+            slots,
             finished: false,
         };
-        for i in 0..sut.slots.len() {
-            if let Err(e) = sut.spawn(i, events) {
-                sut.stop();
+        for i in 0..supervisor.slots.len() {
+            if let Err(e) = supervisor.spawn(i, events) {
+                supervisor.stop();
                 return Err(e);
             }
         }
-        Ok(sut)
+        Ok(supervisor)
     }
 
     /// The isolation every process of this launch uses.
@@ -232,7 +116,7 @@ impl Supervisor {
     pub fn pid(&self, name: &str) -> Option<u32> {
         self.slots
             .iter()
-            .find(|s| s.config.name == name)
+            .find(|s| s.name == name)
             .and_then(|s| s.child.as_ref().map(Child::id))
     }
 
@@ -243,18 +127,18 @@ impl Supervisor {
 
     fn spawn(&mut self, i: usize, events: &mut impl FnMut(&Event)) -> Result<(), LaunchError> {
         let slot = &mut self.slots[i];
-        let mut command = Command::new(&slot.config.program);
-        command.args(&slot.config.args);
+        let mut command = Command::new(&slot.program);
+        command.args(&slot.args);
         for (k, v) in self.isolation.env() {
             command.env(k, v);
         }
         let child = command.spawn().map_err(|source| LaunchError::Spawn {
-            name: slot.config.name.clone(),
-            program: slot.config.program.display().to_string(),
+            name: slot.name.clone(),
+            program: slot.program.display().to_string(),
             source,
         })?;
         events(&Event::Started {
-            name: slot.config.name.clone(),
+            name: slot.name.clone(),
             pid: child.id(),
             restarts: slot.restarts,
         });
@@ -274,16 +158,16 @@ impl Supervisor {
             {
                 slot.child = None;
                 let success = status.success();
-                if slot.config.finish && success {
+                if slot.finish && success {
                     self.finished = true;
                 }
-                let restart = slot.config.restart && !(slot.config.finish && success);
+                let restart = slot.restart && !(slot.finish && success);
                 if slot.started.elapsed() > STABLE {
                     slot.backoff = Duration::from_millis(self.policy.initial_backoff_ms);
                 }
                 let restart_in = restart.then_some(slot.backoff);
                 events(&Event::Exited {
-                    name: slot.config.name.clone(),
+                    name: slot.name.clone(),
                     status: describe(status),
                     restart_in,
                 });

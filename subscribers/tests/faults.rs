@@ -9,11 +9,16 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::fsm::{Action, FsmState, FsmStep};
+use reachcast_motion::online::Stamp;
+use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{
-    FsmStatus, HOME_POSE, Prediction, RobotCommand, RobotStatus, SensorFrame, command, robot,
+    FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame,
 };
+use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotState};
 use reachcast_shared_types::transport::{Isolation, Receiver, node, now_ns, receiver, sender};
-use reachcast_subscribers::pipeline::launch;
+use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
 /// The workspace's process binaries, built if this test run has not built them.
@@ -95,7 +100,8 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
     ]
     .map(String::from)
     .to_vec();
-    let mut config = launch(&bin(), &model, sensor, &iso);
+    bin();
+    let mut config = session_launch(&model, sensor, &iso).unwrap();
     for p in &mut config.process {
         p.restart = true;
         p.finish = false;
@@ -104,7 +110,7 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
     let statuses = receiver::<_, FsmStatus>(&observer).unwrap();
     let mut events: Vec<(Instant, Event)> = Vec::new();
     let mut supervisor =
-        Supervisor::start(config, &mut |e| events.push((Instant::now(), e.clone()))).unwrap();
+        Supervisor::start(&config, &mut |e| events.push((Instant::now(), e.clone()))).unwrap();
     let mut seen = Vec::new();
     assert!(
         wait_for(&statuses, &mut seen, Duration::from_secs(20), |s| s.len()
@@ -144,10 +150,11 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
         assert!(ok, "no FSM status within 10 s of restarting {name}");
         if name == "predictor" {
             // A new predictor epoch sends the FSM Home: its first step after the restart starts at Home.
+            let first = DecisionStep::try_from(&seen[0]).unwrap();
             assert_eq!(
-                seen[0].from, 0,
-                "first status after the predictor restart: {:?}",
-                seen[0]
+                first.fsm.from,
+                FsmState::Home,
+                "first status after the predictor restart: {first:?}"
             );
         }
     }
@@ -196,25 +203,26 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
         &iso,
     );
     up(|| commands.receivers() > 0, "robot-driver");
-    let beat = |seq| FsmStatus {
-        seq,
-        t_sensor_ns: now_ns(),
-        t_received_ns: 0,
-        t_sent_ns: now_ns(),
-        session: 1,
-        from: 0,
-        to: 0,
-        samples: 0,
-        commanded: 0,
-    };
-    let order = |seq, target, age_ms: u64| RobotCommand {
-        seq,
+    let origin = |seq, age_ms: u64| FrameOrigin {
+        stamp: Stamp { session: 1, seq },
         t_sensor_ns: now_ns() - age_ms * 1_000_000,
-        t_sent_ns: now_ns(),
-        session: 1,
-        kind: command::GO_TO,
-        target,
     };
+    let beat = |seq| {
+        let step = DecisionStep {
+            fsm: FsmStep {
+                from: FsmState::Home,
+                to: FsmState::Home,
+                action: None,
+            },
+            samples: 0,
+            prediction: 0,
+            ratio: 0.0,
+        };
+        FsmStatus::new(origin(seq, 0), now_ns(), &step)
+    };
+    let order =
+        |seq, target, age_ms| RobotCommand::new(origin(seq, age_ms), Action::GoTo { target });
+    let at = |s: &RobotStatus, state, pose| s.state() == Ok(state) && s.pose() == Ok(pose);
     heartbeats.send(beat(1)).unwrap();
     commands.send(order(1, 9, 0)).unwrap(); // not a taught pose
     commands.send(order(2, 1, 500)).unwrap(); // stale
@@ -234,14 +242,11 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
             heartbeats.send(beat(beats)).unwrap();
             beats += 1;
             status.drain(|s| seen.push(*s)).unwrap();
-            if seen
+            let arrived = seen
                 .iter()
-                .any(|s| s.state == robot::AT_POSE && s.pose == 1)
-                || start.elapsed() > Duration::from_secs(3)
-            {
-                break seen
-                    .iter()
-                    .any(|s| s.state == robot::AT_POSE && s.pose == 1);
+                .any(|s| at(s, RobotState::AtPose, Pose::Target(1)));
+            if arrived || start.elapsed() > Duration::from_secs(3) {
+                break arrived;
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -249,23 +254,19 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
     assert!(arrived, "{seen:?}");
     assert!(
         seen.iter()
-            .any(|s| s.state == robot::MOVING && s.command_seq == 3)
+            .any(|s| at(s, RobotState::Moving, Pose::Target(1)) && s.command_seq == 3)
     );
 
     // Going home, the FSM falls silent: the robot holds within the deadline and a tick.
     seen.clear();
     commands
-        .send(RobotCommand {
-            kind: command::GO_HOME,
-            target: 0,
-            ..order(4, 0, 0)
-        })
+        .send(RobotCommand::new(origin(4, 0), Action::GoHome))
         .unwrap();
     let silent = Instant::now();
     assert!(
         wait_for(&status, &mut seen, Duration::from_secs(2), |s| s
             .iter()
-            .any(|s| s.state == robot::HOLDING)),
+            .any(|s| s.state() == Ok(RobotState::Holding))),
         "{seen:?}"
     );
     assert!(
@@ -274,9 +275,7 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
         silent.elapsed()
     );
     assert!(
-        !seen
-            .iter()
-            .any(|s| s.state == robot::AT_POSE && s.pose == HOME_POSE),
+        !seen.iter().any(|s| at(s, RobotState::AtPose, Pose::Home)),
         "reached home without heartbeats"
     );
     driver.kill().unwrap();
@@ -334,15 +333,11 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
         if seq == 6 {
             v[10] = 1e6; // beyond the sEMG range
         }
-        frames
-            .send(SensorFrame {
-                seq,
-                t_sensor_ns: now_ns(),
-                t_sent_ns: now_ns(),
-                session: 3,
-                values: v,
-            })
-            .unwrap();
+        let origin = FrameOrigin {
+            stamp: Stamp { session: 3, seq },
+            t_sensor_ns: now_ns(),
+        };
+        frames.send(SensorFrame::new(origin, v)).unwrap();
     }
     let mut seen = Vec::new();
     assert!(wait_for(
@@ -353,10 +348,10 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
     ));
     let seqs: Vec<u64> = seen.iter().map(|p| p.seq).collect();
     assert_eq!(seqs, [0, 1, 2, 3, 5, 7, 8, 9]);
-    assert!(
-        seen.iter()
-            .all(|p| p.p_motion.is_finite() && p.posteriors[..4].iter().all(|x| x.is_finite()))
-    );
+    for p in &seen {
+        let p = FramePrediction::try_from(p).unwrap();
+        assert!(p.p_motion.is_finite() && p.posteriors[..4].iter().all(|x| x.is_finite()));
+    }
     predictor.kill().unwrap();
     predictor.wait().unwrap();
     drop((frames, predictions, test));
@@ -384,24 +379,14 @@ fn ctrl_c_stops_the_launch_and_leaves_no_shared_memory() {
     ]
     .map(String::from)
     .to_vec();
-    let config = launch(&bin(), &model, sensor, &iso);
-    let toml = format!(
-        "[isolation]\nprefix = \"{}\"\nroot = \"{}\"\n{}",
-        iso.prefix,
-        iso.root,
-        config
-            .process
-            .iter()
-            .map(|p| format!(
-                "[[process]]\nname = \"{}\"\nprogram = \"{}\"\nargs = {:?}\n",
-                p.name,
-                p.program.display(),
-                p.args
-            ))
-            .collect::<String>()
-    );
+    // The pipeline's launch file with this test's model, sensor and isolation, and the workspace's
+    // binaries named by path: the supervisor reads it as a user's file.
+    let mut config = session_launch(&model, sensor, &iso).unwrap();
+    for p in &mut config.process {
+        p.program = Some(bin().join(&p.name));
+    }
     let file = dir.join("launch.toml");
-    std::fs::write(&file, toml).unwrap();
+    std::fs::write(&file, config.to_toml()).unwrap();
     let mut supervisor = Command::new(bin().join("supervisor"))
         .arg(&file)
         .spawn()

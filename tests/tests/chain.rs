@@ -1,22 +1,31 @@
-//! The predictor and decision stages chained in one process on a held-out simulated session.
+//! The online chain in one process on a held-out simulated session.
 
-use reachcast_motion::decision::DecisionFsm;
+use reachcast_motion::Frame;
 use reachcast_motion::features::FrameError;
 use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::model::{Model, ModelError};
-use reachcast_motion::predictor::Predictor;
+use reachcast_motion::online::{OnlineChain, PredictionStage, Stamp};
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_tests::trained_on_simulation;
 
+fn at(seq: usize) -> Stamp {
+    Stamp {
+        session: 1,
+        seq: seq as u64,
+    }
+}
+
 /// Every command with the frame it was sent at.
-fn commands(model: &Model, frames: &[reachcast_motion::Frame]) -> Vec<(usize, Action, FsmState)> {
-    let mut predictor = Predictor::new(model);
-    let mut decision = DecisionFsm::new(model);
+fn commands(model: &Model, frames: &[Frame]) -> Vec<(usize, Action, FsmState)> {
+    let mut chain = OnlineChain::new(model);
     frames
         .iter()
         .enumerate()
         .filter_map(|(i, f)| {
-            let step = decision.step(&predictor.step(f).expect("simulated frames are valid"));
+            let step = chain
+                .step(at(i), f)
+                .expect("simulated frames are valid")
+                .decision;
             step.fsm.action.map(|a| (i, a, step.fsm.from))
         })
         .collect()
@@ -81,9 +90,9 @@ fn model_file_round_trip_gives_identical_predictions() {
         loaded == model,
         "the loaded model differs from the saved one"
     );
-    let (mut a, mut b) = (Predictor::new(&model), Predictor::new(&loaded));
-    for frame in &session.frames[..2000] {
-        assert_eq!(a.step(frame).unwrap(), b.step(frame).unwrap());
+    let (mut a, mut b) = (OnlineChain::new(&model), OnlineChain::new(&loaded));
+    for (i, frame) in session.frames[..2000].iter().enumerate() {
+        assert_eq!(a.step(at(i), frame).unwrap(), b.step(at(i), frame).unwrap());
     }
 }
 
@@ -126,22 +135,42 @@ fn a_model_that_does_not_fit_fails_with_what_is_wrong() {
 }
 
 #[test]
-fn a_bad_frame_is_rejected_and_changes_nothing() {
+fn a_bad_frame_is_skipped_by_the_predictor_and_sends_the_fsm_home() {
     let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 7);
-    let mut clean = Predictor::new(&model);
-    let mut sut = Predictor::new(&model);
-    for (i, frame) in session.frames[..1500].iter().enumerate() {
-        if i == 700 {
-            let mut bad = *frame;
-            bad[3] = f64::NAN;
-            assert_eq!(sut.step(&bad), Err(FrameError::NotFinite { channel: 3 }));
-            bad[3] = 0.0;
-            bad[9] = 500.0;
-            assert!(matches!(
-                sut.step(&bad),
-                Err(FrameError::OutOfRange { channel: 9, .. })
-            ));
+    // The predictor that never saw the bad frames: a stream of the others, numbered without gaps.
+    let mut clean = PredictionStage::new(&model);
+    let mut clean_seq = 0;
+    let mut sut = OnlineChain::new(&model);
+    let (mut bad, mut last_bad) = (Vec::new(), 0);
+    for (i, frame) in session.frames.iter().enumerate() {
+        // Corrupt a frame in the middle of each of the first trials (the FSM away from Home).
+        let busy = sut.state();
+        if busy != FsmState::Home && i > last_bad + 300 && bad.len() < 6 {
+            let mut corrupt = *frame;
+            let expected = if bad.len() % 2 == 0 {
+                corrupt[3] = f64::NAN;
+                FrameError::NotFinite { channel: 3 }
+            } else {
+                corrupt[9] = 500.0;
+                FrameError::OutOfRange {
+                    channel: 9,
+                    value: 500.0,
+                }
+            };
+            assert_eq!(sut.step(at(i), &corrupt), Err(expected));
+            assert_eq!(sut.state(), busy, "a rejected frame changes no state");
+            (last_bad, bad) = (i, [bad, vec![i]].concat());
+            continue;
         }
-        assert_eq!(sut.step(frame).unwrap(), clean.step(frame).unwrap());
+        let step = sut.step(at(i), frame).unwrap();
+        // The predictor carries on as if the bad frame had not arrived...
+        assert_eq!(step.prediction, clean.step(at(clean_seq), frame).unwrap());
+        clean_seq += 1;
+        // ...while the decision stage starts again from Home, with no evidence, at the gap.
+        if bad.last().is_some_and(|&b| b + 1 == i) {
+            assert_eq!(step.decision.fsm.from, FsmState::Home, "frame {i}");
+            assert!(step.decision.samples <= 1, "frame {i}");
+        }
     }
+    assert_eq!(bad.len(), 6, "bad frames at {bad:?}");
 }

@@ -1,5 +1,5 @@
-//! The per-frame path allocates nothing: a counting global allocator watches the predictor and
-//! decision steps over a whole session.
+//! The per-frame path allocates nothing: a counting global allocator watches the online chain
+//! (predictor and decision stages) over a whole session.
 
 // A global allocator is an unsafe trait; this one only counts and forwards to the system allocator.
 #![allow(unsafe_code)]
@@ -7,8 +7,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use reachcast_motion::decision::DecisionFsm;
-use reachcast_motion::predictor::Predictor;
+use reachcast_motion::online::{OnlineChain, Stamp};
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_tests::trained_on_simulation;
 
@@ -43,7 +42,7 @@ fn allocations() -> usize {
 }
 
 #[test]
-fn predictor_and_decision_steps_do_not_allocate() {
+fn the_online_chain_does_not_allocate_per_frame() {
     let probe = allocations();
     drop(std::hint::black_box(vec![0u8; 16]));
     assert!(
@@ -52,13 +51,16 @@ fn predictor_and_decision_steps_do_not_allocate() {
     );
     for reducer in ReducerKind::ALL {
         let (model, session) = trained_on_simulation(8, reducer, 2);
-        let mut predictor = Predictor::new(&model);
-        let mut decision = DecisionFsm::new(&model);
+        let mut chain = OnlineChain::new(&model);
         let mut commands = 0;
         let before = allocations();
-        for frame in &session.frames {
-            let prediction = predictor.step(frame).expect("valid frames");
-            commands += usize::from(decision.step(&prediction).fsm.action.is_some());
+        for (seq, frame) in session.frames.iter().enumerate() {
+            let stamp = Stamp {
+                session: 1,
+                seq: seq as u64,
+            };
+            let step = chain.step(stamp, frame).expect("valid frames");
+            commands += usize::from(step.decision.fsm.action.is_some());
         }
         let allocated = allocations() - before;
         assert_eq!(

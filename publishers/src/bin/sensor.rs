@@ -5,10 +5,12 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
-use reachcast_publishers::{Source, frames_of};
+use reachcast_publishers::{ACK_TIMEOUT, FrameSource, Pacing, SensorHandler};
 use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
-use reachcast_shared_types::transport::{Isolation, node, now_ns, receiver, sender};
+use reachcast_shared_types::serve::{Ended, Serve};
+use reachcast_shared_types::transport::{
+    Isolation, Waited, node, now_ns, receiver, sender, wait_until,
+};
 
 /// Publishes the frames of one session as `SensorFrame`s.
 #[derive(Debug, Parser)]
@@ -45,10 +47,6 @@ enum Kind {
     MyoCsv,
 }
 
-/// How long lock-step waits for the chain before sending the next frame anyway (a rejected frame
-/// gets no status).
-const ACK_TIMEOUT: Duration = Duration::from_millis(500);
-
 /// How long the sensor waits for the rest of the chain to come up.
 const CHAIN_TIMEOUT: Duration = Duration::from_secs(20);
 
@@ -64,29 +62,26 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             .ok_or("--path is required for this source")
     };
     let source = match args.source {
-        Kind::Sim => Source::Sim {
+        Kind::Sim => FrameSource::Sim {
             seed: args.seed,
             classes: args.classes,
             repetitions: args.repetitions,
             session: args.index,
         },
-        Kind::Replay => Source::Replay(path()?),
-        Kind::MyoCsv => Source::MyoCsv(path()?, args.index),
+        Kind::Replay => FrameSource::Replay(path()?),
+        Kind::MyoCsv => FrameSource::MyoCsv(path()?, args.index),
     };
     let session = source.load()?;
-    let (frames, period) = frames_of(&session);
+    let period = Duration::from_secs_f64(1.0 / session.sample_rate_hz);
     let node = node::<ipc::Service>("sensor", &Isolation::from_env())?;
     let out = sender::<_, SensorFrame>(&node)?;
     let acks = receiver::<_, FsmStatus>(&node)?;
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
-    let guard = waitset.attach_deadline(acks.listener(), ACK_TIMEOUT)?;
-    let id = now_ns();
     eprintln!(
         "sensor: {} session {}, {} frames at {:.0} Hz{}",
         session.subject,
         session.session,
-        frames.len(),
-        1.0 / period.as_secs_f64(),
+        session.frames.len(),
+        session.sample_rate_hz,
         if args.as_fast_as_possible {
             ", as fast as possible"
         } else {
@@ -96,59 +91,32 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     // History is 0: frames sent before the predictor subscribes would be lost, so wait for the
     // chain (the predictor's subscription and, in lock-step, the FSM's status publisher).
     let ready = || out.receivers() > 0 && (!args.as_fast_as_possible || acks.senders() > 0);
-    let waiting = Instant::now();
-    while !ready() {
-        if waiting.elapsed() > CHAIN_TIMEOUT {
+    match wait_until(&node, CHAIN_TIMEOUT, ready) {
+        Waited::Ready => {}
+        Waited::Signal => return Ok(()),
+        Waited::TimedOut => {
             return Err(format!(
-                "no predictor (and fsm) appeared within {} s",
+                "no predictor (and, as fast as possible, no fsm) appeared within {} s; is the launch complete?",
                 CHAIN_TIMEOUT.as_secs()
             )
             .into());
         }
-        if node.wait(Duration::from_millis(10)).is_err() {
-            return Ok(());
-        }
     }
+    let pacing = if args.as_fast_as_possible {
+        Pacing::LockStep
+    } else {
+        Pacing::Paced
+    };
+    // The start time identifies this run's session: a restarted sensor starts a new stream.
+    let mut handler = SensorHandler::new(&session.frames, now_ns(), pacing, out);
+    let serve = Serve::new().input(&acks);
+    let serve = match pacing {
+        Pacing::Paced => serve.interval(period),
+        Pacing::LockStep => serve.deadline(ACK_TIMEOUT),
+    };
     let start = Instant::now();
-    for (seq, frame) in frames.iter().enumerate() {
-        let seq = seq as u64;
-        if !args.as_fast_as_possible {
-            let due = start + period * seq as u32;
-            match node.wait(due.saturating_duration_since(Instant::now())) {
-                Ok(()) => {}
-                Err(_) => return Ok(()), // SIGINT or SIGTERM
-            }
-        }
-        let t = now_ns();
-        out.send(SensorFrame {
-            seq,
-            t_sensor_ns: t,
-            t_sent_ns: now_ns(),
-            session: id,
-            values: *frame,
-        })?;
-        if args.as_fast_as_possible {
-            let mut acked = false;
-            let result = waitset.wait_and_process(|event| {
-                if event.has_event_from(&guard) {
-                    let _ = acks.drain(|s| acked |= s.session == id && s.seq >= seq);
-                } else if event.has_missed_deadline(&guard) {
-                    return CallbackProgression::Stop;
-                }
-                if acked {
-                    CallbackProgression::Stop
-                } else {
-                    CallbackProgression::Continue
-                }
-            })?;
-            if matches!(
-                result,
-                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
-            ) {
-                return Ok(());
-            }
-        }
+    if serve.run(&mut handler)? == Ended::Done {
+        eprintln!("sensor: done after {:.1} s", start.elapsed().as_secs_f64());
     }
-    eprintln!("sensor: done after {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }

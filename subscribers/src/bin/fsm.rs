@@ -1,9 +1,12 @@
 //! `fsm`: predictions in, FSM statuses and robot commands out.
 
 use clap::Parser;
+use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_shared_types::transport::Isolation;
-use reachcast_subscribers::nodes::run_fsm;
+use reachcast_motion::online::DECISION_TIMEOUT;
+use reachcast_shared_types::serve::Serve;
+use reachcast_shared_types::transport::{Isolation, node, receiver, sender};
+use reachcast_subscribers::handlers::FsmHandler;
 
 /// Runs evidence accumulation, the stopping rule and the five-state machine of a trained model.
 #[derive(Debug, Parser)]
@@ -21,6 +24,12 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
-    run_fsm(&model, &Isolation::from_env())?;
+    let node = node::<ipc::Service>("fsm", &Isolation::from_env())?;
+    let predictions = receiver(&node)?;
+    let mut handler = FsmHandler::new(&model, sender(&node)?, sender(&node)?);
+    Serve::new()
+        .input(&predictions)
+        .deadline(DECISION_TIMEOUT)
+        .run(&mut handler)?;
     Ok(())
 }

@@ -3,9 +3,13 @@
 use std::time::Duration;
 
 use clap::Parser;
+use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_shared_types::transport::Isolation;
-use reachcast_subscribers::nodes::run_robot_driver;
+use reachcast_shared_types::messages::{FsmStatus, RobotCommand};
+use reachcast_shared_types::serve::Serve;
+use reachcast_shared_types::transport::{Isolation, node, receiver, sender};
+use reachcast_subscribers::handlers::{ROBOT_TICK, RobotDriverHandler};
+use reachcast_subscribers::robot::SimRobot;
 
 /// Drives the kinematic stand-in robot: taught poses for the model's targets and home.
 #[derive(Debug, Parser)]
@@ -19,6 +23,9 @@ struct Args {
     deadline_ms: u64,
 }
 
+/// Distance of the taught target poses from home, m: the simulator's reach.
+const REACH_M: f64 = 0.15;
+
 fn main() -> std::process::ExitCode {
     reachcast_shared_types::process::exit_code("robot-driver", run())
 }
@@ -26,10 +33,19 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
-    run_robot_driver(
-        model.classes.len(),
+    let node = node::<ipc::Service>("robot-driver", &Isolation::from_env())?;
+    let heartbeats = receiver::<_, FsmStatus>(&node)?;
+    let commands = receiver::<_, RobotCommand>(&node)?;
+    let mut handler = RobotDriverHandler::new(
+        SimRobot::taught(model.classes.len(), REACH_M),
         Duration::from_millis(args.deadline_ms),
-        &Isolation::from_env(),
-    )?;
+        sender(&node)?,
+    );
+    // Heartbeats first: a command and the heartbeat of its step arrive together.
+    Serve::new()
+        .input(&heartbeats)
+        .input(&commands)
+        .interval(ROBOT_TICK)
+        .run(&mut handler)?;
     Ok(())
 }

@@ -4,7 +4,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Parser;
-use reachcast_subscribers::supervisor::{Event, LaunchConfig, Supervisor};
+use reachcast_subscribers::launch::LaunchConfig;
+use reachcast_subscribers::supervisor::{Event, Supervisor};
 
 /// Starts the processes of a launch file, restarts any that dies, stops all on Ctrl-C.
 #[derive(Debug, Parser)]
@@ -42,7 +43,7 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             None => eprintln!("supervisor: {name} exited ({status})"),
         },
     };
-    let supervisor = Supervisor::start(config, &mut report)?;
+    let supervisor = Supervisor::start(&config, &mut report)?;
     eprintln!(
         "supervisor: iceoryx2 prefix {}",
         supervisor.isolation().prefix

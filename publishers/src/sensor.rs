@@ -1,0 +1,202 @@
+//! The sensor process's handler: one session's frames out, paced or in lock-step with the chain.
+
+use core::time::Duration;
+
+use reachcast_motion::Frame;
+use reachcast_motion::online::Stamp;
+use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
+use reachcast_shared_types::seam::FrameOrigin;
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive};
+use reachcast_shared_types::transport::{Topic, TransportError};
+
+/// How long lock-step waits for the FSM's status of a frame before sending the next frame anyway
+/// (a rejected frame gets no status). Shorter than the stages' timeouts (200 and 500 ms), so a
+/// rejected frame never makes a stage lose its stream, and a replay as fast as possible reacts to
+/// it as a replay in one process does.
+pub const ACK_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// When the next frame goes out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// One frame per tick of the serve loop's interval (the session's frame period).
+    Paced,
+    /// The next frame once the FSM's status of the last one is back, or after [`ACK_TIMEOUT`] (the
+    /// serve loop's deadline).
+    LockStep,
+}
+
+/// Publishes one session's frames, stamped with a session id of this run and the time each goes
+/// out, and stops after the last (in lock-step, once its status is back or timed out).
+#[derive(Debug)]
+pub struct SensorHandler<'a, F> {
+    frames: &'a [Frame],
+    session: u64,
+    pacing: Pacing,
+    next: usize,
+    out: F,
+}
+
+impl<'a, F: Publish<SensorFrame>> SensorHandler<'a, F> {
+    /// The frames of one session under `session`, an id of this run (a new value starts a new
+    /// stream for the predictor).
+    pub fn new(frames: &'a [Frame], session: u64, pacing: Pacing, out: F) -> Self {
+        Self {
+            frames,
+            session,
+            pacing,
+            next: 0,
+            out,
+        }
+    }
+
+    /// Frames sent so far.
+    pub fn sent(&self) -> usize {
+        self.next
+    }
+
+    /// Where the frames went.
+    pub fn output(&self) -> &F {
+        &self.out
+    }
+
+    /// Sends the next frame, if any is left; stops when none is.
+    fn send_next(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        let Some(values) = self.frames.get(self.next) else {
+            return Ok(Flow::Stop);
+        };
+        let origin = FrameOrigin {
+            stamp: Stamp {
+                session: self.session,
+                seq: self.next as u64,
+            },
+            t_sensor_ns: now_ns,
+        };
+        self.out.publish(SensorFrame::new(origin, *values))?;
+        self.next += 1;
+        Ok(
+            if self.pacing == Pacing::Paced && self.next == self.frames.len() {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            },
+        )
+    }
+}
+
+impl<F> Ports for SensorHandler<'_, F> {
+    const PUBLISHES: &'static [&'static str] = &[SensorFrame::NAME];
+    const SUBSCRIBES: &'static [&'static str] = &[FsmStatus::NAME];
+}
+
+impl<F: Publish<SensorFrame>> Handler for SensorHandler<'_, F> {
+    fn start(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        match self.pacing {
+            Pacing::LockStep => self.send_next(now_ns),
+            Pacing::Paced => Ok(Flow::Continue),
+        }
+    }
+
+    fn tick(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        match self.pacing {
+            Pacing::Paced => self.send_next(now_ns),
+            Pacing::LockStep => Ok(Flow::Continue),
+        }
+    }
+
+    /// No status for [`ACK_TIMEOUT`]: the frame was rejected or lost; go on.
+    fn silence(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        match self.pacing {
+            Pacing::LockStep => self.send_next(now_ns),
+            Pacing::Paced => Ok(Flow::Continue),
+        }
+    }
+}
+
+impl<F: Publish<SensorFrame>> Receive<FsmStatus> for SensorHandler<'_, F> {
+    fn receive(&mut self, status: &FsmStatus, now_ns: u64) -> Result<Flow, TransportError> {
+        let acked = status.session == self.session && status.seq + 1 >= self.next as u64;
+        if self.pacing == Pacing::LockStep && acked {
+            self.send_next(now_ns)
+        } else {
+            Ok(Flow::Continue)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reachcast_motion::decision::DecisionStep;
+    use reachcast_motion::fsm::{FsmState, FsmStep};
+
+    fn frames(n: usize) -> Vec<Frame> {
+        (0..n)
+            .map(|i| {
+                let mut f = [0.0; 28];
+                f[0] = i as f64;
+                f
+            })
+            .collect()
+    }
+
+    fn status_of(frame: &SensorFrame) -> FsmStatus {
+        let step = DecisionStep {
+            fsm: FsmStep {
+                from: FsmState::Home,
+                to: FsmState::Home,
+                action: None,
+            },
+            samples: 0,
+            prediction: 0,
+            ratio: 0.0,
+        };
+        FsmStatus::new(frame.origin(), 0, &step)
+    }
+
+    #[test]
+    fn paced_sends_one_frame_per_tick_and_stops_after_the_last() {
+        let frames = frames(3);
+        let mut sut = SensorHandler::new(&frames, 9, Pacing::Paced, Vec::new());
+        assert_eq!(sut.start(0).unwrap(), Flow::Continue);
+        assert!(sut.output().is_empty());
+        assert_eq!(sut.tick(10).unwrap(), Flow::Continue);
+        assert_eq!(sut.silence(15).unwrap(), Flow::Continue);
+        let ack = status_of(&sut.output()[0]);
+        assert_eq!(sut.receive(&ack, 16).unwrap(), Flow::Continue);
+        assert_eq!(sut.tick(20).unwrap(), Flow::Continue);
+        assert_eq!(sut.tick(30).unwrap(), Flow::Stop);
+        let sent = sut.output();
+        assert_eq!(sent.iter().map(|f| f.seq).collect::<Vec<_>>(), [0, 1, 2]);
+        assert_eq!(
+            sent.iter().map(|f| f.t_sensor_ns).collect::<Vec<_>>(),
+            [10, 20, 30]
+        );
+        assert!(sent.iter().all(|f| f.session == 9));
+        assert_eq!(sent[2].values[0], 2.0);
+    }
+
+    #[test]
+    fn lock_step_waits_for_the_status_of_the_last_frame_or_its_timeout() {
+        let frames = frames(3);
+        let mut sut = SensorHandler::new(&frames, 9, Pacing::LockStep, Vec::new());
+        assert_eq!(sut.start(0).unwrap(), Flow::Continue);
+        assert_eq!(sut.sent(), 1);
+        // Ticks and statuses of another session or an older frame do not move it on.
+        assert_eq!(sut.tick(1).unwrap(), Flow::Continue);
+        let mut other = status_of(&sut.output()[0]);
+        other.session = 8;
+        sut.receive(&other, 2).unwrap();
+        assert_eq!(sut.sent(), 1);
+        let ack = status_of(&sut.output()[0]);
+        sut.receive(&ack, 3).unwrap();
+        assert_eq!(sut.sent(), 2);
+        sut.receive(&ack, 4).unwrap();
+        assert_eq!(sut.sent(), 2, "a repeated status sends nothing");
+        // Frame 1 was rejected: no status; the timeout sends frame 2.
+        assert_eq!(sut.silence(5).unwrap(), Flow::Continue);
+        assert_eq!(sut.sent(), 3);
+        let last = status_of(&sut.output()[2]);
+        assert_eq!(sut.receive(&last, 6).unwrap(), Flow::Stop);
+        assert_eq!(sut.sent(), 3);
+    }
+}

@@ -1,0 +1,88 @@
+//! Where the frames of a session come from.
+
+use std::path::PathBuf;
+
+use reachcast_datasets::format::{FormatError, read_session};
+use reachcast_datasets::simulate::{SimParams, SimulateError, simulate_subject};
+use reachcast_datasets::{OpenError, Session, open};
+
+/// A session to publish.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrameSource {
+    /// A simulated session: subject 0 of `seed`, its session `session`.
+    Sim {
+        /// Population seed.
+        seed: u64,
+        /// 4 or 8.
+        classes: usize,
+        /// Repetitions of each direction.
+        repetitions: usize,
+        /// Which session of the subject.
+        session: usize,
+    },
+    /// A session file.
+    Replay(PathBuf),
+    /// One task of a two-Myo recording folder (0-based, in task order).
+    MyoCsv(PathBuf, usize),
+}
+
+/// Why a source gave no session.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The simulator refused its parameters.
+    #[error(transparent)]
+    Sim(#[from] SimulateError),
+    /// The session file is not readable.
+    #[error(transparent)]
+    Replay(#[from] FormatError),
+    /// The recordings folder is not readable.
+    #[error(transparent)]
+    Folder(#[from] OpenError),
+    /// The folder has fewer tasks.
+    #[error("{folder}: task index {index}, the folder has {count} (indices are 0-based)")]
+    NoSuchTask {
+        /// The folder.
+        folder: String,
+        /// The index asked for.
+        index: usize,
+        /// Tasks it has.
+        count: usize,
+    },
+}
+
+impl FrameSource {
+    /// Loads the session.
+    pub fn load(&self) -> Result<Session, SourceError> {
+        match self {
+            FrameSource::Sim {
+                seed,
+                classes,
+                repetitions,
+                session,
+            } => {
+                let params = SimParams {
+                    classes: *classes,
+                    sessions: session + 1,
+                    repetitions: *repetitions,
+                    seed: *seed,
+                };
+                let mut sessions = simulate_subject(0, &params)?;
+                Ok(sessions.swap_remove(*session))
+            }
+            FrameSource::Replay(path) => Ok(read_session(path)?),
+            FrameSource::MyoCsv(dir, task) => {
+                let dataset = open(dir)?;
+                let count = dataset.sessions.len();
+                dataset
+                    .sessions
+                    .into_iter()
+                    .nth(*task)
+                    .ok_or_else(|| SourceError::NoSuchTask {
+                        folder: dir.display().to_string(),
+                        index: *task,
+                        count,
+                    })
+            }
+        }
+    }
+}

@@ -1,0 +1,441 @@
+//! The one seam between the domain and the wire: building messages from the domain types of
+//! `reachcast-motion` and reading them back.
+//!
+//! Every code a message carries (intention, FSM state, FSM action, command kind, robot state and
+//! pose) is written and read here and nowhere else. Reading checks every code and count, so a
+//! message from a process of another build, or a corrupted one, is a [`WireError`] rather than a
+//! wrong state or an out-of-bounds slice; a receiver drops such a message and treats the hole it
+//! leaves as any other gap.
+
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::fsm::{Action, FsmState, FsmStep, Intention};
+use reachcast_motion::online::Stamp;
+use reachcast_motion::predictor::FramePrediction;
+use reachcast_motion::{Frame, MAX_CLASSES};
+
+use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
+
+/// A message field that does not decode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    /// A code this build does not know.
+    #[error(
+        "{message}.{field} = {code} is not a code of this build; are all processes built from the same source?"
+    )]
+    UnknownCode {
+        /// The message type.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+        /// The value found.
+        code: u32,
+    },
+    /// A class count a model cannot have.
+    #[error("a prediction for {classes} classes; models have 2 to {MAX_CLASSES}")]
+    ClassCount {
+        /// The count found.
+        classes: u32,
+    },
+}
+
+/// What every message says about the frame it derives from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameOrigin {
+    /// Its place in the stream.
+    pub stamp: Stamp,
+    /// When it was sampled (CLOCK_MONOTONIC, ns).
+    pub t_sensor_ns: u64,
+}
+
+/// Where a robot is or goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Pose {
+    /// The home pose.
+    Home,
+    /// The taught pose of a target (class index).
+    Target(usize),
+}
+
+/// What a robot is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RobotState {
+    /// Still at its pose.
+    AtPose,
+    /// Moving towards its pose.
+    Moving,
+    /// Stopped where it was, short of its pose: commands or FSM heartbeats are stale.
+    Holding,
+}
+
+const HOME_CODE: u32 = u32::MAX;
+
+fn unknown(message: &'static str, field: &'static str, code: u32) -> WireError {
+    WireError::UnknownCode {
+        message,
+        field,
+        code,
+    }
+}
+
+fn state_code(state: FsmState) -> u32 {
+    match state {
+        FsmState::Home => 0,
+        FsmState::EvidenceAccumulation => 1,
+        FsmState::SendCommand => 2,
+        FsmState::OnTarget => 3,
+        FsmState::BackMovement => 4,
+    }
+}
+
+fn state_of(code: u32, field: &'static str) -> Result<FsmState, WireError> {
+    FsmState::ALL
+        .into_iter()
+        .find(|&s| state_code(s) == code)
+        .ok_or_else(|| unknown("FsmStatus", field, code))
+}
+
+/// A count or index as the wire's `u32`; the values are bounded (samples of one accumulation,
+/// class indices), so saturating never happens in practice and never wraps.
+fn narrow(value: usize) -> u32 {
+    u32::try_from(value).unwrap_or(u32::MAX)
+}
+
+/// `(kind, target)` of an action: 1 go to `target`, 2 go home.
+fn action_code(action: Option<Action>) -> (u32, u32) {
+    match action {
+        None => (0, 0),
+        Some(Action::GoTo { target }) => (1, narrow(target)),
+        Some(Action::GoHome) => (2, 0),
+    }
+}
+
+fn action_of(message: &'static str, kind: u32, target: u32) -> Result<Option<Action>, WireError> {
+    match kind {
+        0 => Ok(None),
+        1 => Ok(Some(Action::GoTo {
+            target: target as usize,
+        })),
+        2 => Ok(Some(Action::GoHome)),
+        code => Err(unknown(message, "kind", code)),
+    }
+}
+
+impl SensorFrame {
+    /// A frame of `values` sampled at `origin`.
+    pub fn new(origin: FrameOrigin, values: Frame) -> Self {
+        Self {
+            seq: origin.stamp.seq,
+            t_sensor_ns: origin.t_sensor_ns,
+            t_sent_ns: 0,
+            session: origin.stamp.session,
+            values,
+        }
+    }
+
+    /// Where the frame sits in its stream, and when it was sampled.
+    pub fn origin(&self) -> FrameOrigin {
+        origin(self.session, self.seq, self.t_sensor_ns)
+    }
+}
+
+fn origin(session: u64, seq: u64, t_sensor_ns: u64) -> FrameOrigin {
+    FrameOrigin {
+        stamp: Stamp { session, seq },
+        t_sensor_ns,
+    }
+}
+
+impl Prediction {
+    /// What predictor instance `epoch` said about the frame of `origin`, received at
+    /// `t_received_ns`.
+    pub fn new(
+        origin: FrameOrigin,
+        epoch: u64,
+        t_received_ns: u64,
+        prediction: &FramePrediction,
+    ) -> Self {
+        Self {
+            seq: origin.stamp.seq,
+            t_sensor_ns: origin.t_sensor_ns,
+            t_received_ns,
+            t_sent_ns: 0,
+            session: origin.stamp.session,
+            epoch,
+            p_motion: prediction.p_motion,
+            intention_feature: prediction.intention_feature,
+            log_likelihood_total: prediction.log_likelihood_total,
+            posteriors: prediction.posteriors,
+            classes: narrow(prediction.classes),
+            intention: match prediction.intention {
+                Intention::Rest => 0,
+                Intention::Motion => 1,
+            },
+        }
+    }
+
+    /// The frame it is about.
+    pub fn origin(&self) -> FrameOrigin {
+        origin(self.session, self.seq, self.t_sensor_ns)
+    }
+}
+
+impl TryFrom<&Prediction> for FramePrediction {
+    type Error = WireError;
+
+    fn try_from(p: &Prediction) -> Result<Self, WireError> {
+        let classes = usize::try_from(p.classes)
+            .ok()
+            .filter(|c| (2..=MAX_CLASSES).contains(c))
+            .ok_or(WireError::ClassCount { classes: p.classes })?;
+        let intention = match p.intention {
+            0 => Intention::Rest,
+            1 => Intention::Motion,
+            code => return Err(unknown("Prediction", "intention", code)),
+        };
+        Ok(FramePrediction {
+            p_motion: p.p_motion,
+            intention,
+            intention_feature: p.intention_feature,
+            classes,
+            posteriors: p.posteriors,
+            log_likelihood_total: p.log_likelihood_total,
+        })
+    }
+}
+
+impl FsmStatus {
+    /// What the FSM did, in `step`, with the prediction of the frame of `origin` received at
+    /// `t_received_ns`.
+    pub fn new(origin: FrameOrigin, t_received_ns: u64, step: &DecisionStep) -> Self {
+        let (action, target) = action_code(step.fsm.action);
+        Self {
+            seq: origin.stamp.seq,
+            t_sensor_ns: origin.t_sensor_ns,
+            t_received_ns,
+            t_sent_ns: 0,
+            session: origin.stamp.session,
+            ratio: step.ratio,
+            from: state_code(step.fsm.from),
+            to: state_code(step.fsm.to),
+            action,
+            target,
+            samples: narrow(step.samples),
+            prediction: narrow(step.prediction),
+        }
+    }
+
+    /// The frame it is about.
+    pub fn origin(&self) -> FrameOrigin {
+        origin(self.session, self.seq, self.t_sensor_ns)
+    }
+}
+
+impl TryFrom<&FsmStatus> for DecisionStep {
+    type Error = WireError;
+
+    fn try_from(s: &FsmStatus) -> Result<Self, WireError> {
+        Ok(DecisionStep {
+            fsm: FsmStep {
+                from: state_of(s.from, "from")?,
+                to: state_of(s.to, "to")?,
+                action: action_of("FsmStatus", s.action, s.target)?,
+            },
+            samples: s.samples as usize,
+            prediction: s.prediction as usize,
+            ratio: s.ratio,
+        })
+    }
+}
+
+impl RobotCommand {
+    /// `action`, triggered by the frame of `origin`.
+    pub fn new(origin: FrameOrigin, action: Action) -> Self {
+        let (kind, target) = action_code(Some(action));
+        Self {
+            seq: origin.stamp.seq,
+            t_sensor_ns: origin.t_sensor_ns,
+            t_sent_ns: 0,
+            session: origin.stamp.session,
+            kind,
+            target,
+        }
+    }
+
+    /// The frame that triggered it.
+    pub fn origin(&self) -> FrameOrigin {
+        origin(self.session, self.seq, self.t_sensor_ns)
+    }
+}
+
+impl TryFrom<&RobotCommand> for Action {
+    type Error = WireError;
+
+    fn try_from(c: &RobotCommand) -> Result<Self, WireError> {
+        action_of("RobotCommand", c.kind, c.target)?.ok_or(unknown("RobotCommand", "kind", 0))
+    }
+}
+
+fn pose_code(pose: Pose) -> u32 {
+    match pose {
+        Pose::Home => HOME_CODE,
+        Pose::Target(t) => narrow(t),
+    }
+}
+
+impl RobotStatus {
+    /// The robot in `state`, at or towards `pose`, after taking `command` (received at
+    /// `t_received_ns`), or before taking any.
+    pub fn new(command: Option<(&RobotCommand, u64)>, state: RobotState, pose: Pose) -> Self {
+        let (command_seq, t_sensor_ns, t_received_ns) =
+            command.map_or((0, 0, 0), |(c, t)| (c.seq, c.t_sensor_ns, t));
+        Self {
+            command_seq,
+            t_sensor_ns,
+            t_received_ns,
+            t_sent_ns: 0,
+            state: match state {
+                RobotState::AtPose => 0,
+                RobotState::Moving => 1,
+                RobotState::Holding => 2,
+            },
+            pose: pose_code(pose),
+        }
+    }
+
+    /// What the robot is doing.
+    pub fn state(&self) -> Result<RobotState, WireError> {
+        match self.state {
+            0 => Ok(RobotState::AtPose),
+            1 => Ok(RobotState::Moving),
+            2 => Ok(RobotState::Holding),
+            code => Err(unknown("RobotStatus", "state", code)),
+        }
+    }
+
+    /// The pose it is at or moves to.
+    pub fn pose(&self) -> Result<Pose, WireError> {
+        match self.pose {
+            HOME_CODE => Ok(Pose::Home),
+            t if (t as usize) < MAX_CLASSES => Ok(Pose::Target(t as usize)),
+            code => Err(unknown("RobotStatus", "pose", code)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const AT: FrameOrigin = FrameOrigin {
+        stamp: Stamp {
+            session: 7,
+            seq: 42,
+        },
+        t_sensor_ns: 1_000,
+    };
+
+    fn prediction() -> FramePrediction {
+        let mut posteriors = [0.0; MAX_CLASSES];
+        posteriors[..4].copy_from_slice(&[0.1, 0.2, 0.3, 0.4]);
+        FramePrediction {
+            p_motion: 0.75,
+            intention: Intention::Motion,
+            intention_feature: 0.3,
+            classes: 4,
+            posteriors,
+            log_likelihood_total: -2.5,
+        }
+    }
+
+    #[test]
+    fn every_domain_value_survives_the_wire_unchanged() {
+        let p = prediction();
+        let message = Prediction::new(AT, 9, 2_000, &p);
+        assert_eq!(message.origin(), AT);
+        assert_eq!(FramePrediction::try_from(&message), Ok(p));
+
+        for from in FsmState::ALL {
+            for to in FsmState::ALL {
+                for action in [None, Some(Action::GoHome), Some(Action::GoTo { target: 3 })] {
+                    let step = DecisionStep {
+                        fsm: FsmStep { from, to, action },
+                        samples: 17,
+                        prediction: 2,
+                        ratio: 0.625,
+                    };
+                    let status = FsmStatus::new(AT, 3_000, &step);
+                    assert_eq!(DecisionStep::try_from(&status), Ok(step));
+                }
+            }
+        }
+        for action in [Action::GoHome, Action::GoTo { target: 15 }] {
+            let command = RobotCommand::new(AT, action);
+            assert_eq!(Action::try_from(&command), Ok(action));
+            assert_eq!(command.origin(), AT);
+        }
+        let command = RobotCommand::new(AT, Action::GoTo { target: 2 });
+        for state in [RobotState::AtPose, RobotState::Moving, RobotState::Holding] {
+            for pose in [Pose::Home, Pose::Target(0), Pose::Target(15)] {
+                let status = RobotStatus::new(Some((&command, 5)), state, pose);
+                assert_eq!((status.state(), status.pose()), (Ok(state), Ok(pose)));
+                assert_eq!((status.command_seq, status.t_received_ns), (42, 5));
+            }
+        }
+        assert_eq!(
+            RobotStatus::new(None, RobotState::AtPose, Pose::Home).command_seq,
+            0
+        );
+    }
+
+    #[test]
+    fn unknown_codes_and_impossible_counts_are_refused() {
+        let mut message = Prediction::new(AT, 9, 2_000, &prediction());
+        message.intention = 2;
+        assert!(matches!(
+            FramePrediction::try_from(&message),
+            Err(WireError::UnknownCode {
+                field: "intention",
+                code: 2,
+                ..
+            })
+        ));
+        for classes in [0, 1, 17, u32::MAX] {
+            message.intention = 0;
+            message.classes = classes;
+            assert_eq!(
+                FramePrediction::try_from(&message),
+                Err(WireError::ClassCount { classes })
+            );
+        }
+        let mut status = FsmStatus::new(
+            AT,
+            0,
+            &DecisionStep {
+                fsm: FsmStep {
+                    from: FsmState::Home,
+                    to: FsmState::Home,
+                    action: None,
+                },
+                samples: 0,
+                prediction: 0,
+                ratio: 0.0,
+            },
+        );
+        status.to = 5;
+        assert!(DecisionStep::try_from(&status).is_err());
+        status.to = 0;
+        status.action = 3;
+        assert!(DecisionStep::try_from(&status).is_err());
+
+        let mut command = RobotCommand::new(AT, Action::GoHome);
+        for kind in [0, 3, u32::MAX] {
+            command.kind = kind;
+            let error = Action::try_from(&command).unwrap_err();
+            assert!(error.to_string().contains("RobotCommand.kind"), "{error}");
+        }
+        let mut robot = RobotStatus::new(None, RobotState::AtPose, Pose::Home);
+        robot.state = 9;
+        robot.pose = 16;
+        assert!(robot.state().is_err() && robot.pose().is_err());
+    }
+}

@@ -1,0 +1,145 @@
+//! The robot-driver process: commands and the FSM's heartbeats in, robot motion and status out.
+
+use core::time::Duration;
+
+use reachcast_motion::fsm::Action;
+use reachcast_shared_types::messages::{FsmStatus, RobotCommand, RobotStatus};
+use reachcast_shared_types::process::Throttle;
+use reachcast_shared_types::seam::{Pose, RobotState};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive};
+use reachcast_shared_types::transport::{Topic, TransportError};
+
+use crate::robot::{CommandError, SimRobot};
+
+/// Period of the robot driver's motion and watchdog tick.
+pub const ROBOT_TICK: Duration = Duration::from_millis(10);
+
+/// Drives the kinematic stand-in robot. It refuses a command that cannot be read, names a target
+/// that is not taught, or is older than the deadline (counted from its frame's `t_sensor_ns`), and
+/// holds position when the FSM's heartbeat (its status, every frame) is older than the deadline.
+/// Every taken command and every change of state is published.
+#[derive(Debug)]
+pub struct RobotDriverHandler<R> {
+    robot: SimRobot,
+    deadline_ns: u64,
+    last_heartbeat_ns: Option<u64>,
+    last_tick_ns: Option<u64>,
+    taken: Option<(RobotCommand, u64)>,
+    state: RobotState,
+    pose: Pose,
+    refused: Throttle,
+    out: R,
+}
+
+impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
+    /// A driver of `robot`, at home, with a `deadline` for commands and heartbeats.
+    pub fn new(robot: SimRobot, deadline: Duration, out: R) -> Self {
+        Self {
+            robot,
+            deadline_ns: deadline.as_nanos() as u64,
+            last_heartbeat_ns: None,
+            last_tick_ns: None,
+            taken: None,
+            state: RobotState::AtPose,
+            pose: Pose::Home,
+            refused: Throttle::default(),
+            out,
+        }
+    }
+
+    /// Where its statuses went.
+    pub fn output(&self) -> &R {
+        &self.out
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &SimRobot {
+        &self.robot
+    }
+
+    /// Commands refused so far.
+    pub fn refused(&self) -> u64 {
+        self.refused.occurrences()
+    }
+
+    fn publish(&mut self, state: RobotState, pose: Pose) -> Result<(), TransportError> {
+        self.state = state;
+        self.pose = pose;
+        let taken = self.taken.as_ref().map(|(c, t)| (c, *t));
+        self.out.publish(RobotStatus::new(taken, state, pose))
+    }
+
+    fn take(&mut self, command: &RobotCommand, now_ns: u64) -> Result<Pose, CommandError> {
+        let age_ns = now_ns.saturating_sub(command.t_sensor_ns);
+        if age_ns > self.deadline_ns {
+            return Err(CommandError::Stale {
+                age_ms: age_ns / 1_000_000,
+                deadline_ms: self.deadline_ns / 1_000_000,
+            });
+        }
+        match Action::try_from(command)? {
+            Action::GoTo { target } => {
+                self.robot.go_to(target)?;
+                Ok(Pose::Target(target))
+            }
+            Action::GoHome => {
+                self.robot.go_home();
+                Ok(Pose::Home)
+            }
+        }
+    }
+}
+
+impl<R> Ports for RobotDriverHandler<R> {
+    const PUBLISHES: &'static [&'static str] = &[RobotStatus::NAME];
+    const SUBSCRIBES: &'static [&'static str] = &[FsmStatus::NAME, RobotCommand::NAME];
+}
+
+impl<R: Publish<RobotStatus>> Handler for RobotDriverHandler<R> {
+    fn start(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        self.last_tick_ns = Some(now_ns);
+        Ok(Flow::Continue)
+    }
+
+    /// Moves the robot by the time since the last tick; holds it if the heartbeat is stale.
+    fn tick(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
+        let dt = now_ns.saturating_sub(self.last_tick_ns.unwrap_or(now_ns)) as f64 * 1e-9;
+        self.last_tick_ns = Some(now_ns);
+        let stale = self
+            .last_heartbeat_ns
+            .is_none_or(|h| now_ns.saturating_sub(h) > self.deadline_ns);
+        if stale && self.robot.goal().is_some() {
+            self.robot.hold();
+            eprintln!(
+                "robot-driver: FSM heartbeat older than {} ms: holding position",
+                self.deadline_ns / 1_000_000
+            );
+            self.publish(RobotState::Holding, self.pose)?;
+        } else if let Some(reached) = self.robot.tick(dt) {
+            self.publish(RobotState::AtPose, reached)?;
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl<R: Publish<RobotStatus>> Receive<FsmStatus> for RobotDriverHandler<R> {
+    fn receive(&mut self, _heartbeat: &FsmStatus, now_ns: u64) -> Result<Flow, TransportError> {
+        self.last_heartbeat_ns = Some(now_ns);
+        Ok(Flow::Continue)
+    }
+}
+
+impl<R: Publish<RobotStatus>> Receive<RobotCommand> for RobotDriverHandler<R> {
+    fn receive(&mut self, command: &RobotCommand, now_ns: u64) -> Result<Flow, TransportError> {
+        match self.take(command, now_ns) {
+            Ok(pose) => {
+                self.taken = Some((*command, now_ns));
+                self.publish(RobotState::Moving, pose)?;
+            }
+            Err(e) => self
+                .refused
+                .warn(|| format!("robot-driver: command {} refused: {e}", command.seq)),
+        }
+        Ok(Flow::Continue)
+    }
+}

@@ -1,0 +1,479 @@
+//! The launch graph: which processes run, what each publishes and subscribes, with which arguments.
+//!
+//! One TOML file describes a launch; the repository's `config/pipeline.toml` is the pipeline, and
+//! it is compiled in ([`LaunchConfig::pipeline`]), so `./launch.sh`, `reachcast demo`,
+//! `replay-eval` and the tests all start the same graph, each with its own overrides (model file,
+//! sensor arguments, isolation):
+//!
+//! ```toml
+//! [vars]                      # `{name}` in arguments is replaced by the value
+//! model = "target/reachcast-demo/model.json"
+//!
+//! [isolation]                 # optional; default: a prefix and root path of this launch's own
+//! prefix = "reachcast_"
+//! root = "/tmp/reachcast/iceoryx2"
+//!
+//! [restart]                   # optional
+//! initial_backoff_ms = 100    # first restart after this; doubles while a process keeps dying
+//! max_backoff_ms = 2000
+//!
+//! [[process]]
+//! name = "predictor"
+//! program = "predictor"       # optional, default: the name. Without a folder: the workspace's
+//!                             # binary, next to the running executable; with one: relative to
+//!                             # the launch file's folder
+//! args = ["--model", "{model}"]
+//! publishes = ["prediction"]  # topics, by name (sensor-frame, prediction, fsm-status, …)
+//! subscribes = ["sensor-frame"]
+//! restart = true              # default
+//! finish = false              # true: the launch ends when this process exits successfully
+//! ```
+//!
+//! [`LaunchConfig::check`] holds the graph together before anything starts: known topics, one
+//! publisher per topic, a publisher for every subscribed topic, unique names, every `{var}` set.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use reachcast_shared_types::transport::{Isolation, TOPICS};
+
+/// The pipeline's launch file, `config/pipeline.toml`.
+pub const PIPELINE: &str = include_str!("../../config/pipeline.toml");
+
+/// Restart back-off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RestartPolicy {
+    /// Delay of the first restart, ms.
+    pub initial_backoff_ms: u64,
+    /// Largest delay, ms.
+    pub max_backoff_ms: u64,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        Self {
+            initial_backoff_ms: 100,
+            max_backoff_ms: 2000,
+        }
+    }
+}
+
+/// One process of the launch.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessConfig {
+    /// Its name in reports; also its program's when `program` is not given.
+    pub name: String,
+    /// The executable, if not the workspace's binary called `name`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub program: Option<PathBuf>,
+    /// Its arguments; `{var}` is replaced by the launch's variable `var`.
+    #[serde(default)]
+    pub args: Vec<String>,
+    /// Topics it publishes.
+    #[serde(default)]
+    pub publishes: Vec<String>,
+    /// Topics it subscribes to.
+    #[serde(default)]
+    pub subscribes: Vec<String>,
+    /// Restart it when it exits.
+    #[serde(default = "yes")]
+    pub restart: bool,
+    /// End the launch when it exits successfully.
+    #[serde(default)]
+    pub finish: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Where the launch's iceoryx2 files go.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IsolationConfig {
+    /// Shared-memory prefix.
+    pub prefix: String,
+    /// Root path.
+    pub root: String,
+}
+
+impl From<&Isolation> for IsolationConfig {
+    fn from(i: &Isolation) -> Self {
+        Self {
+            prefix: i.prefix.clone(),
+            root: i.root.clone(),
+        }
+    }
+}
+
+impl From<&IsolationConfig> for Isolation {
+    fn from(i: &IsolationConfig) -> Self {
+        Self {
+            prefix: i.prefix.clone(),
+            root: i.root.clone(),
+        }
+    }
+}
+
+/// A launch file.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchConfig {
+    /// Values of the `{var}`s in arguments.
+    #[serde(default)]
+    pub vars: BTreeMap<String, String>,
+    /// Optional isolation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub isolation: Option<IsolationConfig>,
+    /// Restart policy.
+    #[serde(default)]
+    pub restart: RestartPolicy,
+    /// The processes, in start order.
+    pub process: Vec<ProcessConfig>,
+    /// The launch file's folder: where programs with a folder are found.
+    #[serde(skip)]
+    base: Option<PathBuf>,
+}
+
+/// Why a launch cannot be read, checked or started.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    /// The launch file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The text is not a launch file.
+    #[error("{origin}: {source}")]
+    Parse {
+        /// The file, or what the text is.
+        origin: String,
+        /// What is wrong, with line and column.
+        #[source]
+        source: toml::de::Error,
+    },
+    /// Nothing to start.
+    #[error("the launch has no [[process]]")]
+    NoProcess,
+    /// Two processes with one name.
+    #[error("two processes are called {0}; give each its own name")]
+    DuplicateProcess(String),
+    /// An override names a process the launch does not have.
+    #[error("the launch has no process {name} (it has {known})")]
+    UnknownProcess {
+        /// The name asked for.
+        name: String,
+        /// The names it has.
+        known: String,
+    },
+    /// A topic name that is not one of the pipeline's.
+    #[error("{process} {direction} {topic:?}, which is not a topic; the topics are {}", TOPICS.join(", "))]
+    UnknownTopic {
+        /// The process.
+        process: String,
+        /// "publishes" or "subscribes to".
+        direction: &'static str,
+        /// The name given.
+        topic: String,
+    },
+    /// A topic with two publishers: the second would be refused at run time.
+    #[error(
+        "{topic} is published by {first} and by {second}; each topic has exactly one publisher"
+    )]
+    TwoPublishers {
+        /// The topic.
+        topic: String,
+        /// Its first publisher.
+        first: String,
+        /// Another.
+        second: String,
+    },
+    /// A subscribed topic nobody publishes: the subscriber would wait for ever.
+    #[error(
+        "{subscriber} subscribes to {topic}, which no process of the launch publishes; add its publisher or remove the subscription"
+    )]
+    NoPublisher {
+        /// The topic.
+        topic: String,
+        /// A process that subscribes to it.
+        subscriber: String,
+    },
+    /// An argument names a variable the launch does not set.
+    #[error("{process}: argument {arg:?} uses a variable that [vars] does not set")]
+    UnsetVar {
+        /// The process.
+        process: String,
+        /// The argument.
+        arg: String,
+    },
+    /// A process could not be started.
+    #[error("starting {name} ({program}): {source}")]
+    Spawn {
+        /// The process.
+        name: String,
+        /// Its program.
+        program: String,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Where the workspace's process binaries are: next to the running executable (all of the
+/// workspace's binaries land in one target folder; a test runs from its `deps` subfolder).
+pub fn binaries_dir() -> PathBuf {
+    std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+        .map(|dir| {
+            if dir.ends_with("deps") {
+                dir.parent().map_or(dir.clone(), Path::to_path_buf)
+            } else {
+                dir
+            }
+        })
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+impl LaunchConfig {
+    /// The pipeline, `config/pipeline.toml` as compiled in.
+    pub fn pipeline() -> Self {
+        Self::parse(PIPELINE, "config/pipeline.toml")
+            .expect("config/pipeline.toml is a launch file")
+    }
+
+    /// Parses a launch file's text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, LaunchError> {
+        toml::from_str(text).map_err(|source| LaunchError::Parse {
+            origin: origin.into(),
+            source,
+        })
+    }
+
+    /// Reads a launch file; programs with a folder are taken relative to its folder.
+    pub fn load(path: &Path) -> Result<Self, LaunchError> {
+        let text = std::fs::read_to_string(path).map_err(|source| LaunchError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut config = Self::parse(&text, &path.display().to_string())?;
+        config.base = Some(path.parent().unwrap_or(Path::new(".")).to_path_buf());
+        Ok(config)
+    }
+
+    /// The launch as a launch file.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("launch configurations serialise")
+    }
+
+    /// The process called `name`, to override its settings.
+    pub fn process_mut(&mut self, name: &str) -> Result<&mut ProcessConfig, LaunchError> {
+        let known = self
+            .process
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        self.process
+            .iter_mut()
+            .find(|p| p.name == name)
+            .ok_or(LaunchError::UnknownProcess {
+                name: name.into(),
+                known,
+            })
+    }
+
+    /// Sets the variable `name` (`{name}` in arguments).
+    pub fn set_var(&mut self, name: &str, value: impl Into<String>) {
+        self.vars.insert(name.into(), value.into());
+    }
+
+    /// The isolation the launch runs in: the file's, or a private one of this process's.
+    pub fn isolation(&self) -> Isolation {
+        self.isolation
+            .as_ref()
+            .map_or_else(|| Isolation::private("launch"), Isolation::from)
+    }
+
+    /// Checks the graph and the arguments; see the module's documentation.
+    pub fn check(&self) -> Result<(), LaunchError> {
+        if self.process.is_empty() {
+            return Err(LaunchError::NoProcess);
+        }
+        let mut publisher: BTreeMap<&str, &str> = BTreeMap::new();
+        for (i, p) in self.process.iter().enumerate() {
+            if self.process[..i].iter().any(|q| q.name == p.name) {
+                return Err(LaunchError::DuplicateProcess(p.name.clone()));
+            }
+            for (topics, direction) in [
+                (&p.publishes, "publishes"),
+                (&p.subscribes, "subscribes to"),
+            ] {
+                if let Some(topic) = topics.iter().find(|t| !TOPICS.contains(&t.as_str())) {
+                    return Err(LaunchError::UnknownTopic {
+                        process: p.name.clone(),
+                        direction,
+                        topic: topic.clone(),
+                    });
+                }
+            }
+            for topic in &p.publishes {
+                if let Some(first) = publisher.insert(topic, &p.name) {
+                    return Err(LaunchError::TwoPublishers {
+                        topic: topic.clone(),
+                        first: first.into(),
+                        second: p.name.clone(),
+                    });
+                }
+            }
+            self.args(p)?;
+        }
+        for p in &self.process {
+            if let Some(topic) = p
+                .subscribes
+                .iter()
+                .find(|t| !publisher.contains_key(t.as_str()))
+            {
+                return Err(LaunchError::NoPublisher {
+                    topic: topic.clone(),
+                    subscriber: p.name.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The program of a process: see the module's documentation.
+    pub fn program(&self, process: &ProcessConfig) -> PathBuf {
+        let program = process
+            .program
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(&process.name));
+        match (&self.base, program.components().count()) {
+            (_, 1) => binaries_dir().join(program),
+            (Some(base), _) if program.is_relative() => base.join(program),
+            _ => program,
+        }
+    }
+
+    /// The arguments of a process with the variables replaced.
+    pub fn args(&self, process: &ProcessConfig) -> Result<Vec<String>, LaunchError> {
+        process
+            .args
+            .iter()
+            .map(|arg| {
+                let replaced = self.vars.iter().fold(arg.clone(), |a, (name, value)| {
+                    a.replace(&format!("{{{name}}}"), value)
+                });
+                if replaced.contains('{') && replaced.contains('}') {
+                    Err(LaunchError::UnsetVar {
+                        process: process.name.clone(),
+                        arg: arg.clone(),
+                    })
+                } else {
+                    Ok(replaced)
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pipeline_launch_file_is_a_whole_graph() {
+        let pipeline = LaunchConfig::pipeline();
+        pipeline.check().unwrap();
+        let names: Vec<&str> = pipeline.process.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["robot-driver", "fsm", "predictor", "sensor"]);
+        let predictor = &pipeline.process[2];
+        assert_eq!(
+            pipeline.args(predictor).unwrap(),
+            ["--model", "target/reachcast-demo/model.json"]
+        );
+        assert_eq!(
+            pipeline.program(predictor),
+            binaries_dir().join("predictor")
+        );
+        let again = LaunchConfig::parse(&pipeline.to_toml(), "written").unwrap();
+        assert_eq!(again, pipeline);
+    }
+
+    #[test]
+    fn a_broken_graph_is_refused_before_anything_starts() {
+        let broken = |edit: &dyn Fn(&mut LaunchConfig)| {
+            let mut config = LaunchConfig::pipeline();
+            edit(&mut config);
+            config.check().unwrap_err().to_string()
+        };
+        let error = broken(&|c| c.process.retain(|p| p.name != "predictor"));
+        assert!(
+            error
+                .contains("fsm subscribes to prediction, which no process of the launch publishes"),
+            "{error}"
+        );
+        let error = broken(&|c| c.process[0].publishes.push("prediction".into()));
+        assert!(
+            error.contains("prediction is published by robot-driver and by predictor"),
+            "{error}"
+        );
+        let error = broken(&|c| c.process[1].subscribes.push("predictions".into()));
+        assert!(
+            error.contains("fsm subscribes to \"predictions\", which is not a topic"),
+            "{error}"
+        );
+        let error = broken(&|c| {
+            let copy = c.process[1].clone();
+            c.process.push(copy);
+        });
+        assert!(error.contains("two processes are called fsm"), "{error}");
+        let error = broken(&|c| {
+            c.vars.clear();
+        });
+        assert!(
+            error.contains("uses a variable that [vars] does not set"),
+            "{error}"
+        );
+        let error = broken(&|c| c.process.clear());
+        assert!(error.contains("no [[process]]"), "{error}");
+        let mut config = LaunchConfig::pipeline();
+        let error = config.process_mut("camera").unwrap_err().to_string();
+        assert!(
+            error.contains("no process camera (it has robot-driver, fsm, predictor, sensor)"),
+            "{error}"
+        );
+        let error = LaunchConfig::parse("[[process]]\nname = \"a\"\nargz = []\n", "typo.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.starts_with("typo.toml:") && error.contains("argz"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn programs_are_the_workspace_binaries_or_paths_from_the_launch_file() {
+        let dir = std::env::temp_dir().join(format!("reachcast-launch-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("launch.toml");
+        std::fs::write(
+            &file,
+            "[vars]\nx = \"1\"\n[[process]]\nname = \"a\"\nprogram = \"bin/a\"\nargs = [\"--x={x}\"]\n[[process]]\nname = \"b\"\n",
+        )
+        .unwrap();
+        let config = LaunchConfig::load(&file).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        config.check().unwrap();
+        assert_eq!(config.program(&config.process[0]), dir.join("bin/a"));
+        assert_eq!(config.program(&config.process[1]), binaries_dir().join("b"));
+        assert_eq!(config.args(&config.process[0]).unwrap(), ["--x=1"]);
+    }
+}

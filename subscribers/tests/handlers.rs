@@ -1,0 +1,229 @@
+//! The handlers of the predictor, fsm and robot-driver processes without IPC: messages and times
+//! fed by hand, what they publish read back from a `Vec`.
+
+use std::time::Duration;
+
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::fsm::{Action, FsmState};
+use reachcast_motion::online::{OnlineChain, Stamp};
+use reachcast_motion::predictor::FramePrediction;
+use reachcast_motion::reduce::ReducerKind;
+use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, SensorFrame};
+use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotState};
+use reachcast_shared_types::serve::{Handler, Receive};
+use reachcast_subscribers::handlers::{FsmHandler, PredictorHandler, RobotDriverHandler};
+use reachcast_subscribers::robot::SimRobot;
+use reachcast_tests::trained_on_simulation;
+
+const MS: u64 = 1_000_000;
+
+fn frame(session: u64, seq: usize, values: [f64; 28]) -> SensorFrame {
+    let origin = FrameOrigin {
+        stamp: Stamp {
+            session,
+            seq: seq as u64,
+        },
+        t_sensor_ns: seq as u64 * 10 * MS,
+    };
+    SensorFrame::new(origin, values)
+}
+
+#[test]
+fn predictor_and_fsm_handlers_give_what_the_chain_gives_in_one_process() {
+    let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 3);
+    let mut predictor = PredictorHandler::new(&model, 77, Vec::new());
+    let mut fsm = FsmHandler::new(&model, Vec::new(), Vec::new());
+    let mut chain = OnlineChain::new(&model);
+    let mut expected_commands = Vec::new();
+    for (i, values) in session.frames.iter().enumerate() {
+        let message = frame(5, i, *values);
+        let now = message.t_sensor_ns + MS;
+        predictor.receive(&message, now).unwrap();
+        let prediction = predictor.output().last().unwrap();
+        assert_eq!(
+            (prediction.seq, prediction.session, prediction.epoch),
+            (i as u64, 5, 77)
+        );
+        assert_eq!(prediction.t_received_ns, now);
+        fsm.receive(prediction, now + MS).unwrap();
+
+        let step = chain.step(message.origin().stamp, values).unwrap();
+        assert_eq!(FramePrediction::try_from(prediction), Ok(step.prediction));
+        let status = fsm.statuses().last().unwrap();
+        assert_eq!(DecisionStep::try_from(status), Ok(step.decision));
+        if let Some(action) = step.decision.fsm.action {
+            expected_commands.push((i as u64, action));
+        }
+    }
+    assert_eq!(predictor.output().len(), session.frames.len());
+    assert_eq!(fsm.statuses().len(), session.frames.len());
+    let commands: Vec<(u64, Action)> = fsm
+        .commands()
+        .iter()
+        .map(|c| (c.seq, Action::try_from(c).unwrap()))
+        .collect();
+    assert_eq!(commands, expected_commands);
+    assert!(commands.len() >= 2 * session.trials.len() - 2);
+    assert_eq!((predictor.rejected(), fsm.refused()), (0, 0));
+}
+
+type Predictor = PredictorHandler<Vec<Prediction>>;
+type Fsm = FsmHandler<Vec<FsmStatus>, Vec<RobotCommand>>;
+
+/// Runs the predictor and fsm handlers over a session until the FSM is On Target, and returns
+/// them with the frame it got there.
+fn until_busy(
+    model: &reachcast_motion::model::Model,
+    frames: &[[f64; 28]],
+) -> (Predictor, Fsm, usize) {
+    let mut predictor = PredictorHandler::new(model, 1, Vec::new());
+    let mut fsm = FsmHandler::new(model, Vec::new(), Vec::new());
+    for (i, values) in frames.iter().enumerate() {
+        predictor.receive(&frame(5, i, *values), 0).unwrap();
+        fsm.receive(predictor.output().last().unwrap(), 0).unwrap();
+        let step = DecisionStep::try_from(fsm.statuses().last().unwrap()).unwrap();
+        if step.fsm.to == FsmState::OnTarget {
+            return (predictor, fsm, i);
+        }
+    }
+    panic!("the FSM never reached On Target");
+}
+
+fn last_step(fsm: &Fsm) -> DecisionStep {
+    DecisionStep::try_from(fsm.statuses().last().unwrap()).unwrap()
+}
+
+#[test]
+fn a_gap_a_new_epoch_or_silence_sends_the_fsm_home_and_a_bad_frame_is_not_predicted() {
+    let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 3);
+    let frames = &session.frames;
+
+    // A rejected frame: no prediction, and the FSM starts from Home at the next one.
+    let (mut predictor, mut fsm, i) = until_busy(&model, frames);
+    let mut corrupt = frames[i + 1];
+    corrupt[16] = f64::INFINITY;
+    let before = predictor.output().len();
+    predictor.receive(&frame(5, i + 1, corrupt), 0).unwrap();
+    assert_eq!(predictor.output().len(), before);
+    assert_eq!(predictor.rejected(), 1);
+    predictor
+        .receive(&frame(5, i + 2, frames[i + 2]), 0)
+        .unwrap();
+    fsm.receive(predictor.output().last().unwrap(), 0).unwrap();
+    assert_eq!(last_step(&fsm).fsm.from, FsmState::Home);
+
+    // Another predictor epoch (a restarted predictor).
+    let (predictor, mut fsm, _) = until_busy(&model, frames);
+    let mut restarted = *predictor.output().last().unwrap();
+    restarted.seq += 1;
+    restarted.epoch += 1;
+    fsm.receive(&restarted, 0).unwrap();
+    assert_eq!(last_step(&fsm).fsm.from, FsmState::Home);
+
+    // Silence: the FSM loses the stream; the next prediction starts from Home.
+    let (predictor, mut fsm, _) = until_busy(&model, frames);
+    let mut next = *predictor.output().last().unwrap();
+    fsm.silence(0).unwrap();
+    next.seq += 1;
+    fsm.receive(&next, 0).unwrap();
+    assert_eq!(last_step(&fsm).fsm.from, FsmState::Home);
+
+    // A prediction of another model (8 classes) is refused: no status, no command.
+    let (other, other_session) = trained_on_simulation(8, ReducerKind::Fda, 3);
+    let mut foreign = PredictorHandler::new(&other, 1, Vec::new());
+    foreign
+        .receive(&frame(5, 0, other_session.frames[0]), 0)
+        .unwrap();
+    let (_, mut fsm, _) = until_busy(&model, frames);
+    let (statuses, commands) = (fsm.statuses().len(), fsm.commands().len());
+    fsm.receive(&foreign.output()[0], 0).unwrap();
+    assert_eq!(fsm.refused(), 1);
+    assert_eq!(
+        (fsm.statuses().len(), fsm.commands().len()),
+        (statuses, commands)
+    );
+}
+
+fn command(seq: u64, t_sensor_ns: u64, action: Action) -> RobotCommand {
+    let origin = FrameOrigin {
+        stamp: Stamp { session: 1, seq },
+        t_sensor_ns,
+    };
+    RobotCommand::new(origin, action)
+}
+
+fn heartbeat() -> FsmStatus {
+    let (model, _) = trained_on_simulation(4, ReducerKind::Fda, 3);
+    let mut predictor = PredictorHandler::new(&model, 1, Vec::new());
+    let mut fsm = FsmHandler::new(&model, Vec::new(), Vec::new());
+    predictor.receive(&frame(1, 0, [0.0; 28]), 0).unwrap();
+    fsm.receive(&predictor.output()[0], 0).unwrap();
+    fsm.statuses()[0]
+}
+
+#[test]
+fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_heartbeats() {
+    let beat = heartbeat();
+    let mut sut = RobotDriverHandler::new(
+        SimRobot::taught(4, 0.15),
+        Duration::from_millis(200),
+        Vec::new(),
+    );
+    let t0 = 1_000 * MS;
+    sut.start(t0).unwrap();
+    sut.receive(&beat, t0).unwrap();
+    // Not a taught pose; older than the deadline.
+    sut.receive(&command(1, t0, Action::GoTo { target: 9 }), t0)
+        .unwrap();
+    sut.receive(&command(2, t0 - 300 * MS, Action::GoTo { target: 1 }), t0)
+        .unwrap();
+    assert_eq!(sut.refused(), 2);
+    assert!(sut.output().is_empty() && sut.robot().goal().is_none());
+
+    // A fresh command with live heartbeats: it moves, and arrives 15 cm away at 0.5 m/s.
+    sut.receive(&command(3, t0, Action::GoTo { target: 1 }), t0 + MS)
+        .unwrap();
+    let moving = sut.output()[0];
+    assert_eq!(
+        (moving.state(), moving.pose(), moving.command_seq),
+        (Ok(RobotState::Moving), Ok(Pose::Target(1)), 3)
+    );
+    assert_eq!(moving.t_received_ns, t0 + MS);
+    let mut t = t0;
+    while sut.output().len() < 2 && t < t0 + 1_000 * MS {
+        t += 10 * MS;
+        sut.receive(&beat, t).unwrap();
+        sut.tick(t).unwrap();
+    }
+    let arrived = sut.output()[1];
+    assert_eq!(
+        (arrived.state(), arrived.pose(), arrived.command_seq),
+        (Ok(RobotState::AtPose), Ok(Pose::Target(1)), 3)
+    );
+    assert!(
+        (290 * MS..=310 * MS).contains(&(t - t0)),
+        "{} ms",
+        (t - t0) / MS
+    );
+
+    // Going home, the heartbeats stop: it holds at the first tick past the deadline.
+    sut.receive(&command(4, t, Action::GoHome), t).unwrap();
+    let last_beat = t;
+    while sut.output().len() < 4 {
+        t += 10 * MS;
+        sut.tick(t).unwrap();
+    }
+    let held = sut.output()[3];
+    assert_eq!(
+        (held.state(), held.pose()),
+        (Ok(RobotState::Holding), Ok(Pose::Home))
+    );
+    assert!((t - last_beat) > 200 * MS && (t - last_beat) <= 210 * MS);
+    let position = sut.robot().position();
+    for _ in 0..10 {
+        t += 10 * MS;
+        sut.tick(t).unwrap();
+    }
+    assert_eq!(sut.robot().position(), position, "moved while holding");
+    assert_eq!(sut.output().len(), 4);
+}
