@@ -71,7 +71,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn channel_groups_partition_the_frame_works() {
+    fn channel_groups_partition_the_frame() {
         let mut seen = [0u8; CHANNELS];
         for band in Armband::ALL {
             for c in band.gyro().chain(band.accel()).chain(band.emg()) {

@@ -143,6 +143,18 @@ impl EvidenceAccumulator {
     }
 }
 
+/// Thresholds that rule T cannot work with.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RuleError {
+    /// `th_r` is not a number in 0-1: `C_r` lies in 0-1, so the ratio criterion would always or
+    /// never hold.
+    #[error("ratio threshold {0} is outside 0-1")]
+    RatioThreshold(f64),
+    /// `th_s` is not a positive number: the sum criterion would hold from the first sample.
+    #[error("sum threshold {0} must be positive")]
+    SumThreshold(f64),
+}
+
 /// Rule T with its thresholds.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DecisionRule {
@@ -165,19 +177,13 @@ impl DecisionRule {
         }
     }
 
-    /// Checks the thresholds.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the thresholds; used on models read from disk too.
+    pub fn validate(&self) -> Result<(), RuleError> {
         if !(self.ratio_threshold.is_finite() && (0.0..=1.0).contains(&self.ratio_threshold)) {
-            return Err(format!(
-                "ratio threshold {} is outside 0-1",
-                self.ratio_threshold
-            ));
+            return Err(RuleError::RatioThreshold(self.ratio_threshold));
         }
         if !(self.sum_threshold.is_finite() && self.sum_threshold > 0.0) {
-            return Err(format!(
-                "sum threshold {} must be positive",
-                self.sum_threshold
-            ));
+            return Err(RuleError::SumThreshold(self.sum_threshold));
         }
         Ok(())
     }
@@ -205,7 +211,7 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
-    fn accumulation_follows_the_definitions_works() {
+    fn accumulation_follows_the_definitions() {
         let mut sut = EvidenceAccumulator::new(3);
         sut.push(&[0.6, 0.3, 0.1], 0.0);
         sut.push(&[0.2, 0.7, 0.1], 0.0);
@@ -223,7 +229,7 @@ mod tests {
     }
 
     #[test]
-    fn rule_fires_on_either_criterion_works() {
+    fn rule_fires_on_either_criterion() {
         let mut evidence = EvidenceAccumulator::new(2);
         let ratio = DecisionRule::new(0.7, 100.0);
         let count = DecisionRule::new(0.99, 2.5);
@@ -246,6 +252,29 @@ mod tests {
             faint.push(&[0.5, 0.5], (1e-4f64).ln());
         }
         assert_eq!(mass.decide(&faint), Some(0));
+    }
+
+    #[test]
+    fn a_ratio_threshold_outside_0_1_is_refused() {
+        for th_r in [-0.1, 1.5, f64::NAN] {
+            let err = DecisionRule::new(th_r, 40.0).validate().unwrap_err();
+            assert!(
+                matches!(err, RuleError::RatioThreshold(v) if v.to_bits() == th_r.to_bits()),
+                "{err}"
+            );
+        }
+        assert_eq!(DecisionRule::new(0.0, 40.0).validate(), Ok(()));
+        assert_eq!(DecisionRule::new(1.0, 40.0).validate(), Ok(()));
+    }
+
+    #[test]
+    fn a_sum_threshold_that_is_not_positive_is_refused() {
+        for th_s in [0.0, -3.0, f64::INFINITY] {
+            assert_eq!(
+                DecisionRule::new(0.5, th_s).validate(),
+                Err(RuleError::SumThreshold(th_s))
+            );
+        }
     }
 
     fn posterior_rows(classes: usize) -> impl Strategy<Value = Vec<Vec<f64>>> {

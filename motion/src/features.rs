@@ -73,7 +73,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gyro_speed_sums_both_magnitudes_works() {
+    fn gyro_speed_sums_both_magnitudes() {
         let mut frame = [7.0; 28];
         frame[0..3].copy_from_slice(&[3.0, 4.0, 0.0]);
         frame[14..17].copy_from_slice(&[0.0, 0.0, -2.0]);

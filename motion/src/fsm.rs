@@ -83,14 +83,27 @@ pub struct FsmParams {
     pub y: usize,
 }
 
+/// FSM counts that the machine cannot run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum FsmParamsError {
+    /// X or Y is zero: a state would be left on no evidence at all.
+    #[error("FSM counts must be at least 1 (X = {x}, Y = {y})")]
+    ZeroCount {
+        /// X as given.
+        x: usize,
+        /// Y as given.
+        y: usize,
+    },
+}
+
 impl FsmParams {
-    /// Checks that both counts are at least 1.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks that both counts are at least 1; used on models read from disk too.
+    pub fn validate(&self) -> Result<(), FsmParamsError> {
         if self.x == 0 || self.y == 0 {
-            return Err(format!(
-                "FSM counts must be at least 1 (X = {}, Y = {})",
-                self.x, self.y
-            ));
+            return Err(FsmParamsError::ZeroCount {
+                x: self.x,
+                y: self.y,
+            });
         }
         Ok(())
     }
@@ -309,9 +322,16 @@ mod tests {
     }
 
     #[test]
-    fn invalid_params_fail() {
-        assert!(FsmParams { x: 0, y: 3 }.validate().is_err());
-        assert!(PARAMS.validate().is_ok());
+    fn a_zero_x_or_y_is_refused() {
+        assert_eq!(
+            FsmParams { x: 0, y: 3 }.validate(),
+            Err(FsmParamsError::ZeroCount { x: 0, y: 3 })
+        );
+        assert_eq!(
+            FsmParams { x: 2, y: 0 }.validate(),
+            Err(FsmParamsError::ZeroCount { x: 2, y: 0 })
+        );
+        assert_eq!(PARAMS.validate(), Ok(()));
     }
 
     proptest! {

@@ -71,6 +71,11 @@ impl HmmParams {
         self
     }
 
+    /// Number of states.
+    pub fn states(&self) -> usize {
+        self.states
+    }
+
     /// Checks the parameters.
     pub fn check(self) -> Result<HmmValidParams, HmmError> {
         let bad = |name| Err(HmmError::BadParameter(name));
@@ -124,9 +129,23 @@ pub enum HmmError {
     /// Every sample has the same value: no state structure to find.
     #[error("the training signal is constant; an HMM needs a signal that varies")]
     ConstantSignal,
-    /// Given model parameters are inconsistent.
-    #[error("HMM parameters: {0}")]
-    InvalidModel(String),
+    /// Fewer than two states.
+    #[error("{0} states; at least 2 are needed")]
+    TooFewStates(usize),
+    /// The start, transition, mean and variance shapes disagree with the state count.
+    #[error(
+        "{states} states need {states} start probabilities, a {states}×{states} transition matrix and {states} means and variances"
+    )]
+    Shapes {
+        /// The state count (from the start distribution).
+        states: usize,
+    },
+    /// `start` or a transition row is not a probability vector.
+    #[error("start and transition rows must be non-negative and sum to 1")]
+    NotStochastic,
+    /// A mean is not finite or a variance not positive.
+    #[error("means must be finite and variances positive")]
+    BadEmissions,
 }
 
 /// A fitted HMM with scalar Gaussian emissions.
@@ -149,45 +168,42 @@ impl Hmm {
         means: Vec<f64>,
         variances: Vec<f64>,
     ) -> Result<Self, HmmError> {
-        let sut = Self {
+        let hmm = Self {
             transition: transition.concat(),
             start,
             means,
             variances,
         };
-        sut.validate()?;
-        if transition.iter().any(|row| row.len() != sut.states()) {
-            return Err(HmmError::InvalidModel(
-                "transition rows must have one entry per state".into(),
-            ));
+        hmm.validate()?;
+        if transition.iter().any(|row| row.len() != hmm.states()) {
+            return Err(HmmError::Shapes {
+                states: hmm.states(),
+            });
         }
-        Ok(sut)
+        Ok(hmm)
     }
 
     /// Checks shapes and that `start` and each transition row are probability vectors; used on
     /// models read from disk too.
     pub fn validate(&self) -> Result<(), HmmError> {
         let n = self.start.len();
-        let invalid = |what: String| Err(HmmError::InvalidModel(what));
         if n < 2 {
-            return invalid(format!("{n} states; at least 2 are needed"));
+            return Err(HmmError::TooFewStates(n));
         }
         if self.transition.len() != n * n || self.means.len() != n || self.variances.len() != n {
-            return invalid(format!(
-                "{n} states need an {n}×{n} transition matrix and {n} means and variances"
-            ));
+            return Err(HmmError::Shapes { states: n });
         }
         let stochastic = |p: &[f64]| {
             p.iter().all(|v| v.is_finite() && *v >= 0.0)
                 && (p.iter().sum::<f64>() - 1.0).abs() < STOCHASTIC_TOL
         };
         if !stochastic(&self.start) || !self.transition.chunks(n).all(stochastic) {
-            return invalid("start and transition rows must be non-negative and sum to 1".into());
+            return Err(HmmError::NotStochastic);
         }
         if !self.means.iter().all(|m| m.is_finite())
             || !self.variances.iter().all(|v| v.is_finite() && *v > 0.0)
         {
-            return invalid("means must be finite and variances positive".into());
+            return Err(HmmError::BadEmissions);
         }
         Ok(())
     }
@@ -603,7 +619,7 @@ mod tests {
     }
 
     #[test]
-    fn forward_matches_a_hand_worked_two_state_example_works() {
+    fn forward_matches_a_hand_worked_two_state_example() {
         let sut = two_state();
         let x = [0.3, 2.5];
         // t = 0: α ∝ π_j b_j(x0)
@@ -623,7 +639,7 @@ mod tests {
     }
 
     #[test]
-    fn filter_from_a_state_starts_certain_in_it_works() {
+    fn filter_from_a_state_starts_certain_in_it() {
         let sut = two_state();
         let mut filter = sut.filter_from(0);
         assert_eq!(filter.posterior(), &[0.9, 0.1]);
@@ -636,7 +652,7 @@ mod tests {
     }
 
     #[test]
-    fn far_outlier_gives_a_finite_posterior_works() {
+    fn far_outlier_gives_a_finite_posterior() {
         let sut = two_state();
         let mut filter = sut.filter();
         let p = filter.step(1e6).to_vec();
@@ -647,7 +663,7 @@ mod tests {
     }
 
     #[test]
-    fn fit_recovers_a_known_chain_works() {
+    fn fit_recovers_a_known_chain() {
         let truth = two_state();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
         let mut state = 0;
@@ -668,7 +684,7 @@ mod tests {
     }
 
     #[test]
-    fn degenerate_training_input_fails() {
+    fn degenerate_training_input_is_refused_with_its_cause() {
         let params = HmmParams::new(2);
         assert_eq!(params.fit(&[&[1.0; 50]]), Err(HmmError::ConstantSignal));
         assert_eq!(
@@ -682,27 +698,77 @@ mod tests {
                 sample: 1
             })
         );
-        assert!(matches!(
+    }
+
+    #[test]
+    fn fewer_than_two_states_are_refused() {
+        assert_eq!(
             HmmParams::new(1).check(),
-            Err(HmmError::BadParameter(_))
-        ));
-        assert!(
-            Hmm::new(
-                vec![0.5, 0.6],
-                vec![vec![1.0, 0.0]; 2],
-                vec![0.0; 2],
-                vec![1.0; 2]
-            )
-            .is_err()
+            Err(HmmError::BadParameter("states must be at least 2"))
         );
-        assert!(
-            Hmm::new(
+    }
+
+    #[test]
+    fn zero_iterations_or_restarts_are_refused() {
+        for params in [HmmParams::new(2).max_iter(0), HmmParams::new(2).restarts(0)] {
+            assert_eq!(
+                params.check(),
+                Err(HmmError::BadParameter(
+                    "max_iter and restarts must be at least 1"
+                ))
+            );
+        }
+    }
+
+    #[test]
+    fn a_negative_or_infinite_tolerance_is_refused() {
+        for tol in [-1e-7, f64::INFINITY] {
+            assert_eq!(
+                HmmParams::new(2).tol(tol).check(),
+                Err(HmmError::BadParameter("tol must be finite and ≥ 0"))
+            );
+        }
+    }
+
+    #[test]
+    fn a_variance_floor_that_is_not_positive_is_refused() {
+        for floor in [0.0, f64::NAN] {
+            assert_eq!(
+                HmmParams::new(2).var_floor(floor).check(),
+                Err(HmmError::BadParameter("var_floor must be > 0"))
+            );
+        }
+    }
+
+    #[test]
+    fn a_model_that_is_not_an_hmm_is_refused_with_what_is_wrong() {
+        let new = |start: Vec<f64>, transition: Vec<Vec<f64>>, variances: Vec<f64>| {
+            let means = vec![0.0; start.len()];
+            Hmm::new(start, transition, means, variances)
+        };
+        assert_eq!(
+            new(vec![1.0], vec![vec![1.0]], vec![1.0]),
+            Err(HmmError::TooFewStates(1))
+        );
+        assert_eq!(
+            new(vec![0.5, 0.5], vec![vec![1.0, 0.0]], vec![1.0; 2]),
+            Err(HmmError::Shapes { states: 2 })
+        );
+        assert_eq!(
+            new(
                 vec![0.5, 0.5],
-                vec![vec![1.0, 0.0]; 2],
-                vec![0.0; 2],
-                vec![0.0; 2]
-            )
-            .is_err()
+                vec![vec![1.0], vec![0.0, 1.0, 0.0]],
+                vec![1.0; 2]
+            ),
+            Err(HmmError::Shapes { states: 2 })
+        );
+        assert_eq!(
+            new(vec![0.5, 0.6], vec![vec![1.0, 0.0]; 2], vec![1.0; 2]),
+            Err(HmmError::NotStochastic)
+        );
+        assert_eq!(
+            new(vec![0.5, 0.5], vec![vec![1.0, 0.0]; 2], vec![0.0; 2]),
+            Err(HmmError::BadEmissions)
         );
     }
 }

@@ -65,7 +65,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn covariance_is_biased_works() {
+    fn covariance_is_biased() {
         let x = DMatrix::from_row_slice(4, 2, &[1.0, 2.0, 3.0, 2.0, 1.0, 4.0, 3.0, 4.0]);
         let (mean, cov) = mean_and_covariance(&x);
         assert_eq!(mean.as_slice(), &[2.0, 3.0]);
@@ -73,7 +73,7 @@ mod tests {
     }
 
     #[test]
-    fn eigen_is_descending_and_angles_ignore_basis_works() {
+    fn eigen_is_descending_and_angles_ignore_basis() {
         let m = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
         let (values, vectors) = symmetric_eigen_descending(m).unwrap();
         assert!((values[0] - 3.0).abs() < 1e-12 && (values[1] - 1.0).abs() < 1e-12);

@@ -9,11 +9,11 @@ use std::path::Path;
 use crate::CHANNELS;
 
 use crate::dsp::{FilterBand, Section};
-use crate::evidence::DecisionRule;
-use crate::fsm::FsmParams;
-use crate::gmm::DirectionModel;
-use crate::hmm::Hmm;
-use crate::reduce::Reducer;
+use crate::evidence::{DecisionRule, RuleError};
+use crate::fsm::{FsmParams, FsmParamsError};
+use crate::gmm::{DirectionModel, GmmError, MAX_CLASSES};
+use crate::hmm::{Hmm, HmmError};
+use crate::reduce::{ReduceError, Reducer};
 
 /// The value of the `format` field.
 pub const MODEL_FORMAT: &str = "reachcast-model";
@@ -91,14 +91,67 @@ pub enum ModelError {
         found: u64,
     },
     /// The parts do not fit together or with this build.
-    #[error("model does not fit: {0}")]
-    DoesNotFit(String),
+    #[error("model does not fit: {0}; retrain it with `reachcast train`")]
+    DoesNotFit(#[from] Misfit),
+}
+
+/// What in a model does not fit this build or the model's other parts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Misfit {
+    /// Frames of another channel layout.
+    #[error("trained on {0} channels, frames here have {CHANNELS}")]
+    Channels(usize),
+    /// The frame rate is not a rate.
+    #[error("sample rate {0} Hz is not positive and finite")]
+    SampleRate(f64),
+    /// Fewer than two classes, or more than the fixed-size posteriors hold.
+    #[error("{0} classes; 2 to {MAX_CLASSES} are supported")]
+    ClassCount(usize),
+    /// Class names and class GMMs differ in number.
+    #[error("{names} class names but {gmms} class GMMs")]
+    ClassGmms {
+        /// Class names.
+        names: usize,
+        /// Class GMMs.
+        gmms: usize,
+    },
+    /// The GMMs take another feature count than the reducer gives.
+    #[error("the reducer outputs {reducer} features but the GMMs take {gmms}")]
+    Features {
+        /// Features the reducer outputs.
+        reducer: usize,
+        /// Features the GMMs take.
+        gmms: usize,
+    },
+    /// The intention filter is empty.
+    #[error("the intention filter has no section")]
+    NoIntentionFilter,
+    /// The DC-blocking start of the intention filter is not a speed.
+    #[error("mean gyro speed {0} rad/s is not finite and ≥ 0")]
+    MeanSpeed(f64),
+    /// The intention HMM is not the two-state REST/MOTION model.
+    #[error("the intention HMM has {0} states, 2 are needed")]
+    IntentionStates(usize),
+    /// The intention HMM is malformed.
+    #[error("intention HMM: {0}")]
+    Hmm(#[from] HmmError),
+    /// The reducer is malformed.
+    #[error("reducer: {0}")]
+    Reducer(#[from] ReduceError),
+    /// The class GMMs are malformed.
+    #[error("direction GMMs: {0}")]
+    Direction(#[from] GmmError),
+    /// The stopping rule's thresholds are out of range.
+    #[error("stopping rule: {0}")]
+    Rule(#[from] RuleError),
+    /// The FSM counts are out of range.
+    #[error("FSM: {0}")]
+    Fsm(#[from] FsmParamsError),
 }
 
 impl Model {
     /// Checks every shape and invariant.
     pub fn validate(&self) -> Result<(), ModelError> {
-        let misfit = |s: String| Err(ModelError::DoesNotFit(s));
         if self.format != MODEL_FORMAT {
             return Err(ModelError::WrongFormat {
                 found: Some(self.format.clone()),
@@ -109,48 +162,50 @@ impl Model {
                 found: self.version.into(),
             });
         }
+        Ok(self.fits()?)
+    }
+
+    /// Checks that the parts fit this build and each other, in the order that keeps every later
+    /// check meaningful (the class count before the GMMs are indexed).
+    fn fits(&self) -> Result<(), Misfit> {
         if self.channels != CHANNELS {
-            return misfit(format!(
-                "trained on {} channels, frames here have {CHANNELS}",
-                self.channels
-            ));
+            return Err(Misfit::Channels(self.channels));
         }
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
-            return misfit(format!("sample rate {} Hz", self.sample_rate_hz));
+            return Err(Misfit::SampleRate(self.sample_rate_hz));
         }
         let classes = self.classes.len();
+        if !(2..=MAX_CLASSES).contains(&classes) {
+            return Err(Misfit::ClassCount(classes));
+        }
         if self.direction.classes() != classes {
-            return misfit(format!(
-                "{classes} class names but {} class GMMs",
-                self.direction.classes()
-            ));
+            return Err(Misfit::ClassGmms {
+                names: classes,
+                gmms: self.direction.classes(),
+            });
         }
+        self.direction.validate()?;
         if self.reducer.dim() != self.direction.dim() {
-            return misfit(format!(
-                "the reducer outputs {} features but the GMMs take {}",
-                self.reducer.dim(),
-                self.direction.dim()
-            ));
+            return Err(Misfit::Features {
+                reducer: self.reducer.dim(),
+                gmms: self.direction.dim(),
+            });
         }
-        if self.intention.sections.is_empty() {
-            return misfit("the intention filter has no section".into());
+        let intention = &self.intention;
+        if intention.sections.is_empty() {
+            return Err(Misfit::NoIntentionFilter);
         }
-        if !(self.intention.mean_speed.is_finite() && self.intention.mean_speed >= 0.0) {
-            return misfit(format!("mean gyro speed {}", self.intention.mean_speed));
+        if !(intention.mean_speed.is_finite() && intention.mean_speed >= 0.0) {
+            return Err(Misfit::MeanSpeed(intention.mean_speed));
         }
-        if self.intention.hmm.states() != 2 {
-            return misfit(format!(
-                "the intention HMM has {} states, 2 are needed",
-                self.intention.hmm.states()
-            ));
+        if intention.hmm.states() != 2 {
+            return Err(Misfit::IntentionStates(intention.hmm.states()));
         }
-        self.intention
-            .hmm
-            .validate()
-            .map_err(|e| ModelError::DoesNotFit(e.to_string()))?;
-        self.reducer.validate().map_err(ModelError::DoesNotFit)?;
-        self.rule.validate().map_err(ModelError::DoesNotFit)?;
-        self.fsm.validate().map_err(ModelError::DoesNotFit)
+        intention.hmm.validate()?;
+        self.reducer.validate()?;
+        self.rule.validate()?;
+        self.fsm.validate()?;
+        Ok(())
     }
 
     /// Parses and validates a model. The format and version are checked before the rest is parsed, so
@@ -198,5 +253,123 @@ impl Model {
             path: path.display().to_string(),
             source,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dsp::butterworth;
+    use crate::gmm::DirectionParams;
+    use crate::reduce::{ReducerKind, ReducerParams};
+    use nalgebra::DMatrix;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// A small model fitted by hand: two classes apart in one channel, projected to one feature.
+    fn model() -> Model {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let labels: Vec<usize> = (0..60).map(|i| i % 2).collect();
+        let x = DMatrix::from_fn(60, CHANNELS, |i, c| {
+            let apart = if c == 0 { 3.0 * labels[i] as f64 } else { 0.0 };
+            1.0 + rng.random::<f64>() + apart
+        });
+        let reducer = ReducerParams::new(ReducerKind::Fda)
+            .fit(&x, &labels, 2)
+            .unwrap();
+        let direction = DirectionParams::default()
+            .fit(&reducer.transform_rows(&x), &labels, 2)
+            .unwrap();
+        let band = FilterBand::LowPass { cutoff: 3.0 };
+        Model {
+            format: MODEL_FORMAT.into(),
+            version: MODEL_VERSION,
+            channels: CHANNELS,
+            sample_rate_hz: 100.0,
+            classes: vec!["N".into(), "S".into()],
+            intention: IntentionModel {
+                band,
+                order: 2,
+                sections: butterworth(2, band, 100.0).unwrap(),
+                mean_speed: 0.3,
+                hmm: Hmm::new(
+                    vec![0.5, 0.5],
+                    vec![vec![0.9, 0.1], vec![0.1, 0.9]],
+                    vec![0.0, 1.0],
+                    vec![1.0, 1.0],
+                )
+                .unwrap(),
+            },
+            reducer,
+            direction,
+            rule: DecisionRule::new(0.9, 40.0),
+            fsm: FsmParams { x: 10, y: 60 },
+        }
+    }
+
+    /// The model's JSON with `edit` applied, read back.
+    fn edited(edit: impl FnOnce(&mut serde_json::Value)) -> Result<Model, ModelError> {
+        let mut value: serde_json::Value = serde_json::from_str(&model().to_json()).unwrap();
+        edit(&mut value);
+        Model::from_json(&value.to_string())
+    }
+
+    fn misfit(result: Result<Model, ModelError>) -> Misfit {
+        match result {
+            Err(ModelError::DoesNotFit(m)) => m,
+            other => panic!("expected a misfit, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_model_reads_back_as_written() {
+        assert_eq!(Model::from_json(&model().to_json()).unwrap(), model());
+    }
+
+    #[test]
+    fn a_model_file_with_0_or_17_classes_is_refused() {
+        let err = misfit(edited(|v| {
+            v["classes"] = serde_json::json!([]);
+            v["direction"]["classes"] = serde_json::json!([]);
+        }));
+        assert_eq!(err, Misfit::ClassCount(0));
+        let err = misfit(edited(|v| {
+            let gmm = v["direction"]["classes"][0].clone();
+            v["classes"] = (0..17).map(|i| format!("D{i}")).collect();
+            v["direction"]["classes"] = vec![gmm; 17].into();
+        }));
+        assert_eq!(err, Misfit::ClassCount(17));
+    }
+
+    #[test]
+    fn class_names_and_gmms_of_different_counts_are_refused() {
+        let err = misfit(edited(|v| {
+            v["classes"] = serde_json::json!(["N", "E", "S"])
+        }));
+        assert_eq!(err, Misfit::ClassGmms { names: 3, gmms: 2 });
+    }
+
+    #[test]
+    fn another_channel_layout_is_refused_with_what_to_do() {
+        let err = edited(|v| v["channels"] = 27.into()).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("trained on 27 channels") && text.contains("retrain it with"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_part_that_is_out_of_range_is_refused_with_its_own_error_as_the_source() {
+        let err = edited(|v| v["fsm"]["x"] = 0.into()).unwrap_err();
+        let cause = std::error::Error::source(&err).expect("the misfit");
+        let part = cause.source().expect("the FSM's error");
+        assert_eq!(
+            part.downcast_ref::<FsmParamsError>(),
+            Some(&FsmParamsError::ZeroCount { x: 0, y: 60 })
+        );
+        assert!(err.to_string().contains("FSM counts must be at least 1"));
+        let err = misfit(edited(|v| v["rule"]["ratio_threshold"] = 1.5.into()));
+        assert_eq!(err, Misfit::Rule(RuleError::RatioThreshold(1.5)));
     }
 }

@@ -266,7 +266,7 @@ mod tests {
     }
 
     #[test]
-    fn finds_each_movement_around_its_true_span_works() {
+    fn finds_each_movement_around_its_true_span() {
         let (speed, truth) = session();
         let sut = SegmentationParams::default().segment_speed(&speed).unwrap();
         let found = sut.movements();
@@ -331,7 +331,7 @@ mod tests {
     }
 
     #[test]
-    fn runs_split_a_mask_works() {
+    fn runs_split_a_mask() {
         let mask = [true, true, false, true, false, false, true];
         assert_eq!(runs(&mask, true), vec![0..2, 3..4, 6..7]);
         assert_eq!(runs(&mask, false), vec![2..3, 4..6]);

@@ -308,7 +308,7 @@ mod tests {
     }
 
     #[test]
-    fn bandpass_is_minus_3_db_at_both_edges_works() {
+    fn bandpass_is_minus_3_db_at_both_edges() {
         let sut = butterworth(
             4,
             FilterBand::BandPass {

@@ -33,7 +33,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn window_shrinks_at_the_ends_works() {
+    fn window_shrinks_at_the_ends() {
         let x = [1.0, 2.0, 3.0, 4.0, 5.0];
         assert_eq!(moving_average(&x, 3), vec![1.5, 2.0, 3.0, 4.0, 4.5]);
         // even window: [i-2, i+1]

@@ -175,7 +175,7 @@ mod tests {
     use crate::dsp::{FilterBand, butterworth};
 
     #[test]
-    fn steady_start_removes_the_dc_transient_works() {
+    fn steady_start_removes_the_dc_transient() {
         let sos = butterworth(2, FilterBand::LowPass { cutoff: 5.0 }, 100.0).unwrap();
         let x = vec![3.5; 200];
         let y = sosfilt(&sos, &x, true).unwrap();
@@ -185,7 +185,7 @@ mod tests {
     }
 
     #[test]
-    fn zero_phase_keeps_a_passband_sine_in_place_works() {
+    fn zero_phase_keeps_a_passband_sine_in_place() {
         let sos = butterworth(4, FilterBand::LowPass { cutoff: 10.0 }, 100.0).unwrap();
         let x: Vec<f64> = (0..1000)
             .map(|i| (2.0 * std::f64::consts::PI * 1.0 * i as f64 / 100.0).sin())

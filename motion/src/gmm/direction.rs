@@ -2,13 +2,13 @@
 
 use nalgebra::DMatrix;
 
-use super::{GaussianMixture, GmmError, GmmParams};
+use super::{GaussianMixture, GmmError, GmmParams, GmmValidParams};
 
 /// The most classes (directions) a model may have. Fixed so that the per-frame posteriors live in
 /// arrays (no allocation per step) and fixed-size messages can carry them.
 pub const MAX_CLASSES: usize = 16;
 
-/// Unchecked parameters of a [`DirectionModel`] fit.
+/// Unchecked parameters of a [`DirectionModel`] fit; see [`DirectionParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DirectionParams {
     /// Fewest components tried per class.
@@ -30,6 +30,42 @@ impl Default for DirectionParams {
 }
 
 impl DirectionParams {
+    /// Checks the component range `1 ≤ min ≤ max` and the mixture parameters at the largest count.
+    pub fn check(&self) -> Result<DirectionValidParams, GmmError> {
+        if self.min_components == 0 || self.min_components > self.max_components {
+            return Err(GmmError::BadParameter(
+                "component range must be 1 ≤ min ≤ max",
+            ));
+        }
+        GmmParams {
+            components: self.max_components,
+            ..self.gmm
+        }
+        .check()?;
+        Ok(DirectionValidParams(*self))
+    }
+
+    /// Checks the parameters and fits; see [`DirectionValidParams::fit`].
+    pub fn fit(
+        &self,
+        features: &DMatrix<f64>,
+        labels: &[usize],
+        classes: usize,
+    ) -> Result<DirectionModel, GmmError> {
+        self.check()?.fit(features, labels, classes)
+    }
+}
+
+/// Checked [`DirectionParams`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectionValidParams(DirectionParams);
+
+impl DirectionValidParams {
+    /// The parameters, as given.
+    pub fn params(&self) -> &DirectionParams {
+        &self.0
+    }
+
     /// Fits one mixture per class on the rows of `features` whose label is that class, choosing each
     /// class's component count by the lowest BIC.
     pub fn fit(
@@ -38,14 +74,10 @@ impl DirectionParams {
         labels: &[usize],
         classes: usize,
     ) -> Result<DirectionModel, GmmError> {
+        let params = &self.0;
         if !(2..=MAX_CLASSES).contains(&classes) {
             return Err(GmmError::BadParameter(
                 "a direction model has 2 to 16 classes",
-            ));
-        }
-        if self.min_components == 0 || self.min_components > self.max_components {
-            return Err(GmmError::BadParameter(
-                "component range must be 1 ≤ min ≤ max",
             ));
         }
         if labels.len() != features.nrows() {
@@ -62,12 +94,13 @@ impl DirectionParams {
                 source: Box::new(source),
             };
             let mut best: Option<(f64, GaussianMixture)> = None;
-            for k in self.min_components..=self.max_components {
-                let params = GmmParams {
+            for k in params.min_components..=params.max_components {
+                // Valid: 1 ≤ k ≤ max_components, and the rest was checked with max_components.
+                let gmm_params = GmmValidParams(GmmParams {
                     components: k,
-                    ..self.gmm
-                };
-                let gmm = match params.fit(&x) {
+                    ..params.gmm
+                });
+                let gmm = match gmm_params.fit(&x) {
                     Ok(g) => g,
                     // More components than the class supports: keep the best so far.
                     Err(GmmError::NotEnoughSamples { .. }) if best.is_some() => break,
@@ -93,6 +126,15 @@ pub struct DirectionModel {
 impl DirectionModel {
     /// A model from one mixture per class, all over the same features.
     pub fn new(classes: Vec<GaussianMixture>) -> Result<Self, GmmError> {
+        let model = Self { classes };
+        model.validate()?;
+        Ok(model)
+    }
+
+    /// Checks the class count (2 to [`MAX_CLASSES`]) and that every mixture takes the same features;
+    /// used on models read from disk too.
+    pub fn validate(&self) -> Result<(), GmmError> {
+        let classes = &self.classes;
         if !(2..=MAX_CLASSES).contains(&classes.len()) {
             return Err(GmmError::InvalidModel(format!(
                 "{} classes; 2 to {MAX_CLASSES} are supported",
@@ -104,7 +146,7 @@ impl DirectionModel {
                 "class mixtures differ in feature dimension".into(),
             ));
         }
-        Ok(Self { classes })
+        Ok(())
     }
 
     /// Number of classes L.
@@ -161,6 +203,7 @@ impl DirectionModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gmm::MAX_COMPONENTS;
     use proptest::prelude::*;
     use rand::{RngExt, SeedableRng};
     use rand_xoshiro::Xoshiro256PlusPlus;
@@ -176,7 +219,7 @@ mod tests {
     }
 
     #[test]
-    fn class_posteriors_pick_the_generating_class_works() {
+    fn class_posteriors_pick_the_generating_class() {
         let (x, labels) = blobs(60, 4, 3);
         let sut = DirectionParams::default().fit(&x, &labels, 4).unwrap();
         assert_eq!((sut.classes(), sut.dim()), (4, 3));
@@ -216,6 +259,66 @@ mod tests {
             DirectionParams::default().fit(&nan, &blobs(30, 3, 5).1, 3),
             Err(GmmError::Class { .. })
         ));
+    }
+
+    #[test]
+    fn an_empty_or_inverted_component_range_is_refused() {
+        for (min_components, max_components) in [(0, 3), (3, 2)] {
+            let params = DirectionParams {
+                min_components,
+                max_components,
+                ..DirectionParams::default()
+            };
+            assert_eq!(
+                params.check(),
+                Err(GmmError::BadParameter(
+                    "component range must be 1 ≤ min ≤ max"
+                ))
+            );
+        }
+    }
+
+    #[test]
+    fn invalid_mixture_params_are_refused_at_the_largest_count() {
+        let params = DirectionParams {
+            max_components: MAX_COMPONENTS + 1,
+            ..DirectionParams::default()
+        };
+        assert_eq!(
+            params.check(),
+            Err(GmmError::BadParameter("too many components"))
+        );
+        let params = DirectionParams {
+            gmm: GmmParams {
+                reg_covar: -1.0,
+                ..GmmParams::new(1)
+            },
+            ..DirectionParams::default()
+        };
+        assert_eq!(
+            params.check(),
+            Err(GmmError::BadParameter(
+                "reg_covar and tol must be finite and ≥ 0"
+            ))
+        );
+    }
+
+    #[test]
+    fn one_class_or_a_label_count_that_differs_from_the_rows_is_refused_at_the_fit() {
+        let (x, labels) = blobs(20, 2, 2);
+        let params = DirectionParams::default();
+        assert_eq!(
+            params.fit(&x, &labels, 1),
+            Err(GmmError::BadParameter(
+                "a direction model has 2 to 16 classes"
+            ))
+        );
+        assert_eq!(
+            params.fit(&x, &labels[1..], 2),
+            Err(GmmError::BadParameter(
+                "one label per feature row is needed"
+            ))
+        );
     }
 
     proptest! {

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 use super::GmmError;
 use super::kmeans::kmeans;
 
-/// Unchecked parameters of a [`GaussianMixture`] fit.
+/// Unchecked parameters of a [`GaussianMixture`] fit; see [`GmmParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GmmParams {
     /// Number of components K.
@@ -38,8 +38,9 @@ impl GmmParams {
         }
     }
 
-    fn check(&self, x: &DMatrix<f64>) -> Result<(), GmmError> {
-        let (n, d) = x.shape();
+    /// Checks the parameters: at least one component, iteration and start; at most
+    /// [`MAX_COMPONENTS`] components; `reg_covar` and `tol` finite and ≥ 0.
+    pub fn check(&self) -> Result<GmmValidParams, GmmError> {
         if self.components == 0 || self.max_iter == 0 || self.restarts == 0 {
             return Err(GmmError::BadParameter(
                 "components, max_iter and restarts must be at least 1",
@@ -57,14 +58,32 @@ impl GmmParams {
                 "reg_covar and tol must be finite and ≥ 0",
             ));
         }
+        Ok(GmmValidParams(*self))
+    }
+
+    /// Checks the parameters and fits on the rows of `x`.
+    pub fn fit(&self, x: &DMatrix<f64>) -> Result<GaussianMixture, GmmError> {
+        self.check()?.fit(x)
+    }
+}
+
+/// Checked [`GmmParams`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GmmValidParams(pub(super) GmmParams);
+
+impl GmmValidParams {
+    /// The data must have a feature, more samples than features (a full covariance) and at least
+    /// one sample per component, all finite.
+    fn check_data(&self, x: &DMatrix<f64>) -> Result<(), GmmError> {
+        let (n, d) = x.shape();
         if d == 0 {
             return Err(GmmError::BadParameter("a GMM needs at least one feature"));
         }
-        if n <= d || n < self.components {
+        if n <= d || n < self.0.components {
             return Err(GmmError::NotEnoughSamples {
                 samples: n,
                 features: d,
-                components: self.components,
+                components: self.0.components,
             });
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
@@ -75,17 +94,18 @@ impl GmmParams {
 
     /// Fits on the rows of `x`: k-means labels give the first responsibilities, then EM.
     pub fn fit(&self, x: &DMatrix<f64>) -> Result<GaussianMixture, GmmError> {
-        self.check(x)?;
-        let (n, k) = (x.nrows(), self.components);
+        self.check_data(x)?;
+        let params = &self.0;
+        let (n, k) = (x.nrows(), params.components);
         let mut best: Option<(f64, GaussianMixture)> = None;
-        for restart in 0..self.restarts {
-            let clusters = kmeans(x, k, 1, self.seed.wrapping_add(restart as u64));
+        for restart in 0..params.restarts {
+            let clusters = kmeans(x, k, 1, params.seed.wrapping_add(restart as u64));
             let mut resp = DMatrix::zeros(n, k);
             for (i, &l) in clusters.labels.iter().enumerate() {
                 resp[(i, l)] = 1.0;
             }
-            let start = GaussianMixture::maximise(x, &resp, self.reg_covar)?;
-            let (gmm, lower_bound) = start.em(x, self.max_iter, self.tol, self.reg_covar)?;
+            let start = GaussianMixture::maximise(x, &resp, params.reg_covar)?;
+            let (gmm, lower_bound) = start.em(x, params.max_iter, params.tol, params.reg_covar)?;
             if best.as_ref().is_none_or(|(b, _)| lower_bound > *b) {
                 best = Some((lower_bound, gmm));
             }
@@ -388,3 +408,84 @@ impl GaussianMixture {
 
 /// The most components one mixture may have (keeps per-sample scoring on the stack).
 pub const MAX_COMPONENTS: usize = 16;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(params: GmmParams) -> GmmError {
+        params.check().unwrap_err()
+    }
+
+    #[test]
+    fn zero_components_iterations_or_starts_are_refused() {
+        let defaults = GmmParams::new(2);
+        for params in [
+            GmmParams::new(0),
+            GmmParams {
+                max_iter: 0,
+                ..defaults
+            },
+            GmmParams {
+                restarts: 0,
+                ..defaults
+            },
+        ] {
+            assert_eq!(
+                refused(params),
+                GmmError::BadParameter("components, max_iter and restarts must be at least 1")
+            );
+        }
+        assert!(defaults.check().is_ok());
+    }
+
+    #[test]
+    fn more_than_max_components_are_refused() {
+        assert_eq!(
+            refused(GmmParams::new(MAX_COMPONENTS + 1)),
+            GmmError::BadParameter("too many components")
+        );
+        assert!(GmmParams::new(MAX_COMPONENTS).check().is_ok());
+    }
+
+    #[test]
+    fn a_negative_or_infinite_reg_covar_or_tol_is_refused() {
+        let defaults = GmmParams::new(1);
+        for params in [
+            GmmParams {
+                reg_covar: -1e-6,
+                ..defaults
+            },
+            GmmParams {
+                tol: f64::INFINITY,
+                ..defaults
+            },
+        ] {
+            assert_eq!(
+                refused(params),
+                GmmError::BadParameter("reg_covar and tol must be finite and ≥ 0")
+            );
+        }
+    }
+
+    #[test]
+    fn data_without_features_too_few_samples_or_a_nan_is_refused_at_the_fit() {
+        let params = GmmParams::new(2);
+        assert_eq!(
+            params.fit(&DMatrix::zeros(5, 0)),
+            Err(GmmError::BadParameter("a GMM needs at least one feature"))
+        );
+        let x = DMatrix::from_fn(3, 3, |i, j| (i + j) as f64);
+        assert_eq!(
+            params.fit(&x),
+            Err(GmmError::NotEnoughSamples {
+                samples: 3,
+                features: 3,
+                components: 2
+            })
+        );
+        let mut x = DMatrix::from_fn(12, 2, |i, j| ((i * 5 + j * 3) % 7) as f64);
+        x[(4, 1)] = f64::NAN;
+        assert_eq!(params.fit(&x), Err(GmmError::NotFinite { sample: 4 }));
+    }
+}

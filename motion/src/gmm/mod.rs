@@ -5,8 +5,8 @@ mod direction;
 pub mod kmeans;
 mod mixture;
 
-pub use direction::{DirectionModel, DirectionParams, MAX_CLASSES};
-pub use mixture::{GaussianMixture, GmmParams, MAX_COMPONENTS};
+pub use direction::{DirectionModel, DirectionParams, DirectionValidParams, MAX_CLASSES};
+pub use mixture::{GaussianMixture, GmmParams, GmmValidParams, MAX_COMPONENTS};
 
 /// Why a mixture could not be fitted or built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -5,6 +5,17 @@ use nalgebra::{DMatrix, DVector};
 use super::ReduceError;
 use crate::linalg::{mean_and_covariance, symmetric_eigen_descending};
 
+/// Checks the regularisation ε: finite and ≥ 0.
+pub(super) fn check_regularisation(regularisation: f64) -> Result<(), ReduceError> {
+    if regularisation.is_finite() && regularisation >= 0.0 {
+        Ok(())
+    } else {
+        Err(ReduceError::BadParameter(
+            "Fisher regularisation must be finite and ≥ 0",
+        ))
+    }
+}
+
 /// A fitted Fisher projection: `y = x·W` with `W` the first `C = L − 1` generalized eigenvectors of
 /// `S_B w = λ S_W w`, in descending order of λ.
 ///
@@ -37,11 +48,7 @@ impl FisherProjection {
                 "a Fisher projection needs at least 2 classes",
             ));
         }
-        if !(regularisation.is_finite() && regularisation >= 0.0) {
-            return Err(ReduceError::BadParameter(
-                "Fisher regularisation must be finite and ≥ 0",
-            ));
-        }
+        check_regularisation(regularisation)?;
         super::check_labels(n, labels, classes)?;
         if classes - 1 > d {
             return Err(ReduceError::BadParameter(

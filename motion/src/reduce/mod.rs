@@ -16,7 +16,7 @@ mod nmf;
 mod pca;
 
 pub use fisher::FisherProjection;
-pub use nmf::{Nmf, NmfParams, NmfRank, multiplicative_updates};
+pub use nmf::{Nmf, NmfParams, NmfRank, NmfValidParams, multiplicative_updates};
 pub use pca::{Pca, PcaComponents};
 
 use crate::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
@@ -65,20 +65,23 @@ impl ReducerKind {
     }
 }
 
+/// A reducer name that is none of the five.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown reducer '{0}'; expected one of none, pca, pca-nmf, fda, fda-imu")]
+pub struct UnknownReducer(pub String);
+
 impl core::str::FromStr for ReducerKind {
-    type Err = String;
+    type Err = UnknownReducer;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Self::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                format!("unknown reducer '{s}'; expected one of none, pca, pca-nmf, fda, fda-imu")
-            })
+            .ok_or_else(|| UnknownReducer(s.to_string()))
     }
 }
 
-/// Why a reducer could not be fitted.
+/// Why a reducer could not be fitted, or a fitted one (read from a model file) is malformed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReduceError {
     /// A parameter is out of range.
@@ -103,9 +106,22 @@ pub enum ReduceError {
     /// The data has no variance at all.
     #[error("the training data has no variance")]
     NoVariance,
-    /// A label is not below the class count, or the rows and labels differ in number.
-    #[error("labels: {0}")]
-    BadLabels(String),
+    /// The rows and labels differ in number.
+    #[error("{labels} labels for {samples} samples; give one label per sample")]
+    LabelCount {
+        /// Labels given.
+        labels: usize,
+        /// Samples given.
+        samples: usize,
+    },
+    /// A label is not below the class count.
+    #[error("label {label} for {classes} classes; labels run from 0 to classes − 1")]
+    LabelOutOfRange {
+        /// The label.
+        label: usize,
+        /// The class count.
+        classes: usize,
+    },
     /// A class has no sample.
     #[error("class {class} has no training sample")]
     EmptyClass {
@@ -126,6 +142,32 @@ pub enum ReduceError {
     /// The synergies are linearly dependent.
     #[error("NMF synergies are linearly dependent; lower the rank")]
     SingularSynergies,
+    /// A fixed NMF rank above the channels it factorises.
+    #[error("NMF rank {rank} exceeds the {channels} channels it factorises; lower the rank")]
+    RankAboveChannels {
+        /// The rank asked for.
+        rank: usize,
+        /// Channels in the NMF block.
+        channels: usize,
+    },
+    /// A fitted reducer without any block.
+    #[error("the reducer has no block")]
+    NoBlock,
+    /// A block selects a channel outside the frame, or none.
+    #[error("a reducer block selects a channel outside the frame")]
+    BlockChannels,
+    /// A block's map does not take the channels it selects.
+    #[error("a reducer block's map does not take its {channels} channels")]
+    BlockShape {
+        /// Channels the block selects.
+        channels: usize,
+    },
+    /// More output features than the per-frame buffers hold.
+    #[error("the reducer outputs {features} features, at most {MAX_DIM} are supported")]
+    TooManyFeatures {
+        /// Features it outputs.
+        features: usize,
+    },
     /// A matrix decomposition failed.
     #[error("reducer: {0}")]
     Linalg(#[from] LinalgError),
@@ -138,17 +180,16 @@ pub(crate) fn check_labels(
     classes: usize,
 ) -> Result<(), ReduceError> {
     if labels.len() != rows {
-        return Err(ReduceError::BadLabels(format!(
-            "{} labels for {rows} samples",
-            labels.len()
-        )));
+        return Err(ReduceError::LabelCount {
+            labels: labels.len(),
+            samples: rows,
+        });
     }
     let mut count = vec![0usize; classes];
-    for &l in labels {
+    for &label in labels {
         *count
-            .get_mut(l)
-            .ok_or_else(|| ReduceError::BadLabels(format!("label {l} for {classes} classes")))? +=
-            1;
+            .get_mut(label)
+            .ok_or(ReduceError::LabelOutOfRange { label, classes })? += 1;
     }
     match count.iter().position(|&c| c == 0) {
         Some(class) => Err(ReduceError::EmptyClass { class }),
@@ -156,7 +197,7 @@ pub(crate) fn check_labels(
     }
 }
 
-/// Unchecked reducer parameters.
+/// Unchecked reducer parameters; see [`ReducerParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ReducerParams {
     /// Which reducer.
@@ -181,6 +222,37 @@ impl ReducerParams {
         }
     }
 
+    /// Checks the parameters of every part, whichever `kind` uses them: PCA components, NMF rank
+    /// and iterations, Fisher regularisation.
+    pub fn check(&self) -> Result<ReducerValidParams, ReduceError> {
+        self.pca.check()?;
+        self.nmf.check()?;
+        fisher::check_regularisation(self.fisher_regularisation)?;
+        Ok(ReducerValidParams(*self))
+    }
+
+    /// Checks the parameters and fits on frames (rows of `x`, `n × 28`) with class labels
+    /// `0..classes`.
+    pub fn fit(
+        &self,
+        x: &DMatrix<f64>,
+        labels: &[usize],
+        classes: usize,
+    ) -> Result<Reducer, ReduceError> {
+        self.check()?.fit(x, labels, classes)
+    }
+}
+
+/// Checked [`ReducerParams`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReducerValidParams(ReducerParams);
+
+impl ReducerValidParams {
+    /// The parameters, as given.
+    pub fn params(&self) -> &ReducerParams {
+        &self.0
+    }
+
     /// Fits on frames (rows of `x`, `n × 28`) with class labels `0..classes`.
     pub fn fit(
         &self,
@@ -188,6 +260,7 @@ impl ReducerParams {
         labels: &[usize],
         classes: usize,
     ) -> Result<Reducer, ReduceError> {
+        let params = &self.0;
         if x.ncols() != CHANNELS {
             return Err(ReduceError::BadParameter(
                 "reducers take frames of all 28 channels",
@@ -195,30 +268,30 @@ impl ReducerParams {
         }
         check_labels(x.nrows(), labels, classes)?;
         let all: Vec<usize> = (0..CHANNELS).collect();
-        let blocks = match self.kind {
+        let blocks = match params.kind {
             ReducerKind::None => vec![Block::standardised(x, all)?],
-            ReducerKind::Pca => vec![Block::pca(x, all, self.pca)?],
+            ReducerKind::Pca => vec![Block::pca(x, all, params.pca)?],
             ReducerKind::PcaNmf => vec![
-                Block::nmf(x, EMG_CHANNELS.to_vec(), &self.nmf)?,
-                Block::pca(x, IMU_CHANNELS.to_vec(), self.pca)?,
+                Block::nmf(x, EMG_CHANNELS.to_vec(), &NmfValidParams(params.nmf))?,
+                Block::pca(x, IMU_CHANNELS.to_vec(), params.pca)?,
             ],
             ReducerKind::Fda => vec![Block::fisher(
                 x,
                 all,
                 labels,
                 classes,
-                self.fisher_regularisation,
+                params.fisher_regularisation,
             )?],
             ReducerKind::FdaImu => vec![Block::fisher(
                 x,
                 IMU_CHANNELS.to_vec(),
                 labels,
                 classes,
-                self.fisher_regularisation,
+                params.fisher_regularisation,
             )?],
         };
         Ok(Reducer {
-            kind: self.kind,
+            kind: params.kind,
             blocks,
         })
     }
@@ -282,7 +355,7 @@ impl Block {
     fn nmf(
         x: &DMatrix<f64>,
         channels: Vec<usize>,
-        params: &NmfParams,
+        params: &NmfValidParams,
     ) -> Result<Self, ReduceError> {
         let nmf = params
             .fit(&x.select_columns(&channels))
@@ -350,10 +423,10 @@ impl Block {
         }
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ReduceError> {
         let n = self.channels.len();
         if self.channels.iter().any(|&c| c >= CHANNELS) || n == 0 {
-            return Err("a reducer block selects a channel outside the frame".into());
+            return Err(ReduceError::BlockChannels);
         }
         let ok = match &self.map {
             Map::Linear { offset, weights } => offset.len() == n && weights.nrows() == n,
@@ -362,9 +435,7 @@ impl Block {
         if ok {
             Ok(())
         } else {
-            Err(format!(
-                "a reducer block's map does not take its {n} channels"
-            ))
+            Err(ReduceError::BlockShape { channels: n })
         }
     }
 }
@@ -388,16 +459,15 @@ impl Reducer {
     }
 
     /// Checks internal shapes (for models read from disk).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ReduceError> {
         if self.blocks.is_empty() {
-            return Err("the reducer has no block".into());
+            return Err(ReduceError::NoBlock);
         }
-        self.blocks.iter().try_for_each(Block::check)?;
+        self.blocks.iter().try_for_each(Block::validate)?;
         if self.dim() > MAX_DIM {
-            return Err(format!(
-                "the reducer outputs {} features, at most {MAX_DIM} are supported",
-                self.dim()
-            ));
+            return Err(ReduceError::TooManyFeatures {
+                features: self.dim(),
+            });
         }
         Ok(())
     }
@@ -459,7 +529,7 @@ mod tests {
     }
 
     #[test]
-    fn every_reducer_fits_and_transforms_rows_like_frames_works() {
+    fn every_reducer_fits_and_transforms_rows_like_frames() {
         let (x, labels) = frames(40, 1);
         for kind in ReducerKind::ALL {
             let sut = ReducerParams::new(kind).fit(&x, &labels, 4).unwrap();
@@ -488,7 +558,7 @@ mod tests {
     }
 
     #[test]
-    fn standardised_features_have_unit_variance_works() {
+    fn standardised_features_have_unit_variance() {
         let (x, labels) = frames(30, 2);
         let sut = ReducerParams::new(ReducerKind::None)
             .fit(&x, &labels, 4)
@@ -499,7 +569,7 @@ mod tests {
     }
 
     #[test]
-    fn degenerate_training_data_fails() {
+    fn degenerate_training_data_is_refused_with_its_cause() {
         let (mut x, labels) = frames(30, 3);
         assert!(matches!(
             ReducerParams::new(ReducerKind::Fda).fit(&x, &labels, 5),
@@ -507,7 +577,17 @@ mod tests {
         ));
         assert!(matches!(
             ReducerParams::new(ReducerKind::Fda).fit(&x, &labels[1..], 4),
-            Err(ReduceError::BadLabels(_))
+            Err(ReduceError::LabelCount {
+                labels: 119,
+                samples: 120
+            })
+        ));
+        assert!(matches!(
+            ReducerParams::new(ReducerKind::Fda).fit(&x, &labels, 3),
+            Err(ReduceError::LabelOutOfRange {
+                label: 3,
+                classes: 3
+            })
         ));
         x.column_mut(9).fill(2.0);
         assert_eq!(
@@ -530,6 +610,89 @@ mod tests {
                 sample: 3,
                 channel: 8
             })
+        );
+    }
+
+    #[test]
+    fn invalid_pca_components_are_refused_for_every_kind() {
+        for kind in ReducerKind::ALL {
+            let params = ReducerParams {
+                pca: PcaComponents::Variance(1.5),
+                ..ReducerParams::new(kind)
+            };
+            assert_eq!(
+                params.check(),
+                Err(ReduceError::BadParameter(
+                    "PCA keeps a variance fraction in (0, 1)"
+                )),
+                "{kind:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn invalid_nmf_params_are_refused() {
+        let params = ReducerParams {
+            nmf: NmfParams {
+                max_iter: 0,
+                ..NmfParams::default()
+            },
+            ..ReducerParams::new(ReducerKind::PcaNmf)
+        };
+        assert_eq!(
+            params.check(),
+            Err(ReduceError::BadParameter("NMF max_iter must be at least 1"))
+        );
+    }
+
+    #[test]
+    fn a_negative_or_infinite_fisher_regularisation_is_refused() {
+        for fisher_regularisation in [-1e-8, f64::INFINITY] {
+            let params = ReducerParams {
+                fisher_regularisation,
+                ..ReducerParams::new(ReducerKind::Fda)
+            };
+            assert_eq!(
+                params.check(),
+                Err(ReduceError::BadParameter(
+                    "Fisher regularisation must be finite and ≥ 0"
+                ))
+            );
+        }
+        assert!(ReducerParams::new(ReducerKind::Fda).check().is_ok());
+    }
+
+    #[test]
+    fn an_unknown_reducer_name_is_refused_with_the_known_ones() {
+        let err = "lda".parse::<ReducerKind>().unwrap_err();
+        assert_eq!(err, UnknownReducer("lda".into()));
+        assert!(err.to_string().contains("none, pca, pca-nmf, fda, fda-imu"));
+    }
+
+    #[test]
+    fn a_malformed_reducer_from_a_file_is_refused() {
+        let (x, labels) = frames(30, 5);
+        let fitted = ReducerParams::new(ReducerKind::Fda)
+            .fit(&x, &labels, 4)
+            .unwrap();
+        let mut empty = fitted.clone();
+        empty.blocks.clear();
+        assert_eq!(empty.validate(), Err(ReduceError::NoBlock));
+        let mut outside = fitted.clone();
+        outside.blocks[0].channels[0] = CHANNELS;
+        assert_eq!(outside.validate(), Err(ReduceError::BlockChannels));
+        let mut short = fitted.clone();
+        short.blocks[0].channels.pop();
+        assert_eq!(
+            short.validate(),
+            Err(ReduceError::BlockShape { channels: 27 })
+        );
+        let mut wide = fitted;
+        let block = wide.blocks[0].clone();
+        wide.blocks = vec![block; 10];
+        assert_eq!(
+            wide.validate(),
+            Err(ReduceError::TooManyFeatures { features: 30 })
         );
     }
 

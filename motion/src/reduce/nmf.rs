@@ -34,7 +34,7 @@ pub enum NmfRank {
     },
 }
 
-/// Unchecked NMF training parameters.
+/// Unchecked NMF training parameters; see [`NmfParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NmfParams {
     /// Rank choice.
@@ -104,6 +104,40 @@ fn frobenius_error(x: &DMatrix<f64>, w: &DMatrix<f64>, h: &DMatrix<f64>) -> f64 
 }
 
 impl NmfParams {
+    /// Checks what holds whatever the data: a rank of at least 1 (a VAF target strictly between 0
+    /// and 1), at least one iteration, a finite non-negative tolerance. (That the rank fits the
+    /// channels is checked by the fit.)
+    pub fn check(&self) -> Result<NmfValidParams, ReduceError> {
+        let bad = |what| Err(ReduceError::BadParameter(what));
+        match self.rank {
+            NmfRank::Fixed(0) | NmfRank::Vaf { max: 0, .. } => {
+                return bad("NMF rank must be at least 1");
+            }
+            NmfRank::Vaf { target, .. } if !(target > 0.0 && target < 1.0) => {
+                return bad("NMF VAF target must be in (0, 1)");
+            }
+            _ => {}
+        }
+        if self.max_iter == 0 {
+            return bad("NMF max_iter must be at least 1");
+        }
+        if !(self.tol.is_finite() && self.tol >= 0.0) {
+            return bad("NMF tol must be finite and ≥ 0");
+        }
+        Ok(NmfValidParams(*self))
+    }
+
+    /// Checks the parameters and fits on the rows of `x`, which must be non-negative.
+    pub fn fit(&self, x: &DMatrix<f64>) -> Result<Nmf, ReduceError> {
+        self.check()?.fit(x)
+    }
+}
+
+/// Checked [`NmfParams`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NmfValidParams(pub(super) NmfParams);
+
+impl NmfValidParams {
     /// Fits on the rows of `x`, which must be non-negative.
     pub fn fit(&self, x: &DMatrix<f64>) -> Result<Nmf, ReduceError> {
         let (n, m) = x.shape();
@@ -117,18 +151,12 @@ impl NmfParams {
         if total == 0.0 {
             return Err(ReduceError::NoVariance);
         }
-        let ranks = match self.rank {
-            NmfRank::Fixed(r) if (1..=m).contains(&r) => r..=r,
-            NmfRank::Vaf { target, max }
-                if target > 0.0 && target < 1.0 && (1..=m).contains(&max) =>
-            {
-                1..=max
+        let ranks = match self.0.rank {
+            NmfRank::Fixed(rank) | NmfRank::Vaf { max: rank, .. } if rank > m => {
+                return Err(ReduceError::RankAboveChannels { rank, channels: m });
             }
-            _ => {
-                return Err(ReduceError::BadParameter(
-                    "NMF rank must be 1..=channels, VAF target in (0, 1)",
-                ));
-            }
+            NmfRank::Fixed(r) => r..=r,
+            NmfRank::Vaf { max, .. } => 1..=max,
         };
         if n < *ranks.end() {
             return Err(ReduceError::NotEnoughSamples {
@@ -140,7 +168,7 @@ impl NmfParams {
         for r in ranks {
             let h = self.factorise(x, r);
             let vaf = 1.0 - frobenius_error(x, &h.0, &h.1).powi(2) / total;
-            let done = match self.rank {
+            let done = match self.0.rank {
                 NmfRank::Vaf { target, .. } => vaf >= target,
                 NmfRank::Fixed(_) => true,
             };
@@ -157,18 +185,19 @@ impl NmfParams {
     /// multiplicative updates until the error stalls.
     fn factorise(&self, x: &DMatrix<f64>, r: usize) -> (DMatrix<f64>, DMatrix<f64>) {
         let (n, m) = x.shape();
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(self.seed ^ r as u64);
+        let params = &self.0;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed ^ r as u64);
         let scale = (x.mean() / r as f64).sqrt();
         let mut draw = |_, _| scale * (rng.random::<f64>() + 1e-3);
         let mut w = DMatrix::from_fn(n, r, &mut draw);
         let mut h = DMatrix::from_fn(r, m, &mut draw);
         let initial = frobenius_error(x, &w, &h);
         let mut previous = initial;
-        for iteration in 1..=self.max_iter {
+        for iteration in 1..=params.max_iter {
             sweep(x, &mut w, &mut h);
             if iteration % 10 == 0 {
                 let error = frobenius_error(x, &w, &h);
-                if (previous - error) / initial < self.tol {
+                if (previous - error) / initial < params.tol {
                     break;
                 }
                 previous = error;
@@ -249,5 +278,96 @@ impl Nmf {
                 .copy_from(&DVector::from_column_slice(&act).transpose());
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(params: NmfParams) -> ReduceError {
+        params.check().unwrap_err()
+    }
+
+    #[test]
+    fn a_rank_of_zero_is_refused() {
+        let fixed = NmfParams {
+            rank: NmfRank::Fixed(0),
+            ..NmfParams::default()
+        };
+        let vaf = NmfParams {
+            rank: NmfRank::Vaf {
+                target: 0.9,
+                max: 0,
+            },
+            ..NmfParams::default()
+        };
+        for params in [fixed, vaf] {
+            assert_eq!(
+                refused(params),
+                ReduceError::BadParameter("NMF rank must be at least 1")
+            );
+        }
+    }
+
+    #[test]
+    fn a_vaf_target_outside_0_1_is_refused() {
+        for target in [0.0, 1.0, f64::NAN] {
+            let params = NmfParams {
+                rank: NmfRank::Vaf { target, max: 4 },
+                ..NmfParams::default()
+            };
+            assert_eq!(
+                refused(params),
+                ReduceError::BadParameter("NMF VAF target must be in (0, 1)")
+            );
+        }
+    }
+
+    #[test]
+    fn zero_iterations_are_refused() {
+        let params = NmfParams {
+            max_iter: 0,
+            ..NmfParams::default()
+        };
+        assert_eq!(
+            refused(params),
+            ReduceError::BadParameter("NMF max_iter must be at least 1")
+        );
+    }
+
+    #[test]
+    fn a_negative_tolerance_is_refused() {
+        let params = NmfParams {
+            tol: -1e-5,
+            ..NmfParams::default()
+        };
+        assert_eq!(
+            refused(params),
+            ReduceError::BadParameter("NMF tol must be finite and ≥ 0")
+        );
+    }
+
+    #[test]
+    fn a_rank_above_the_channels_is_refused_at_the_fit() {
+        let x = DMatrix::from_fn(20, 3, |i, j| 1.0 + ((i + 2 * j) % 4) as f64);
+        let params = NmfParams {
+            rank: NmfRank::Fixed(4),
+            ..NmfParams::default()
+        };
+        assert_eq!(
+            params.fit(&x),
+            Err(ReduceError::RankAboveChannels {
+                rank: 4,
+                channels: 3
+            })
+        );
+        let fitted = NmfParams {
+            rank: NmfRank::Fixed(3),
+            ..params
+        }
+        .fit(&x)
+        .unwrap();
+        assert_eq!(fitted.rank(), 3);
     }
 }

@@ -16,6 +16,22 @@ pub enum PcaComponents {
     Variance(f64),
 }
 
+impl PcaComponents {
+    /// Checks what holds whatever the data: at least one component, a fraction strictly between 0
+    /// and 1. (That a count fits the data's dimension is checked by [`Pca::fit`].)
+    pub fn check(self) -> Result<Self, ReduceError> {
+        match self {
+            PcaComponents::Count(0) => {
+                Err(ReduceError::BadParameter("PCA keeps at least 1 component"))
+            }
+            PcaComponents::Variance(f) if !(f > 0.0 && f < 1.0) => Err(ReduceError::BadParameter(
+                "PCA keeps a variance fraction in (0, 1)",
+            )),
+            _ => Ok(self),
+        }
+    }
+}
+
 /// A fitted PCA: `y = (x − mean)·Vᵀ` with the components `V` as rows.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Pca {
@@ -30,6 +46,7 @@ pub struct Pca {
 impl Pca {
     /// Fits on the rows of `x`.
     pub fn fit(x: &DMatrix<f64>, keep: PcaComponents) -> Result<Self, ReduceError> {
+        let keep = keep.check()?;
         let (n, d) = x.shape();
         if n < 2 {
             return Err(ReduceError::NotEnoughSamples { need: 2, got: n });
@@ -44,8 +61,13 @@ impl Pca {
         }
         let ratio = &values / total;
         let k = match keep {
-            PcaComponents::Count(k) if (1..=d).contains(&k) => k,
-            PcaComponents::Variance(f) if f > 0.0 && f < 1.0 => {
+            PcaComponents::Count(k) if k <= d => k,
+            PcaComponents::Count(_) => {
+                return Err(ReduceError::BadParameter(
+                    "PCA keeps at most as many components as the data has dimensions",
+                ));
+            }
+            PcaComponents::Variance(f) => {
                 let mut cumulative = 0.0;
                 ratio
                     .iter()
@@ -54,11 +76,6 @@ impl Pca {
                         cumulative > f
                     })
                     .map_or(d, |i| i + 1)
-            }
-            _ => {
-                return Err(ReduceError::BadParameter(
-                    "PCA keeps 1..=d components or a variance fraction in (0, 1)",
-                ));
             }
         };
         let mut components = vectors.columns(0, k).transpose();
@@ -96,5 +113,47 @@ impl Pca {
     /// Share of the total variance along each kept component.
     pub fn explained_variance_ratio(&self) -> &DVector<f64> {
         &self.explained_variance_ratio
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_components_or_a_fraction_outside_0_1_is_refused() {
+        for keep in [
+            PcaComponents::Count(0),
+            PcaComponents::Variance(0.0),
+            PcaComponents::Variance(1.0),
+            PcaComponents::Variance(f64::NAN),
+        ] {
+            assert!(
+                matches!(keep.check(), Err(ReduceError::BadParameter(_))),
+                "{keep:?}"
+            );
+        }
+        assert_eq!(
+            PcaComponents::Variance(0.9).check(),
+            Ok(PcaComponents::Variance(0.9))
+        );
+    }
+
+    #[test]
+    fn more_components_than_dimensions_are_refused() {
+        let x = DMatrix::from_fn(10, 3, |i, j| ((i * 7 + j * 3) % 5) as f64);
+        assert_eq!(
+            Pca::fit(&x, PcaComponents::Count(4)),
+            Err(ReduceError::BadParameter(
+                "PCA keeps at most as many components as the data has dimensions"
+            ))
+        );
+        assert_eq!(
+            Pca::fit(&x, PcaComponents::Count(3))
+                .unwrap()
+                .components()
+                .nrows(),
+            3
+        );
     }
 }
