@@ -4,13 +4,11 @@
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use reachcast_datasets::fit_on_sessions;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
+use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
 use reachcast_latency::Latency;
-use reachcast_motion::evidence::DecisionRule;
-use reachcast_motion::fsm::{FsmParams, FsmState};
+use reachcast_motion::fsm::FsmState;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
-use reachcast_motion::training::TrainingParams;
 use reachcast_shared_types::messages::{HOME_POSE, command, robot};
 use reachcast_subscribers::pipeline::Seen;
 use reachcast_subscribers::supervisor::Event;
@@ -67,11 +65,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
     )?
     .pop()
     .ok_or("the simulator made no session")?;
-    let params = TrainingParams::new(
-        ReducerParams::new(args.reducer),
-        DecisionRule::new(0.9, 40.0),
-        FsmParams { x: 10, y: 60 },
-    );
+    let params = TrainingParams::demo(ReducerParams::new(args.reducer));
     let model = fit_on_sessions(&training, &params)?;
     std::fs::create_dir_all(&args.out)?;
     let model_path = args.out.join("model.json");

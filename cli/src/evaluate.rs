@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use reachcast_evaluation::Subject;
-use reachcast_evaluation::report::{CURVE_PERCENTS, ClassSetReport, TABLE_PERCENTS, class_set};
+use reachcast_evaluation::report::{
+    CURVE_PERCENTS, ClassSetReport, TABLE_PERCENTS, class_set, class_sets,
+};
 use reachcast_motion::reduce::ReducerKind;
 
 use crate::data::{DataArgs, FitArgs};
@@ -25,29 +26,6 @@ pub struct EvaluateArgs {
     out: PathBuf,
 }
 
-/// The paper's 4-class set within the 8 recorded directions.
-const FOUR: [&str; 4] = ["N", "E", "S", "W"];
-
-/// The class sets to evaluate and the confidences requested for each: the paper's 85/90/95 % for 4
-/// classes (also taken from 8-class recordings, as the paper did) and 80/85/90 % for more.
-fn class_sets(subjects: Vec<Subject>) -> Vec<(String, Vec<Subject>, Vec<f64>)> {
-    let classes = subjects[0].classes.len();
-    let mut sets = Vec::new();
-    if classes > 4 {
-        let four: Option<Vec<Subject>> = subjects.iter().map(|s| s.restricted(&FOUR)).collect();
-        if let Some(four) = four {
-            sets.push(("4 classes".to_string(), four, vec![0.85, 0.90, 0.95]));
-        }
-    }
-    let confidences = if classes <= 4 {
-        vec![0.85, 0.90, 0.95]
-    } else {
-        vec![0.80, 0.85, 0.90]
-    };
-    sets.push((format!("{classes} classes"), subjects, confidences));
-    sets
-}
-
 fn slug(name: &str) -> String {
     name.replace(' ', "-")
 }
@@ -56,12 +34,12 @@ fn slug(name: &str) -> String {
 pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
     let started = Instant::now();
     let subjects = args.data.subjects()?;
-    let sets = class_sets(subjects);
+    let sets = class_sets(subjects)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     register_font()?;
     let total: usize = sets
         .iter()
-        .map(|(_, s, _)| s.len() * ReducerKind::ALL.len() * args.fit.folds)
+        .map(|set| set.subjects.len() * ReducerKind::ALL.len() * args.fit.folds)
         .sum();
     let bar = ProgressBar::new(total as u64);
     bar.set_style(
@@ -71,11 +49,9 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         .expect("valid template"),
     );
     let mut reports = Vec::new();
-    for (name, subjects, confidences) in &sets {
+    for set in &sets {
         reports.push(class_set(
-            name.clone(),
-            subjects,
-            confidences,
+            set,
             args.fit.folds,
             args.fit.direction(),
             &|| bar.inc(1),

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use reachcast_evaluation::train::{TrainOptions, train};
+use reachcast_evaluation::train::TrainOptions;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::data::{DataArgs, FitArgs};
@@ -45,22 +45,21 @@ pub fn fold_bar(subject: &str, folds: usize) -> ProgressBar {
 
 /// Runs `train`.
 pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
-    if !(args.confidence > 0.0 && args.confidence <= 1.0) {
-        return Err(format!("--confidence {} must be in (0, 1]", args.confidence).into());
-    }
-    let subjects = args.data.subjects()?;
     let mut options = TrainOptions::new(ReducerParams::new(args.reducer));
-    options.confidence = args.confidence;
-    options.folds = args.fit.folds;
+    options.rule.confidence = args.confidence;
+    options.rule.folds = args.fit.folds;
     options.direction = args.fit.direction();
     options.intention_order = args.intention_order;
+    // Checked before the recordings are read: a bad option fails at once.
+    let options = options.check()?;
+    let subjects = args.data.subjects()?;
     if subjects.len() > 1 {
         std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     }
     for subject in &subjects {
         let started = Instant::now();
-        let bar = fold_bar(&subject.name, options.folds);
-        let trained = train(subject, &options, &|| bar.inc(1))?;
+        let bar = fold_bar(&subject.name, options.rule().folds());
+        let trained = options.fit(subject, &|| bar.inc(1))?;
         bar.finish_and_clear();
         let path = if subjects.len() > 1 {
             args.out.join(format!("{}.model.json", subject.name))

@@ -78,7 +78,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("broken.session.csv");
     std::fs::write(&file, "# {\"format\":\"reachcast-session\"}\n").unwrap();
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
         (
             &[
                 "plot-session",
@@ -105,6 +105,31 @@ fn bad_input_fails_with_a_message_and_no_panic() {
             &["simulate", "--classes", "5", "--out", dir.to_str().unwrap()],
             "4 or 8 targets",
         ),
+        // Options are checked before the recordings are read: the folder does not exist.
+        (
+            &[
+                "train",
+                "--data",
+                "/nonexistent",
+                "--confidence",
+                "1.5",
+                "--out",
+                "/tmp/never.json",
+            ],
+            "confidence 1.5 must be in (0, 1]",
+        ),
+        (
+            &[
+                "train",
+                "--data",
+                "/nonexistent",
+                "--folds",
+                "1",
+                "--out",
+                "/tmp/never.json",
+            ],
+            "1 cross-validation folds; at least 2 are needed",
+        ),
     ];
     for (args, expected) in cases {
         let run = reachcast(args);
@@ -117,7 +142,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
 }
 
 #[test]
-fn train_test_model_and_evaluate_work_from_the_command_line() {
+fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports() {
     let dir = scratch("pipeline");
     let data = dir.join("data");
     reachcast_ok(&[

@@ -50,7 +50,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn envelope_tracks_the_amplitude_of_a_burst_works() {
+    fn envelope_tracks_the_amplitude_of_a_burst() {
         let mut sut = Envelope::new(200.0);
         // Alternating ±40 for 1 s, silence for 1 s.
         let out: Vec<f64> = (0..400)

@@ -8,9 +8,9 @@ use crate::format::{FormatError, SESSION_EXTENSION, read_session};
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
 use crate::session::Session;
 
-/// Where a dataset came from.
+/// What a folder held: the format its recordings were read from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Source {
+pub enum RecordingFormat {
     /// Session files (`*.session.csv`): the simulator's output or converted recordings.
     Sessions,
     /// The real two-Myo CSV layout (`task_{k}-{RU,RL}_myo-{imu,emg}.csv`).
@@ -21,7 +21,7 @@ pub enum Source {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
     /// What the folder held.
-    pub source: Source,
+    pub format: RecordingFormat,
     /// The sessions, in file-name order (tasks in task order).
     pub sessions: Vec<Session>,
     /// The paper's segmentation for protocol recordings; for the Myo files, which have no rest at
@@ -93,7 +93,7 @@ pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
             .map(read_session)
             .collect::<Result<Vec<_>, _>>()?;
         return Ok(Dataset {
-            source: Source::Sessions,
+            format: RecordingFormat::Sessions,
             sessions,
             segmentation: SegmentationParams::default(),
         });
@@ -112,7 +112,7 @@ pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
         .map(|(class, task)| load_task(task, &subject, classes.clone(), class))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Dataset {
-        source: Source::MyoCsv,
+        format: RecordingFormat::MyoCsv,
         sessions,
         segmentation: myo_segmentation(),
     })

@@ -311,7 +311,7 @@ mod tests {
     }
 
     #[test]
-    fn round_trip_is_exact_works() {
+    fn round_trip_is_exact() {
         let sut = small();
         let back = read(&text_of(&sut)).unwrap();
         assert_eq!(back, sut);

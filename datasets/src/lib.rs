@@ -14,5 +14,5 @@ pub mod myo;
 pub mod session;
 pub mod simulate;
 
-pub use folder::{Dataset, OpenError, Source, open};
-pub use session::{Session, Trial, class_names, fit_labelled, fit_on_sessions};
+pub use folder::{Dataset, OpenError, RecordingFormat, open};
+pub use session::{ClassListMismatch, Session, Trial, check_class_lists, class_names};

@@ -59,7 +59,7 @@ pub enum MyoError {
         column: String,
     },
     /// A field is malformed.
-    #[error("{path}:{line}: column {column:?}: {reason}")]
+    #[error("{path}:{line}: column {column:?}: {source}")]
     Field {
         /// The file.
         path: String,
@@ -68,7 +68,8 @@ pub enum MyoError {
         /// Column name.
         column: String,
         /// What is wrong.
-        reason: String,
+        #[source]
+        source: FieldError,
     },
     /// A row has the wrong number of fields.
     #[error("{path}:{line}: {reason}")]
@@ -97,6 +98,42 @@ pub enum MyoError {
         task: usize,
         /// What is wrong.
         reason: String,
+    },
+}
+
+/// What is wrong with one field of a Myo CSV row.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FieldError {
+    /// A `time` stamp in another format.
+    #[error("{0:?} is not YYYY/MM/DD/HH:MM:SS.ffffff")]
+    Stamp(String),
+    /// An IMU value that is not a finite number.
+    #[error("{0:?} is not a finite number")]
+    NotANumber(String),
+    /// An EMG field that is not a parenthesised tuple.
+    #[error("{0:?} is not a tuple \"(e1, …, e8)\"")]
+    NotATuple(String),
+    /// An EMG tuple with fewer than 8 values.
+    #[error("{0:?} has fewer than 8 values")]
+    TooFewValues(String),
+    /// An EMG tuple with more than 8 values.
+    #[error("{0:?} has more than 8 values")]
+    TooManyValues(String),
+    /// An EMG value that is not an integer.
+    #[error("{part:?} in {text:?} is not an integer")]
+    NotAnInteger {
+        /// The value.
+        part: String,
+        /// The field.
+        text: String,
+    },
+    /// An EMG value outside the armband's int8 samples.
+    #[error("{value} in {text:?} is outside int8")]
+    OutsideInt8 {
+        /// The value.
+        value: i16,
+        /// The field.
+        text: String,
     },
 }
 
@@ -189,11 +226,11 @@ fn parse_stamp(text: &str) -> Option<f64> {
 
 /// Reads a CSV stream: finds `columns` by name, checks the stamps of the `time` column, and hands
 /// each row's fields (in `columns` order) to `parse`, which returns the values or the index of the
-/// offending column with the reason.
+/// offending column with what is wrong.
 fn read_stream<const N: usize>(
     path: &Path,
     columns: &[&str],
-    mut parse: impl FnMut(&[&str]) -> Result<[f64; N], (usize, String)>,
+    mut parse: impl FnMut(&[&str]) -> Result<[f64; N], (usize, FieldError)>,
 ) -> Result<Stream<N>, MyoError> {
     let name = path.display().to_string();
     let mut reader = csv::Reader::from_path(path).map_err(|e| MyoError::Io {
@@ -240,18 +277,14 @@ fn read_stream<const N: usize>(
             },
         })?;
         let line = record.position().map_or(0, |p| p.line());
-        let field_error = |column: &str, reason: String| MyoError::Field {
+        let field_error = |column: &str, source| MyoError::Field {
             path: name.clone(),
             line,
             column: column.into(),
-            reason,
+            source,
         };
-        let t = parse_stamp(&record[time]).ok_or_else(|| {
-            field_error(
-                "time",
-                format!("{:?} is not YYYY/MM/DD/HH:MM:SS.ffffff", &record[time]),
-            )
-        })?;
+        let t = parse_stamp(&record[time])
+            .ok_or_else(|| field_error("time", FieldError::Stamp(record[time].to_string())))?;
         let timing = |reason: String| MyoError::Timing {
             path: name.clone(),
             line,
@@ -271,17 +304,17 @@ fn read_stream<const N: usize>(
             }
         }
         let fields: Vec<&str> = indices.iter().map(|&i| &record[i]).collect();
-        let values = parse(&fields).map_err(|(i, reason)| field_error(columns[i], reason))?;
+        let values = parse(&fields).map_err(|(i, source)| field_error(columns[i], source))?;
         stream.t.push(t);
         stream.values.push(values);
     }
     Ok(stream)
 }
 
-fn number(text: &str) -> Result<f64, String> {
+fn number(text: &str) -> Result<f64, FieldError> {
     match text.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        _ => Err(format!("{text:?} is not a finite number")),
+        _ => Err(FieldError::NotANumber(text.to_string())),
     }
 }
 
@@ -299,7 +332,7 @@ fn read_imu(path: &Path) -> Result<Stream<6>, MyoError> {
     read_stream(path, &IMU_COLUMNS, |fields| {
         let mut v = [0.0; 6];
         for (i, (out, text)) in v.iter_mut().zip(fields).enumerate() {
-            let x = number(text).map_err(|e| (i, e))?;
+            let x = number(text).map_err(|error| (i, error))?;
             *out = if i < 3 { x.to_radians() } else { x };
         }
         Ok(v)
@@ -310,27 +343,33 @@ fn read_imu(path: &Path) -> Result<Stream<6>, MyoError> {
 fn read_emg(path: &Path) -> Result<Stream<8>, MyoError> {
     read_stream(path, &[".data"], |fields| {
         let text = fields[0].trim();
+        let wrong = |error| (0, error);
         let inner = text
             .strip_prefix('(')
             .and_then(|t| t.strip_suffix(')'))
-            .ok_or_else(|| (0, format!("{text:?} is not a tuple \"(e1, …, e8)\"")))?;
+            .ok_or_else(|| wrong(FieldError::NotATuple(text.to_string())))?;
         let mut v = [0.0; 8];
         let mut parts = inner.split(',');
         for out in v.iter_mut() {
             let part = parts
                 .next()
-                .ok_or_else(|| (0, format!("{text:?} has fewer than 8 values")))?;
-            let x: i16 = part
-                .trim()
-                .parse()
-                .map_err(|_| (0, format!("{part:?} in {text:?} is not an integer")))?;
+                .ok_or_else(|| wrong(FieldError::TooFewValues(text.to_string())))?;
+            let x: i16 = part.trim().parse().map_err(|_| {
+                wrong(FieldError::NotAnInteger {
+                    part: part.to_string(),
+                    text: text.to_string(),
+                })
+            })?;
             if !(-128..=127).contains(&x) {
-                return Err((0, format!("{x} in {text:?} is outside int8")));
+                return Err(wrong(FieldError::OutsideInt8 {
+                    value: x,
+                    text: text.to_string(),
+                }));
             }
             *out = f64::from(x);
         }
         if parts.next().is_some() {
-            return Err((0, format!("{text:?} has more than 8 values")));
+            return Err(wrong(FieldError::TooManyValues(text.to_string())));
         }
         Ok(v)
     })
@@ -472,7 +511,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn stamps_parse_across_midnight_works() {
+    fn stamps_parse_across_midnight() {
         let a = parse_stamp("2022/11/28/23:59:59.500000").unwrap();
         let b = parse_stamp("2022/11/29/00:00:00.250000").unwrap();
         assert!((b - a - 0.75).abs() < 1e-6);
@@ -481,7 +520,7 @@ mod tests {
     }
 
     #[test]
-    fn pairs_spread_and_resampling_interpolates_works() {
+    fn stamp_pairs_are_spread_a_period_apart_and_resampling_interpolates() {
         let mut t = vec![0.0, 0.00002, 0.01, 0.01002];
         spread_pairs(&mut t);
         assert!(

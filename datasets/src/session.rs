@@ -1,8 +1,6 @@
 //! One recording: frames and protocol.
 
 use reachcast_motion::Frame;
-use reachcast_motion::model::Model;
-use reachcast_motion::training::{LabelledRecording, TrainingError, TrainingParams, fit_model};
 use std::ops::Range;
 
 /// One trial of the protocol: home → target, rest on target, target → home.
@@ -68,49 +66,75 @@ pub fn class_names(classes: usize) -> Vec<String> {
     names.iter().map(|s| s.to_string()).collect()
 }
 
-/// Fits a model on sessions whose trial times are known (simulated ones), labelling each frame of a
-/// forward movement with its trial's class. All sessions must share one class list.
-pub fn fit_on_sessions(
-    sessions: &[Session],
-    params: &TrainingParams,
-) -> Result<Model, TrainingError> {
-    let classes = sessions
-        .first()
-        .ok_or_else(|| TrainingError::Data("no session".into()))?
-        .classes
-        .clone();
-    if let Some(other) = sessions.iter().find(|s| s.classes != classes) {
-        return Err(TrainingError::Data(format!(
-            "session {} of {} has classes {:?}, the first has {classes:?}",
-            other.session, other.subject, other.classes
-        )));
-    }
-    let labels: Vec<Vec<Option<usize>>> = sessions.iter().map(Session::forward_labels).collect();
-    fit_labelled(sessions, &labels, classes, params)
+/// Sessions that cannot be used together: one has another class list than the first.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{subject} session {session} has classes {classes:?}, {first_subject} session {first_session} has {first:?}; use recordings of one class set together"
+)]
+pub struct ClassListMismatch {
+    /// Subject of the odd session.
+    pub subject: String,
+    /// The odd session.
+    pub session: u32,
+    /// Its classes.
+    pub classes: Vec<String>,
+    /// Subject of the first session.
+    pub first_subject: String,
+    /// The first session.
+    pub first_session: u32,
+    /// Its classes.
+    pub first: Vec<String>,
 }
 
-/// Fits a model with class names `classes` on sessions with, per session and frame, the class of the
-/// forward movement the frame belongs to (`None` elsewhere).
-pub fn fit_labelled(
-    sessions: &[Session],
-    labels: &[Vec<Option<usize>>],
-    classes: Vec<String>,
-    params: &TrainingParams,
-) -> Result<Model, TrainingError> {
-    if labels.len() != sessions.len() {
-        return Err(TrainingError::Data(format!(
-            "{} label sequences for {} sessions",
-            labels.len(),
-            sessions.len()
-        )));
+/// Checks that every session has the first one's class list, so that class indices mean the same
+/// in all of them.
+pub fn check_class_lists(sessions: &[Session]) -> Result<(), ClassListMismatch> {
+    let Some(first) = sessions.first() else {
+        return Ok(());
+    };
+    match sessions.iter().find(|s| s.classes != first.classes) {
+        Some(other) => Err(ClassListMismatch {
+            subject: other.subject.clone(),
+            session: other.session,
+            classes: other.classes.clone(),
+            first_subject: first.subject.clone(),
+            first_session: first.session,
+            first: first.classes.clone(),
+        }),
+        None => Ok(()),
     }
-    let recordings: Vec<LabelledRecording<'_>> = sessions
-        .iter()
-        .zip(labels)
-        .map(|(s, l)| LabelledRecording {
-            frames: &s.frames,
-            labels: l,
-        })
-        .collect();
-    fit_model(&recordings, classes, params)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn session(subject: &str, session: u32, classes: usize) -> Session {
+        Session {
+            subject: subject.into(),
+            session,
+            sample_rate_hz: 100.0,
+            classes: class_names(classes),
+            movement_class: None,
+            frames: Vec::new(),
+            trials: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn sessions_with_another_class_list_than_the_first_are_named() {
+        let same = [session("s1", 0, 4), session("s2", 3, 4)];
+        assert_eq!(check_class_lists(&same), Ok(()));
+        assert_eq!(check_class_lists(&[]), Ok(()));
+        let mixed = [
+            session("s1", 0, 4),
+            session("s1", 1, 4),
+            session("s2", 2, 8),
+        ];
+        let err = check_class_lists(&mixed).unwrap_err();
+        assert_eq!((err.subject.as_str(), err.session), ("s2", 2));
+        assert_eq!((err.first_subject.as_str(), err.first_session), ("s1", 0));
+        assert_eq!(err.classes.len(), 8);
+        assert!(err.to_string().contains("use recordings of one class set"));
+    }
 }

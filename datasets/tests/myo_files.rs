@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use reachcast_datasets::myo::{find_tasks, stream_rates};
-use reachcast_datasets::{OpenError, Source, open};
+use reachcast_datasets::{OpenError, RecordingFormat, open};
 use reachcast_motion::Armband;
 use reachcast_motion::features::gyro_speed;
 
@@ -29,7 +29,7 @@ fn real_recordings_load_with_rates_units_and_alignment() {
         return;
     };
     let sut = open(&dir).unwrap();
-    assert_eq!(sut.source, Source::MyoCsv);
+    assert_eq!(sut.format, RecordingFormat::MyoCsv);
     assert_eq!(sut.sessions.len(), 5);
     for task in find_tasks(&dir).unwrap() {
         for [imu, emg] in stream_rates(&task).unwrap() {

@@ -9,18 +9,15 @@ use crate::EvalError;
 /// Splits movements with class labels `classes` into `k` folds of test indices: each class's
 /// movements are shuffled (seeded) and dealt round-robin, so every fold holds each class in
 /// proportion, folds are disjoint and together hold every movement. Every class needs at least `k`
-/// movements.
-pub fn stratified(
+/// movements; `k` ≥ 2, as the checked [`RuleParams`](crate::grid::RuleParams) it comes from
+/// guarantees.
+pub(crate) fn stratified(
     classes: &[usize],
     class_names: &[String],
     k: usize,
     seed: u64,
 ) -> Result<Vec<Vec<usize>>, EvalError> {
-    if k < 2 {
-        return Err(EvalError::Data(
-            "cross-validation needs at least 2 folds".into(),
-        ));
-    }
+    debug_assert!(k >= 2, "{k} folds");
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut folds = vec![Vec::new(); k];
     let mut next = 0;
@@ -29,10 +26,11 @@ pub fn stratified(
             .filter(|&i| classes[i] == class)
             .collect();
         if members.len() < k {
-            return Err(EvalError::Data(format!(
-                "class {name} has {} movements; {k}-fold cross-validation needs at least {k}",
-                members.len()
-            )));
+            return Err(EvalError::TooFewMovements {
+                class: name.clone(),
+                movements: members.len(),
+                folds: k,
+            });
         }
         members.shuffle(&mut rng);
         for m in members {
@@ -51,7 +49,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn folds_are_balanced_disjoint_and_complete_works() {
+    fn folds_are_balanced_disjoint_and_complete() {
         let classes: Vec<usize> = (0..103).map(|i| i % 4).collect();
         let names: Vec<String> = (0..4).map(|i| i.to_string()).collect();
         let sut = stratified(&classes, &names, 5, 1).unwrap();
@@ -69,11 +67,13 @@ mod tests {
     }
 
     #[test]
-    fn a_class_with_too_few_movements_fails() {
+    fn a_class_with_fewer_movements_than_folds_is_refused() {
         let names: Vec<String> = ["N", "E"].iter().map(|s| s.to_string()).collect();
-        let err = stratified(&[0, 0, 0, 0, 0, 1, 1], &names, 5, 0)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("class E has 2 movements"), "{err}");
+        let err = stratified(&[0, 0, 0, 0, 0, 1, 1], &names, 5, 0).unwrap_err();
+        assert!(
+            matches!(&err, EvalError::TooFewMovements { class, movements: 2, folds: 5 } if class == "E"),
+            "{err}"
+        );
+        assert!(err.to_string().contains("class E has 2 movements"), "{err}");
     }
 }

@@ -1,6 +1,8 @@
 //! The (th_r, th_s) grid: accuracy and time to decision of every pair under cross-validation, and the
 //! paper's selection rule.
 
+use reachcast_motion::evidence::{DecisionRule, RuleError};
+
 use crate::curves::EvidenceCurve;
 
 /// The thresholds tried.
@@ -137,7 +139,8 @@ pub struct Selection {
 }
 
 /// The paper's rule: the least mean time to decision among the cells whose mean accuracy reaches
-/// `confidence`; if none does, the most accurate cell (ties: the faster).
+/// `confidence`; if none does, the most accurate cell (ties: the faster). `cells` must not be empty,
+/// as the grid of a checked [`RuleParams`] is not.
 pub fn select(cells: &[Vec<CellStats>], confidence: f64) -> Selection {
     let all = cells.iter().flatten();
     let faster = |a: &&CellStats, b: &&CellStats| a.time_s.total_cmp(&b.time_s);
@@ -165,6 +168,111 @@ pub fn select(cells: &[Vec<CellStats>], confidence: f64) -> Selection {
     }
 }
 
+/// How the stopping rule's thresholds are chosen: the cross-validated accuracy they must reach, the
+/// pairs tried, and the stratified fold split they are scored on. Unchecked; see
+/// [`RuleParams::check`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RuleParams {
+    /// The accuracy the selected pair must reach, in (0, 1].
+    pub confidence: f64,
+    /// The pairs tried.
+    pub grid: Grid,
+    /// Cross-validation folds, at least 2.
+    pub folds: usize,
+    /// Seed of the fold split.
+    pub seed: u64,
+}
+
+impl Default for RuleParams {
+    /// The paper's procedure: 95 % confidence, the default grid, 5 folds.
+    fn default() -> Self {
+        Self {
+            confidence: 0.95,
+            grid: Grid::default(),
+            folds: 5,
+            seed: 0,
+        }
+    }
+}
+
+/// Why [`RuleParams`] were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RuleParamsError {
+    /// An accuracy no selection can be held to.
+    #[error("confidence {0} must be in (0, 1]")]
+    Confidence(f64),
+    /// No threshold pair to try.
+    #[error("the threshold grid is empty; give at least one th_r and one th_s")]
+    EmptyGrid,
+    /// A threshold that no model may carry.
+    #[error("threshold grid: {0}")]
+    Threshold(#[from] RuleError),
+    /// Fewer than two folds leave nothing to train or nothing to test on.
+    #[error("{0} cross-validation folds; at least 2 are needed")]
+    Folds(usize),
+}
+
+impl RuleParams {
+    /// Checks the confidence, that the grid holds pairs a model may carry, and the fold count.
+    pub fn check(&self) -> Result<RuleValidParams, RuleParamsError> {
+        if !(self.confidence > 0.0 && self.confidence <= 1.0) {
+            return Err(RuleParamsError::Confidence(self.confidence));
+        }
+        let (Some(&ratio), Some(&sum)) = (self.grid.ratios.first(), self.grid.sums.first()) else {
+            return Err(RuleParamsError::EmptyGrid);
+        };
+        for &r in &self.grid.ratios {
+            DecisionRule::new(r, sum).validate()?;
+        }
+        for &s in &self.grid.sums {
+            DecisionRule::new(ratio, s).validate()?;
+        }
+        if self.folds < 2 {
+            return Err(RuleParamsError::Folds(self.folds));
+        }
+        Ok(RuleValidParams(self.clone()))
+    }
+}
+
+/// Checked [`RuleParams`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RuleValidParams(RuleParams);
+
+/// The thresholds chosen, with the grid they were chosen from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RuleSelection {
+    /// Rule T with the selected pair.
+    pub rule: DecisionRule,
+    /// The cross-validated grid, `[ratio][sum]`.
+    pub cells: Vec<Vec<CellStats>>,
+    /// The selected cell and whether it met the confidence.
+    pub selection: Selection,
+}
+
+impl RuleValidParams {
+    /// Cross-validation folds.
+    pub fn folds(&self) -> usize {
+        self.0.folds
+    }
+
+    /// Seed of the fold split.
+    pub fn seed(&self) -> u64 {
+        self.0.seed
+    }
+
+    /// Scores every pair of the grid on movements cross-validated over [`folds`](Self::folds)
+    /// folds at `rate_hz`, and selects by the paper's rule ([`select`]).
+    pub fn fit(&self, scored: &[Scored], rate_hz: f64) -> RuleSelection {
+        let cells = evaluate(&self.0.grid, scored, self.0.folds, rate_hz);
+        let selection = select(&cells, self.0.confidence);
+        RuleSelection {
+            rule: DecisionRule::new(selection.cell.ratio_threshold, selection.cell.sum_threshold),
+            cells,
+            selection,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,7 +282,7 @@ mod tests {
     }
 
     #[test]
-    fn cells_and_selection_follow_the_definitions_works() {
+    fn cells_and_selection_follow_the_definitions() {
         // Two movements of class 0, one per fold: one becomes confident early and right, one late.
         let scored = vec![
             Scored {
@@ -206,5 +314,108 @@ mod tests {
         assert_eq!(chosen.cell, early);
         let impossible = select(&[vec![hasty, never]], 0.9);
         assert!(!impossible.met);
+    }
+
+    #[test]
+    fn a_confidence_outside_0_1_is_refused() {
+        for confidence in [0.0, 1.01, f64::NAN] {
+            let params = RuleParams {
+                confidence,
+                ..RuleParams::default()
+            };
+            assert!(
+                matches!(params.check(), Err(RuleParamsError::Confidence(c)) if c.to_bits() == confidence.to_bits()),
+                "{confidence}"
+            );
+        }
+        let certain = RuleParams {
+            confidence: 1.0,
+            ..RuleParams::default()
+        };
+        assert!(certain.check().is_ok());
+    }
+
+    #[test]
+    fn an_empty_grid_is_refused() {
+        for grid in [
+            Grid {
+                ratios: Vec::new(),
+                ..Grid::default()
+            },
+            Grid {
+                sums: Vec::new(),
+                ..Grid::default()
+            },
+        ] {
+            let params = RuleParams {
+                grid,
+                ..RuleParams::default()
+            };
+            assert_eq!(params.check(), Err(RuleParamsError::EmptyGrid));
+        }
+    }
+
+    #[test]
+    fn a_grid_threshold_no_model_may_carry_is_refused() {
+        let ratio = RuleParams {
+            grid: Grid {
+                ratios: vec![0.5, 1.2],
+                sums: vec![10.0],
+            },
+            ..RuleParams::default()
+        };
+        assert_eq!(
+            ratio.check(),
+            Err(RuleParamsError::Threshold(RuleError::RatioThreshold(1.2)))
+        );
+        let sum = RuleParams {
+            grid: Grid {
+                ratios: vec![0.5],
+                sums: vec![10.0, 0.0],
+            },
+            ..RuleParams::default()
+        };
+        assert_eq!(
+            sum.check(),
+            Err(RuleParamsError::Threshold(RuleError::SumThreshold(0.0)))
+        );
+    }
+
+    #[test]
+    fn fewer_than_two_folds_are_refused() {
+        for folds in [0, 1] {
+            let params = RuleParams {
+                folds,
+                ..RuleParams::default()
+            };
+            assert_eq!(params.check(), Err(RuleParamsError::Folds(folds)));
+        }
+    }
+
+    #[test]
+    fn the_fitted_rule_carries_the_selected_pair() {
+        // One movement per fold, both decided right at t = 1 by th_r = 0.5 and never by 0.9.
+        let scored: Vec<Scored> = (0..2)
+            .map(|fold| Scored {
+                fold,
+                class: 0,
+                curve: curve(vec![0, 0, 0], vec![0.3, 0.6, 0.7]),
+            })
+            .collect();
+        let params = RuleParams {
+            confidence: 0.9,
+            grid: Grid {
+                ratios: vec![0.5, 0.9],
+                sums: vec![50.0],
+            },
+            folds: 2,
+            seed: 0,
+        };
+        let fitted = params.check().unwrap().fit(&scored, 100.0);
+        assert_eq!(fitted.rule, DecisionRule::new(0.5, 50.0));
+        assert!(fitted.selection.met);
+        assert_eq!(fitted.cells.len(), 2);
+        assert_eq!(fitted.cells[0][0], fitted.selection.cell);
+        assert!((fitted.selection.cell.time_s - 0.01).abs() < 1e-12);
     }
 }

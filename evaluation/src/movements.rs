@@ -2,7 +2,7 @@
 
 use std::ops::Range;
 
-use reachcast_datasets::Session;
+use reachcast_datasets::{Session, check_class_lists};
 use reachcast_motion::segmentation::{Segmentation, SegmentationParams, runs};
 
 use crate::EvalError;
@@ -82,13 +82,12 @@ pub fn label(
         return Ok(movements);
     }
     if found.len() != 2 * session.trials.len() {
-        return Err(EvalError::Data(format!(
-            "{} session {}: the segmentation found {} movements, the protocol has {} trials (2 movements each); adjust the segmentation",
-            session.subject,
-            session.session,
-            found.len(),
-            session.trials.len()
-        )));
+        return Err(EvalError::SegmentationMismatch {
+            subject: session.subject.clone(),
+            session: session.session,
+            found: found.len(),
+            trials: session.trials.len(),
+        });
     }
     Ok(found
         .into_iter()
@@ -111,15 +110,12 @@ impl Subject {
     ) -> Result<Self, EvalError> {
         let classes = sessions
             .first()
-            .ok_or_else(|| EvalError::Data(format!("subject {name} has no session")))?
+            .ok_or_else(|| EvalError::NoSession {
+                subject: name.clone(),
+            })?
             .classes
             .clone();
-        if let Some(other) = sessions.iter().find(|s| s.classes != classes) {
-            return Err(EvalError::Data(format!(
-                "subject {name}: session {} has classes {:?}, session {} has {classes:?}",
-                other.session, other.classes, sessions[0].session
-            )));
-        }
+        check_class_lists(&sessions)?;
         let segmentations = sessions
             .iter()
             .map(|s| params.segment(&s.frames))

@@ -10,9 +10,62 @@ use reachcast_motion::gmm::DirectionParams;
 use reachcast_motion::predictor::Predictor;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::grid::{CellStats, Grid, Scored, Selection, evaluate, mean_std, select};
-use crate::train::{TrainOptions, cross_validate, train};
+use crate::grid::{CellStats, Grid, RuleParams, Scored, Selection, evaluate, mean_std, select};
+use crate::train::{TrainOptions, TrainValidOptions, cross_validate, train};
 use crate::{EvalError, Subject};
+
+/// The paper's 4-class set within the 8 recorded directions.
+pub const FOUR_CLASSES: [&str; 4] = ["N", "E", "S", "W"];
+
+/// Confidences the paper requests for 4 classes.
+const FOUR_CLASS_CONFIDENCES: [f64; 3] = [0.85, 0.90, 0.95];
+
+/// Confidences the paper requests for more classes (its 8).
+const MORE_CLASS_CONFIDENCES: [f64; 3] = [0.80, 0.85, 0.90];
+
+/// Subjects evaluated together on one set of classes, and the confidences requested for it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassSet {
+    /// E.g. "4 classes".
+    pub name: String,
+    /// The subjects, restricted to the set's classes.
+    pub subjects: Vec<Subject>,
+    /// The confidences the thresholds are selected at.
+    pub confidences: Vec<f64>,
+}
+
+/// The class sets the paper evaluates on recordings like `subjects`, with the confidences it
+/// requests: 85/90/95 % for up to 4 classes and 80/85/90 % for more. With more than 4 classes, the
+/// 4-class set N, E, S, W is taken from the same recordings too (as the paper did with its 8
+/// directions) when every subject has those four.
+pub fn class_sets(subjects: Vec<Subject>) -> Result<Vec<ClassSet>, EvalError> {
+    let classes = subjects.first().ok_or(EvalError::NoSubject)?.classes.len();
+    let mut sets = Vec::new();
+    if classes > FOUR_CLASSES.len() {
+        let four: Option<Vec<Subject>> = subjects
+            .iter()
+            .map(|s| s.restricted(&FOUR_CLASSES))
+            .collect();
+        if let Some(four) = four {
+            sets.push(ClassSet {
+                name: format!("{} classes", FOUR_CLASSES.len()),
+                subjects: four,
+                confidences: FOUR_CLASS_CONFIDENCES.to_vec(),
+            });
+        }
+    }
+    let confidences = if classes <= FOUR_CLASSES.len() {
+        FOUR_CLASS_CONFIDENCES
+    } else {
+        MORE_CLASS_CONFIDENCES
+    };
+    sets.push(ClassSet {
+        name: format!("{classes} classes"),
+        subjects,
+        confidences: confidences.to_vec(),
+    });
+    Ok(sets)
+}
 
 /// Percentages of the movement at which accuracy is read for the curves.
 pub const CURVE_PERCENTS: [u32; 10] = [10, 20, 30, 40, 50, 60, 70, 80, 90, 100];
@@ -117,29 +170,38 @@ fn accuracy_at(scored: &[Scored], percent: u32) -> f64 {
 /// Evaluates one class set. `on_fold` is called after every cross-validation fold of any subject
 /// and reducer (5 reducers × subjects × folds in all).
 pub fn class_set(
-    name: String,
-    subjects: &[Subject],
-    confidences: &[f64],
+    set: &ClassSet,
     folds: usize,
     direction: DirectionParams,
     on_fold: &(dyn Fn() + Sync),
 ) -> Result<ClassSetReport, EvalError> {
-    let first = subjects
-        .first()
-        .ok_or_else(|| EvalError::Data("no subject".into()))?;
+    let (subjects, confidences) = (&set.subjects, &set.confidences);
+    let first = subjects.first().ok_or(EvalError::NoSubject)?;
     let grid = Grid::default();
-    let options = |kind| TrainOptions {
-        folds,
-        direction,
-        ..TrainOptions::new(ReducerParams::new(kind))
+    let options = |kind| {
+        let mut options = TrainOptions::new(ReducerParams::new(kind));
+        options.rule.folds = folds;
+        options.direction = direction;
+        options
     };
-    let jobs: Vec<(ReducerKind, usize)> = ReducerKind::ALL
+    let checked: Vec<TrainValidOptions> = ReducerKind::ALL
         .iter()
-        .flat_map(|&k| (0..subjects.len()).map(move |s| (k, s)))
+        .map(|&kind| options(kind).check())
+        .collect::<Result<_, _>>()?;
+    for &confidence in confidences {
+        RuleParams {
+            confidence,
+            folds,
+            ..RuleParams::default()
+        }
+        .check()?;
+    }
+    let jobs: Vec<(usize, usize)> = (0..ReducerKind::ALL.len())
+        .flat_map(|k| (0..subjects.len()).map(move |s| (k, s)))
         .collect();
     let scored: Vec<Vec<Scored>> = jobs
         .par_iter()
-        .map(|&(kind, s)| cross_validate(&subjects[s], &options(kind), on_fold))
+        .map(|&(k, s)| cross_validate(&subjects[s], &checked[k], on_fold))
         .collect::<Result<_, _>>()?;
     let scored_of = |kind: ReducerKind, s: usize| {
         let k = ReducerKind::ALL
@@ -213,13 +275,13 @@ pub fn class_set(
 
     let step_time = time_steps(first, &options(ReducerKind::Fda))?;
     Ok(ClassSetReport {
-        name,
+        name: set.name.clone(),
         classes: first.classes.clone(),
         subjects: subjects.iter().map(|s| s.name.clone()).collect(),
         curves,
         grid,
         first_subject_grid: grids.into_iter().next().expect("one subject at least"),
-        confidences: confidences.to_vec(),
+        confidences: confidences.clone(),
         selections,
         comparison,
         correct_at,
@@ -234,17 +296,85 @@ fn time_steps(subject: &Subject, options: &TrainOptions) -> Result<StepTime, Eva
     for session in &subject.sessions {
         let mut predictor = Predictor::new(&model);
         let mut decision = DecisionFsm::new(&model);
-        for frame in &session.frames {
+        for (i, frame) in session.frames.iter().enumerate() {
             let t = Instant::now();
-            let prediction = predictor.step(frame).map_err(|e| {
-                EvalError::Data(format!(
-                    "{} session {}: {e}",
-                    session.subject, session.session
-                ))
+            let prediction = predictor.step(frame).map_err(|source| EvalError::Frame {
+                subject: session.subject.clone(),
+                session: session.session,
+                frame: i,
+                source,
             })?;
             std::hint::black_box(decision.step(&prediction));
             latency.record(t.elapsed());
         }
     }
     Ok(latency.summary().into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Movement;
+
+    /// A subject with one movement per class and no recordings: all a class set looks at.
+    fn subject(name: &str, classes: &[&str]) -> Subject {
+        Subject {
+            name: name.into(),
+            classes: classes.iter().map(|c| c.to_string()).collect(),
+            sessions: Vec::new(),
+            segmentations: Vec::new(),
+            movements: (0..classes.len())
+                .map(|class| Movement {
+                    session: 0,
+                    frames: 10 * class..10 * class + 5,
+                    class,
+                })
+                .collect(),
+        }
+    }
+
+    const EIGHT: [&str; 8] = ["N", "NE", "E", "SE", "S", "SW", "W", "NW"];
+
+    #[test]
+    fn eight_classes_give_the_four_class_subset_and_the_eight_at_the_papers_confidences() {
+        let sets = class_sets(vec![subject("s1", &EIGHT), subject("s2", &EIGHT)]).unwrap();
+        assert_eq!(sets.len(), 2);
+        let (four, eight) = (&sets[0], &sets[1]);
+        assert_eq!(four.name, "4 classes");
+        assert_eq!(four.confidences, [0.85, 0.90, 0.95]);
+        assert_eq!(four.subjects.len(), 2);
+        assert_eq!(four.subjects[1].classes, FOUR_CLASSES);
+        // N, E, S, W are classes 0, 2, 4, 6 of the eight, renumbered 0-3.
+        let kept: Vec<_> = four.subjects[0]
+            .movements
+            .iter()
+            .map(|m| (m.class, m.frames.start))
+            .collect();
+        assert_eq!(kept, [(0, 0), (1, 20), (2, 40), (3, 60)]);
+        assert_eq!(eight.name, "8 classes");
+        assert_eq!(eight.confidences, [0.80, 0.85, 0.90]);
+        assert_eq!(eight.subjects[0].movements.len(), 8);
+    }
+
+    #[test]
+    fn four_classes_give_one_set_at_85_90_95() {
+        let sets = class_sets(vec![subject("s1", &FOUR_CLASSES)]).unwrap();
+        assert_eq!(sets.len(), 1);
+        assert_eq!(sets[0].name, "4 classes");
+        assert_eq!(sets[0].confidences, [0.85, 0.90, 0.95]);
+    }
+
+    #[test]
+    fn classes_without_the_cardinal_four_give_only_their_own_set() {
+        // The real two-Myo recordings: five directions, no S.
+        let sets = class_sets(vec![subject("myo", &["E", "NE", "N", "NW", "W"])]).unwrap();
+        assert_eq!(sets.len(), 1);
+        assert_eq!(sets[0].name, "5 classes");
+        assert_eq!(sets[0].confidences, [0.80, 0.85, 0.90]);
+    }
+
+    #[test]
+    fn no_subject_is_refused() {
+        assert!(matches!(class_sets(Vec::new()), Err(EvalError::NoSubject)));
+    }
 }

@@ -74,12 +74,14 @@ fn class_map(model: &Model, subject: &Subject) -> Result<Vec<usize>, EvalError> 
         .classes
         .iter()
         .map(|name| {
-            model.classes.iter().position(|c| c == name).ok_or_else(|| {
-                EvalError::Data(format!(
-                    "the recordings have class {name}, the model knows {:?}",
-                    model.classes
-                ))
-            })
+            model
+                .classes
+                .iter()
+                .position(|c| c == name)
+                .ok_or_else(|| EvalError::ClassNotInModel {
+                    class: name.clone(),
+                    known: model.classes.clone(),
+                })
         })
         .collect()
 }
@@ -107,9 +109,7 @@ fn scores(model: &Model, tally: &[(usize, usize)]) -> BTreeMap<String, ClassScor
 /// The offline block.
 pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport, EvalError> {
     if !EvidenceCurve::reads(&model.rule) {
-        return Err(EvalError::Data(
-            "the offline block scores the paper's sample-count sum criterion; this model's rule sums likelihood mass".into(),
-        ));
+        return Err(EvalError::LikelihoodMassRule);
     }
     let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
@@ -145,9 +145,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
         }
     }
     if movements == 0 {
-        return Err(EvalError::Data(
-            "no labelled movement in the recordings".into(),
-        ));
+        return Err(EvalError::NoLabelledMovement);
     }
     let (mean, std) = mean_std(&delays);
     Ok(SegmentedReport {
@@ -230,11 +228,11 @@ pub fn record_live(
     let mut predictor = Predictor::new(model);
     let mut decision = DecisionFsm::new(model);
     for (i, frame) in session.frames.iter().enumerate() {
-        let prediction = predictor.step(frame).map_err(|e| {
-            EvalError::Data(format!(
-                "{} session {}, frame {i}: {e}",
-                session.subject, session.session
-            ))
+        let prediction = predictor.step(frame).map_err(|source| EvalError::Frame {
+            subject: session.subject.clone(),
+            session: session.session,
+            frame: i,
+            source,
         })?;
         record
             .motion
@@ -280,13 +278,12 @@ pub fn score_live(
         for (index, record) in records.iter().enumerate() {
             let segmentation = &subject.segmentations[index];
             if record.motion.len() != segmentation.motion.len() {
-                return Err(EvalError::Data(format!(
-                    "{} session {}: {} frames recorded, {} in the session",
-                    subject.name,
-                    subject.sessions[index].session,
-                    record.motion.len(),
-                    segmentation.motion.len()
-                )));
+                return Err(EvalError::RecordLength {
+                    subject: subject.name.clone(),
+                    session: subject.sessions[index].session,
+                    recorded: record.motion.len(),
+                    segmented: segmentation.motion.len(),
+                });
             }
             let phase = phases(subject, index);
             let movements: Vec<_> = subject

@@ -2,40 +2,29 @@
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
-use reachcast_datasets::fit_labelled;
 use reachcast_motion::CHANNELS;
-use reachcast_motion::evidence::DecisionRule;
-use reachcast_motion::fsm::FsmParams;
-use reachcast_motion::gmm::DirectionParams;
+use reachcast_motion::gmm::{DirectionParams, DirectionValidParams, GmmError};
 use reachcast_motion::model::Model;
 use reachcast_motion::predictor::DirectionClassifier;
-use reachcast_motion::reduce::ReducerParams;
-use reachcast_motion::training::{TrainingParams, fit_direction};
+use reachcast_motion::reduce::{ReduceError, ReducerParams, ReducerValidParams};
 
 use crate::curves::EvidenceCurve;
-use crate::grid::{CellStats, Grid, Scored, Selection, evaluate, select};
+use crate::fit::{TrainingParams, fit_direction, fit_labelled};
+use crate::grid::{CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection};
+use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
 use crate::{EvalError, Subject, folds};
 
-/// X as a share of the mean REST run, Y as a share of the mean MOTION run of the segmentation.
-pub const X_SHARE_OF_REST: f64 = 0.1;
-/// See [`X_SHARE_OF_REST`]: after a typical movement's length without a decision, give up.
-pub const Y_SHARE_OF_MOTION: f64 = 1.0;
-
-/// How to train.
+/// How to train. Unchecked; see [`TrainOptions::check`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainOptions {
     /// The reducer.
     pub reducer: ReducerParams,
     /// The per-class GMMs.
     pub direction: DirectionParams,
-    /// The accuracy the selected thresholds must reach in cross-validation.
-    pub confidence: f64,
-    /// The thresholds tried.
-    pub grid: Grid,
-    /// Cross-validation folds.
-    pub folds: usize,
-    /// Seed of the fold split.
-    pub seed: u64,
+    /// How the thresholds are chosen: confidence, grid, folds.
+    pub rule: RuleParams,
+    /// How X and Y follow from the segmentation.
+    pub fsm_timing: FsmTimingParams,
     /// Prototype order of the causal intention band-pass (the paper's 4). Each order adds group delay:
     /// on simulated held-out 4-class sessions the command came 270 ms after the true onset with
     /// order 4, 190 ms with 2 and 150 ms with 1 at the same accuracy (97.5-100 %); with 8 classes
@@ -49,13 +38,55 @@ impl TrainOptions {
         Self {
             reducer,
             direction: DirectionParams::default(),
-            confidence: 0.95,
-            grid: Grid::default(),
-            folds: 5,
-            seed: 0,
+            rule: RuleParams::default(),
+            fsm_timing: FsmTimingParams::default(),
             intention_order: 4,
         }
     }
+
+    /// Checks every part before any data is read or fitted.
+    pub fn check(&self) -> Result<TrainValidOptions, TrainOptionsError> {
+        if self.intention_order == 0 {
+            return Err(TrainOptionsError::IntentionOrder);
+        }
+        Ok(TrainValidOptions {
+            reducer: self.reducer.check()?,
+            direction: self.direction.check()?,
+            rule: self.rule.check()?,
+            fsm_timing: self.fsm_timing.check()?,
+            intention_order: self.intention_order,
+        })
+    }
+}
+
+/// Why [`TrainOptions`] were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrainOptionsError {
+    /// The reducer's parameters.
+    #[error("feature reduction: {0}")]
+    Reducer(#[from] ReduceError),
+    /// The GMMs' parameters.
+    #[error("direction GMMs: {0}")]
+    Direction(#[from] GmmError),
+    /// How the thresholds are chosen.
+    #[error("threshold selection: {0}")]
+    Rule(#[from] RuleParamsError),
+    /// How X and Y are set.
+    #[error("FSM timing: {0}")]
+    FsmTiming(#[from] FsmTimingError),
+    /// A filter of order 0 does not exist.
+    #[error("the intention filter's order must be at least 1 (the paper's is 4)")]
+    IntentionOrder,
+}
+
+/// Checked [`TrainOptions`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainValidOptions {
+    reducer: ReducerValidParams,
+    direction: DirectionValidParams,
+    rule: RuleValidParams,
+    fsm_timing: FsmTimingValidParams,
+    intention_order: usize,
 }
 
 /// Stacks the frames of the given movements with their classes.
@@ -83,11 +114,16 @@ fn samples(
 /// parallel; `on_fold` is called as each finishes.
 pub fn cross_validate(
     subject: &Subject,
-    options: &TrainOptions,
+    options: &TrainValidOptions,
     on_fold: &(dyn Fn() + Sync),
 ) -> Result<Vec<Scored>, EvalError> {
     let classes: Vec<usize> = subject.movements.iter().map(|m| m.class).collect();
-    let split = folds::stratified(&classes, &subject.classes, options.folds, options.seed)?;
+    let split = folds::stratified(
+        &classes,
+        &subject.classes,
+        options.rule.folds(),
+        options.rule.seed(),
+    )?;
     let per_fold: Vec<Vec<Scored>> = split
         .par_iter()
         .enumerate()
@@ -136,51 +172,146 @@ pub struct Trained {
     pub movements: usize,
 }
 
-/// X and Y from a subject's segmentation.
-pub fn fsm_counts(subject: &Subject) -> FsmParams {
-    let (rest, motion) = subject.mean_run_lengths();
-    FsmParams {
-        x: ((X_SHARE_OF_REST * rest).round() as usize).max(1),
-        y: ((Y_SHARE_OF_MOTION * motion).round() as usize).max(1),
+impl TrainValidOptions {
+    /// How the thresholds are chosen.
+    pub fn rule(&self) -> &RuleValidParams {
+        &self.rule
+    }
+
+    /// The whole procedure for one subject: cross-validated grid search and selection of
+    /// (th_r, th_s), X and Y from the segmentation, then the model fitted on all the subject's
+    /// recordings. `on_fold` is called as each fold finishes.
+    pub fn fit(
+        &self,
+        subject: &Subject,
+        on_fold: &(dyn Fn() + Sync),
+    ) -> Result<Trained, EvalError> {
+        if subject.movements.is_empty() {
+            return Err(EvalError::NoMovement {
+                subject: subject.name.clone(),
+            });
+        }
+        let scored = cross_validate(subject, self, on_fold)?;
+        let chosen = self.rule.fit(&scored, subject.sample_rate_hz());
+        let mut params = TrainingParams::new(
+            *self.reducer.params(),
+            chosen.rule,
+            self.fsm_timing.fit(subject),
+        );
+        params.direction = *self.direction.params();
+        params.sample_rate_hz = subject.sample_rate_hz();
+        params.intention_order = self.intention_order;
+        let model = fit_labelled(
+            &subject.sessions,
+            &subject.frame_labels(),
+            subject.classes.clone(),
+            &params,
+        )?;
+        Ok(Trained {
+            model,
+            cells: chosen.cells,
+            selection: chosen.selection,
+            movements: subject.movements.len(),
+        })
     }
 }
 
-/// The whole procedure for one subject: cross-validated grid search and selection of (th_r, th_s),
-/// X and Y from the segmentation, then the model fitted on all the subject's recordings.
+/// Checks `options` and trains on `subject`; see [`TrainValidOptions::fit`].
 pub fn train(
     subject: &Subject,
     options: &TrainOptions,
     on_fold: &(dyn Fn() + Sync),
 ) -> Result<Trained, EvalError> {
-    if subject.movements.is_empty() {
-        return Err(EvalError::Data(format!(
-            "subject {}: no movement found",
-            subject.name
-        )));
+    options.check()?.fit(subject, on_fold)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reachcast_motion::reduce::ReducerKind;
+
+    fn options() -> TrainOptions {
+        TrainOptions::new(ReducerParams::new(ReducerKind::Fda))
     }
-    let scored = cross_validate(subject, options, on_fold)?;
-    let cells = evaluate(
-        &options.grid,
-        &scored,
-        options.folds,
-        subject.sample_rate_hz(),
-    );
-    let selection = select(&cells, options.confidence);
-    let rule = DecisionRule::new(selection.cell.ratio_threshold, selection.cell.sum_threshold);
-    let mut params = TrainingParams::new(options.reducer, rule, fsm_counts(subject));
-    params.direction = options.direction;
-    params.sample_rate_hz = subject.sample_rate_hz();
-    params.intention_order = options.intention_order;
-    let model = fit_labelled(
-        &subject.sessions,
-        &subject.frame_labels(),
-        subject.classes.clone(),
-        &params,
-    )?;
-    Ok(Trained {
-        model,
-        cells,
-        selection,
-        movements: subject.movements.len(),
-    })
+
+    #[test]
+    fn the_papers_procedure_is_valid() {
+        let checked = options().check().unwrap();
+        assert_eq!((checked.rule().folds(), checked.rule().seed()), (5, 0));
+    }
+
+    #[test]
+    fn a_zero_intention_order_is_refused() {
+        let zero = TrainOptions {
+            intention_order: 0,
+            ..options()
+        };
+        assert_eq!(zero.check(), Err(TrainOptionsError::IntentionOrder));
+    }
+
+    #[test]
+    fn invalid_reducer_params_are_refused() {
+        let mut bad = options();
+        bad.reducer.fisher_regularisation = f64::NAN;
+        assert!(matches!(
+            bad.check(),
+            Err(TrainOptionsError::Reducer(ReduceError::BadParameter(_)))
+        ));
+    }
+
+    #[test]
+    fn invalid_direction_params_are_refused() {
+        let mut bad = options();
+        bad.direction.max_components = 0;
+        assert!(matches!(
+            bad.check(),
+            Err(TrainOptionsError::Direction(GmmError::BadParameter(_)))
+        ));
+    }
+
+    #[test]
+    fn invalid_threshold_selection_is_refused() {
+        let mut bad = options();
+        bad.rule.folds = 1;
+        assert_eq!(
+            bad.check(),
+            Err(TrainOptionsError::Rule(RuleParamsError::Folds(1)))
+        );
+        let mut bad = options();
+        bad.rule.confidence = 1.5;
+        assert_eq!(
+            bad.check(),
+            Err(TrainOptionsError::Rule(RuleParamsError::Confidence(1.5)))
+        );
+    }
+
+    #[test]
+    fn an_invalid_fsm_timing_is_refused() {
+        let mut bad = options();
+        bad.fsm_timing.y_share_of_motion = 0.0;
+        assert_eq!(
+            bad.check(),
+            Err(TrainOptionsError::FsmTiming(FsmTimingError::Share {
+                name: "y_share_of_motion",
+                value: 0.0
+            }))
+        );
+    }
+
+    #[test]
+    fn a_subject_without_movements_is_refused_before_any_fit() {
+        let subject = Subject {
+            name: "s7".into(),
+            classes: vec!["N".into(), "S".into()],
+            sessions: Vec::new(),
+            segmentations: Vec::new(),
+            movements: Vec::new(),
+        };
+        let err = train(&subject, &options(), &|| {}).unwrap_err();
+        assert!(
+            matches!(&err, EvalError::NoMovement { subject } if subject == "s7"),
+            "{err}"
+        );
+        assert!(err.to_string().contains("reachcast plot-session"));
+    }
 }

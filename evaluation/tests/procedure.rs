@@ -2,9 +2,10 @@
 
 use reachcast_datasets::Session;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
-use reachcast_evaluation::Subject;
 use reachcast_evaluation::test::{live, segmented};
-use reachcast_evaluation::train::{TrainOptions, fsm_counts, train};
+use reachcast_evaluation::timing::FsmTimingParams;
+use reachcast_evaluation::train::{TrainOptions, train};
+use reachcast_evaluation::{EvalError, Subject};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_motion::segmentation::SegmentationParams;
 
@@ -77,7 +78,8 @@ fn trained_thresholds_hold_on_held_out_sessions() {
         model.rule.sum_threshold,
         trained.selection.cell.sum_threshold
     );
-    assert_eq!(model.fsm, fsm_counts(&subject));
+    let timing = FsmTimingParams::default().check().unwrap();
+    assert_eq!(model.fsm, timing.fit(&subject));
     // X: a tenth of a ~2 s rest; Y: about one (segmented) movement.
     assert!(
         (10..=30).contains(&model.fsm.x) && (80..=200).contains(&model.fsm.y),
@@ -106,7 +108,7 @@ fn trained_thresholds_hold_on_held_out_sessions() {
 }
 
 #[test]
-fn too_few_movements_or_unknown_classes_fail_clearly() {
+fn too_few_movements_or_unknown_classes_are_refused_naming_them() {
     let few = sessions(4, 1, 2, 1);
     let subject = Subject::new("s1".into(), few, &SegmentationParams::default()).unwrap();
     let err = train(
@@ -114,10 +116,21 @@ fn too_few_movements_or_unknown_classes_fail_clearly() {
         &TrainOptions::new(ReducerParams::new(ReducerKind::Fda)),
         &|| {},
     )
-    .unwrap_err()
-    .to_string();
+    .unwrap_err();
     assert!(
-        err.contains("movements; 5-fold cross-validation needs at least 5"),
+        matches!(
+            err,
+            EvalError::TooFewMovements {
+                movements: 2,
+                folds: 5,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(
+        err.to_string()
+            .contains("movements; 5-fold cross-validation needs at least 5"),
         "{err}"
     );
 
@@ -127,10 +140,8 @@ fn too_few_movements_or_unknown_classes_fail_clearly() {
         &SegmentationParams::default(),
     )
     .unwrap();
-    let options = TrainOptions {
-        folds: 3,
-        ..TrainOptions::new(ReducerParams::new(ReducerKind::Fda))
-    };
+    let mut options = TrainOptions::new(ReducerParams::new(ReducerKind::Fda));
+    options.rule.folds = 3;
     let model = train(&four, &options, &|| {}).unwrap().model;
     let eight = [Subject::new(
         "s1".into(),
@@ -138,9 +149,9 @@ fn too_few_movements_or_unknown_classes_fail_clearly() {
         &SegmentationParams::default(),
     )
     .unwrap()];
-    let err = segmented(&model, &eight).unwrap_err().to_string();
+    let err = segmented(&model, &eight).unwrap_err();
     assert!(
-        err.contains("class NE") && err.contains("the model knows"),
+        matches!(&err, EvalError::ClassNotInModel { class, known } if class == "NE" && known.len() == 4),
         "{err}"
     );
 }

@@ -10,15 +10,12 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use reachcast_datasets::fit_on_sessions;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
+use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
 use reachcast_latency::Latency;
 use reachcast_motion::decision::DecisionFsm;
-use reachcast_motion::evidence::DecisionRule;
-use reachcast_motion::fsm::FsmParams;
 use reachcast_motion::predictor::Predictor;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
-use reachcast_motion::training::TrainingParams;
 
 const STEPS: usize = 500_000;
 
@@ -41,11 +38,7 @@ fn main() {
         )
         .expect("4 or 8 classes");
         let held_out = sessions.pop().expect("3 sessions");
-        let params = TrainingParams::new(
-            ReducerParams::new(ReducerKind::Fda),
-            DecisionRule::new(0.9, 40.0),
-            FsmParams { x: 10, y: 60 },
-        );
+        let params = TrainingParams::demo(ReducerParams::new(ReducerKind::Fda));
         let model = fit_on_sessions(&sessions, &params).expect("simulated data trains");
         let components: usize = model
             .direction

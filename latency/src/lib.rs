@@ -97,7 +97,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn percentiles_of_a_known_distribution_work() {
+    fn percentiles_of_a_known_distribution_are_within_0_1_percent() {
         let mut sut = Latency::new();
         for us in 1..=1000 {
             sut.record(Duration::from_micros(us));

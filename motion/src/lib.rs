@@ -5,7 +5,7 @@
 //! each direction's features. Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and
 //! normalised class posteriors ρ̃, and [`decision`] accumulates evidence ([`evidence`]) and drives the
 //! robot state machine ([`fsm`]). [`model`] is the file that carries every fitted part from training
-//! to the processes; [`training`] fits one from labelled frames.
+//! to the processes; `reachcast-evaluation` fits one from labelled frames.
 
 pub mod channels;
 pub mod decision;
@@ -20,7 +20,6 @@ pub mod model;
 pub mod predictor;
 pub mod reduce;
 pub mod segmentation;
-pub mod training;
 
 pub use channels::{
     Armband, CHANNEL_NAMES, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS,

@@ -23,12 +23,9 @@ fn bin() -> PathBuf {
 
 /// A small model trained on the simulator, written once per test.
 fn model(dir: &Path) -> PathBuf {
-    use reachcast_datasets::fit_on_sessions;
     use reachcast_datasets::simulate::{SimParams, simulate_subject};
-    use reachcast_motion::evidence::DecisionRule;
-    use reachcast_motion::fsm::FsmParams;
+    use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
     use reachcast_motion::reduce::{ReducerKind, ReducerParams};
-    use reachcast_motion::training::TrainingParams;
     let sessions = simulate_subject(
         0,
         &SimParams {
@@ -39,11 +36,7 @@ fn model(dir: &Path) -> PathBuf {
         },
     )
     .unwrap();
-    let params = TrainingParams::new(
-        ReducerParams::new(ReducerKind::Fda),
-        DecisionRule::new(0.9, 40.0),
-        FsmParams { x: 10, y: 60 },
-    );
+    let params = TrainingParams::demo(ReducerParams::new(ReducerKind::Fda));
     std::fs::create_dir_all(dir).unwrap();
     let path = dir.join("model.json");
     fit_on_sessions(&sessions, &params)

@@ -1,13 +1,11 @@
 //! Shared set-up of reachcast's end-to-end tests: a simulated subject, a model trained on its first
 //! sessions and a held-out session to run through the stages.
 
+use reachcast_datasets::Session;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
-use reachcast_datasets::{Session, fit_on_sessions};
-use reachcast_motion::evidence::DecisionRule;
-use reachcast_motion::fsm::FsmParams;
+use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
 use reachcast_motion::model::Model;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
-use reachcast_motion::training::TrainingParams;
 
 /// A model trained on all but the last session of simulated subject 0, and that last session.
 pub fn trained_on_simulation(classes: usize, reducer: ReducerKind, seed: u64) -> (Model, Session) {
@@ -19,11 +17,7 @@ pub fn trained_on_simulation(classes: usize, reducer: ReducerKind, seed: u64) ->
     };
     let mut sessions = simulate_subject(0, &params).expect("4 or 8 classes");
     let held_out = sessions.pop().expect("4 sessions");
-    let training = TrainingParams::new(
-        ReducerParams::new(reducer),
-        DecisionRule::new(0.9, 40.0),
-        FsmParams { x: 10, y: 60 },
-    );
+    let training = TrainingParams::demo(ReducerParams::new(reducer));
     let model = fit_on_sessions(&sessions, &training).expect("simulated data trains");
     (model, held_out)
 }

@@ -70,7 +70,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn inverse_then_forward_kinematics_returns_the_point_works() {
+    fn inverse_then_forward_kinematics_returns_the_point() {
         let sut = Arm {
             upper: 0.3,
             forearm: 0.35,
@@ -85,7 +85,7 @@ mod tests {
     }
 
     #[test]
-    fn minimum_jerk_and_class_angles_work() {
+    fn minimum_jerk_is_symmetric_and_classes_run_clockwise_from_north() {
         assert_eq!(minimum_jerk(0.0), 0.0);
         assert_eq!(minimum_jerk(1.0), 1.0);
         assert!((minimum_jerk(0.5) - 0.5).abs() < 1e-15);

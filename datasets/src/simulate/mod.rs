@@ -49,7 +49,7 @@ const ELECTROMECHANICAL_DELAY_S: f64 = 0.05;
 pub struct SimParams {
     /// Number of targets: 4 (N, E, S, W) or 8 (with the diagonals).
     pub classes: usize,
-    /// Sessions per subject.
+    /// Sessions per person.
     pub sessions: usize,
     /// Repetitions of each direction in each session.
     pub repetitions: usize,
@@ -82,7 +82,7 @@ pub enum SimulateError {
 
 /// One simulated person: body, habits and the way they wear the armbands.
 #[derive(Debug, Clone, PartialEq)]
-struct Subject {
+struct Person {
     arm: Arm,
     home: Vec2,
     duration_s: f64,
@@ -92,7 +92,7 @@ struct Subject {
     strap: [f64; 2],
 }
 
-impl Subject {
+impl Person {
     fn draw(rng: &mut Xoshiro256PlusPlus) -> Self {
         Self {
             arm: Arm {
@@ -256,7 +256,7 @@ impl Timeline {
 /// A session's protocol laid out in time, with its trials: 2-2.5 s of rest, then per trial (in
 /// shuffled order) home → target, 1.7-2.3 s on target, target → home, 1.5-2.5 s at home.
 fn protocol(
-    subject: &Subject,
+    person: &Person,
     params: &SimParams,
     rng: &mut Xoshiro256PlusPlus,
 ) -> (Vec<Stretch>, Vec<Trial>) {
@@ -273,7 +273,7 @@ fn protocol(
     };
     let mut trials = Vec::new();
     let return_jitter = Normal::new(0.0, 0.01).expect("σ > 0");
-    let mut start = subject.home;
+    let mut start = person.home;
     timeline.rest(start, rng.random_range(2.0..2.5), rng);
     for class in order {
         let angle = class_angle(class, params.classes) + angle_jitter.sample(rng);
@@ -282,15 +282,15 @@ fn protocol(
         let target = [start[0] + reach * d[0], start[1] + reach * d[1]];
         // The hand comes back near home, not exactly to it.
         let back_home = [
-            subject.home[0] + return_jitter.sample(rng),
-            subject.home[1] + return_jitter.sample(rng),
+            person.home[0] + return_jitter.sample(rng),
+            person.home[1] + return_jitter.sample(rng),
         ];
-        let mut duration = || subject.duration_s * rng.random_range(0.9..1.1);
+        let mut duration = || person.duration_s * rng.random_range(0.9..1.1);
         let (out, back) = (duration(), duration());
-        let curvature = subject.curvature_m + curvature_jitter.sample(rng);
+        let curvature = person.curvature_m + curvature_jitter.sample(rng);
         let forward = timeline.movement(start, target, out, curvature, rng);
         timeline.rest(target, rng.random_range(1.7..2.3), rng);
-        let curvature = subject.curvature_m + curvature_jitter.sample(rng);
+        let curvature = person.curvature_m + curvature_jitter.sample(rng);
         let backward = timeline.movement(target, back_home, back, curvature, rng);
         timeline.rest(back_home, rng.random_range(1.5..2.5), rng);
         start = back_home;
@@ -342,14 +342,14 @@ impl Sway {
 }
 
 /// Segment angles `(φ_upper, φ_forearm)` and the world positions of the two armbands at `t`.
-fn pose(subject: &Subject, hand: Vec2) -> ([f64; 2], [Vec2; 2]) {
-    let (q1, q2) = subject
+fn pose(person: &Person, hand: Vec2) -> ([f64; 2], [Vec2; 2]) {
+    let (q1, q2) = person
         .arm
         .inverse(hand)
         .expect("targets are laid out within reach");
-    let elbow = subject.arm.elbow(q1);
-    let upper = [elbow[0] * subject.strap[0], elbow[1] * subject.strap[0]];
-    let fa = subject.arm.forearm * subject.strap[1];
+    let elbow = person.arm.elbow(q1);
+    let upper = [elbow[0] * person.strap[0], elbow[1] * person.strap[0]];
+    let fa = person.arm.forearm * person.strap[1];
     let fore = [
         elbow[0] + fa * (q1 + q2).cos(),
         elbow[1] + fa * (q1 + q2).sin(),
@@ -385,7 +385,7 @@ pub fn simulate_subject(subject: usize, params: &SimParams) -> Result<Vec<Sessio
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(
         params.seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(subject as u64 + 1)),
     );
-    let person = Subject::draw(&mut rng);
+    let person = Person::draw(&mut rng);
     (0..params.sessions)
         .map(|session| {
             let mut strapped = person.clone();
@@ -401,13 +401,13 @@ pub fn simulate_subject(subject: usize, params: &SimParams) -> Result<Vec<Sessio
 }
 
 fn simulate_session(
-    subject: &Subject,
+    person: &Person,
     index: usize,
     session: usize,
     params: &SimParams,
     rng: &mut Xoshiro256PlusPlus,
 ) -> Session {
-    let (stretches, trials) = protocol(subject, params, rng);
+    let (stretches, trials) = protocol(person, params, rng);
     let duration = stretches.last().map_or(0.0, |s| s.end);
     let sway = Sway::draw(rng);
     let bias = Normal::new(0.0, 0.01).expect("σ > 0");
@@ -453,7 +453,7 @@ fn simulate_session(
             let t = (f * raw_per_frame + r) as f64 / EMG_RATE_HZ;
             let lead = t + ELECTROMECHANICAL_DELAY_S;
             let drive = stretch_at(lead.min(duration - 1e-9), &mut emg_cursor).drive(lead);
-            for (b, band) in subject.bands.iter().enumerate() {
+            for (b, band) in person.bands.iter().enumerate() {
                 activations.clear();
                 let offset = if b == 0 { 0 } else { UPPER_MUSCLES };
                 activations.extend(
@@ -470,10 +470,10 @@ fn simulate_session(
         }
         let t = f as f64 / FRAME_RATE_HZ;
         let mut c = kin_cursor;
-        let (angles_prev, pos_prev) = pose(subject, hand_at((t - h).max(0.0), &mut c));
-        let (angles, pos) = pose(subject, hand_at(t, &mut kin_cursor));
+        let (angles_prev, pos_prev) = pose(person, hand_at((t - h).max(0.0), &mut c));
+        let (angles, pos) = pose(person, hand_at(t, &mut kin_cursor));
         let mut c = kin_cursor;
-        let (angles_next, pos_next) = pose(subject, hand_at(t + h, &mut c));
+        let (angles_next, pos_next) = pose(person, hand_at(t + h, &mut c));
         let mut frame: Frame = [0.0; CHANNELS];
         for (b, band) in Armband::ALL.iter().enumerate() {
             let rate = (angles_next[b] - angles_prev[b]) / (2.0 * h);
@@ -486,7 +486,7 @@ fn simulate_session(
                 -s * accel[0] + c * accel[1],
                 1.0,
             ];
-            let (sr, cr) = subject.bands[b].rotation.sin_cos();
+            let (sr, cr) = person.bands[b].rotation.sin_cos();
             let gyro = [0.0, sr * rate, cr * rate];
             let force = [
                 seg[0],
