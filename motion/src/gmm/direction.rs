@@ -136,15 +136,10 @@ impl DirectionModel {
     pub fn validate(&self) -> Result<(), GmmError> {
         let classes = &self.classes;
         if !(2..=MAX_CLASSES).contains(&classes.len()) {
-            return Err(GmmError::InvalidModel(format!(
-                "{} classes; 2 to {MAX_CLASSES} are supported",
-                classes.len()
-            )));
+            return Err(GmmError::ClassCount(classes.len()));
         }
         if classes.iter().any(|g| g.dim() != classes[0].dim()) {
-            return Err(GmmError::InvalidModel(
-                "class mixtures differ in feature dimension".into(),
-            ));
+            return Err(GmmError::MixedDimensions);
         }
         Ok(())
     }
@@ -319,6 +314,31 @@ mod tests {
                 "one label per feature row is needed"
             ))
         );
+    }
+
+    #[test]
+    fn one_class_or_mixtures_over_different_features_are_refused() {
+        let gmm = |d: usize| {
+            GaussianMixture::new(
+                nalgebra::DVector::from_element(1, 1.0),
+                DMatrix::zeros(1, d),
+                vec![DMatrix::identity(d, d)],
+            )
+            .unwrap()
+        };
+        assert_eq!(
+            DirectionModel::new(vec![gmm(2)]),
+            Err(GmmError::ClassCount(1))
+        );
+        assert_eq!(
+            DirectionModel::new(vec![gmm(2); MAX_CLASSES + 1]),
+            Err(GmmError::ClassCount(MAX_CLASSES + 1))
+        );
+        assert_eq!(
+            DirectionModel::new(vec![gmm(2), gmm(3)]),
+            Err(GmmError::MixedDimensions)
+        );
+        assert_eq!(DirectionModel::new(vec![gmm(2); 3]).unwrap().dim(), 2);
     }
 
     proptest! {

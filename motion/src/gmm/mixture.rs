@@ -171,34 +171,34 @@ impl GaussianMixture {
     ) -> Result<Self, GmmError> {
         let (k, d) = means.shape();
         if k == 0 || d == 0 || weights.len() != k || covariances.len() != k {
-            return Err(GmmError::InvalidModel(format!(
-                "{} weights, {k}×{d} means and {} covariances do not describe one mixture",
-                weights.len(),
-                covariances.len()
-            )));
+            return Err(GmmError::Shapes {
+                weights: weights.len(),
+                components: k,
+                features: d,
+                covariances: covariances.len(),
+            });
         }
         if k > MAX_COMPONENTS || d > crate::reduce::MAX_DIM {
-            return Err(GmmError::InvalidModel(format!(
-                "{k} components of {d} features; at most {MAX_COMPONENTS} components of {} features are supported",
-                crate::reduce::MAX_DIM
-            )));
+            return Err(GmmError::TooLarge {
+                components: k,
+                features: d,
+            });
         }
         if weights.iter().any(|w| !(w.is_finite() && *w > 0.0))
             || (weights.sum() - 1.0).abs() > 1e-9
         {
-            return Err(GmmError::InvalidModel(
-                "weights must be positive and sum to 1".into(),
-            ));
+            return Err(GmmError::Weights);
         }
         if means.iter().any(|m| !m.is_finite()) {
-            return Err(GmmError::InvalidModel("means must be finite".into()));
+            return Err(GmmError::Means);
         }
         let mut components = Vec::with_capacity(k);
         for (c, cov) in covariances.iter().enumerate() {
             if cov.shape() != (d, d) || cov.iter().any(|v| !v.is_finite()) {
-                return Err(GmmError::InvalidModel(format!(
-                    "covariance {c} is not a finite {d}×{d} matrix"
-                )));
+                return Err(GmmError::Covariance {
+                    component: c,
+                    features: d,
+                });
             }
             let chol = cov
                 .clone()
@@ -487,5 +487,57 @@ mod tests {
         let mut x = DMatrix::from_fn(12, 2, |i, j| ((i * 5 + j * 3) % 7) as f64);
         x[(4, 1)] = f64::NAN;
         assert_eq!(params.fit(&x), Err(GmmError::NotFinite { sample: 4 }));
+    }
+
+    #[test]
+    fn parameters_that_do_not_describe_a_mixture_are_refused_naming_the_part() {
+        let weights = DVector::from_vec(vec![0.5, 0.5]);
+        let means = DMatrix::zeros(2, 2);
+        let covariances = vec![DMatrix::identity(2, 2); 2];
+        let new = |w: &DVector<f64>, m: &DMatrix<f64>, c: &[DMatrix<f64>]| {
+            GaussianMixture::new(w.clone(), m.clone(), c.to_vec())
+        };
+        assert!(new(&weights, &means, &covariances).is_ok());
+        assert_eq!(
+            new(&weights, &means, &covariances[..1]),
+            Err(GmmError::Shapes {
+                weights: 2,
+                components: 2,
+                features: 2,
+                covariances: 1
+            })
+        );
+        let k = MAX_COMPONENTS + 1;
+        assert_eq!(
+            new(
+                &DVector::from_element(k, 1.0 / k as f64),
+                &DMatrix::zeros(k, 1),
+                &vec![DMatrix::identity(1, 1); k]
+            ),
+            Err(GmmError::TooLarge {
+                components: k,
+                features: 1
+            })
+        );
+        let uneven = DVector::from_vec(vec![0.5, 0.6]);
+        assert_eq!(new(&uneven, &means, &covariances), Err(GmmError::Weights));
+        let mut nan = means.clone();
+        nan[(1, 0)] = f64::NAN;
+        assert_eq!(new(&weights, &nan, &covariances), Err(GmmError::Means));
+        let mut wrong = covariances.clone();
+        wrong[1] = DMatrix::identity(3, 3);
+        assert_eq!(
+            new(&weights, &means, &wrong),
+            Err(GmmError::Covariance {
+                component: 1,
+                features: 2
+            })
+        );
+        let mut singular = covariances;
+        singular[0] = DMatrix::zeros(2, 2);
+        assert_eq!(
+            new(&weights, &means, &singular),
+            Err(GmmError::NotPositiveDefinite { component: 0 })
+        );
     }
 }
