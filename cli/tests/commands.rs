@@ -128,7 +128,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
                 "--out",
                 "/tmp/never.json",
             ],
-            "1 cross-validation folds; at least 2 are needed",
+            "cross-validation needs at least 2 folds, not 1",
         ),
     ];
     for (args, expected) in cases {

@@ -509,42 +509,27 @@ mod tests {
     #[test]
     fn recordings_that_do_not_fit_their_labels_are_refused() {
         let valid = demo().check().unwrap();
-        let classes = || vec!["N".to_string(), "S".to_string()];
+        let classes = vec!["N".to_string(), "S".to_string()];
+        let fit_one = |frames: &[Frame], labels: &[Option<usize>]| {
+            valid
+                .fit(&[LabelledRecording { frames, labels }], classes.clone())
+                .unwrap_err()
+        };
         let frames = [[0.0; CHANNELS]; 3];
         assert!(matches!(
-            valid.fit(&[], classes()),
+            valid.fit(&[], classes.clone()),
             Err(TrainingError::NoRecording)
         ));
-        let short = [None, Some(0)];
-        let err = valid
-            .fit(
-                &[LabelledRecording {
-                    frames: &frames,
-                    labels: &short,
-                }],
-                classes(),
-            )
-            .unwrap_err();
         assert!(matches!(
-            err,
+            fit_one(&frames, &[None, Some(0)]),
             TrainingError::LabelCount {
                 recording: 0,
                 frames: 3,
                 labels: 2
             }
         ));
-        let beyond = [None, Some(1), Some(2)];
-        let err = valid
-            .fit(
-                &[LabelledRecording {
-                    frames: &frames,
-                    labels: &beyond,
-                }],
-                classes(),
-            )
-            .unwrap_err();
         assert!(matches!(
-            err,
+            fit_one(&frames, &[None, Some(1), Some(2)]),
             TrainingError::ClassOutOfRange {
                 recording: 0,
                 frame: 2,
@@ -554,17 +539,8 @@ mod tests {
         ));
         let mut broken = frames;
         broken[1][4] = f64::NAN;
-        let err = valid
-            .fit(
-                &[LabelledRecording {
-                    frames: &broken,
-                    labels: &[None; 3],
-                }],
-                classes(),
-            )
-            .unwrap_err();
         assert!(matches!(
-            err,
+            fit_one(&broken, &[None; 3]),
             TrainingError::Frame {
                 recording: 0,
                 frame: 1,

@@ -208,7 +208,7 @@ pub enum RuleParamsError {
     #[error("threshold grid: {0}")]
     Threshold(#[from] RuleError),
     /// Fewer than two folds leave nothing to train or nothing to test on.
-    #[error("{0} cross-validation folds; at least 2 are needed")]
+    #[error("cross-validation needs at least 2 folds, not {0}")]
     Folds(usize),
 }
 

@@ -188,6 +188,7 @@ pub fn class_set(
         .iter()
         .map(|&kind| options(kind).check())
         .collect::<Result<_, _>>()?;
+    // Each confidence is checked as `train` checks its one, before any fold runs.
     for &confidence in confidences {
         RuleParams {
             confidence,
