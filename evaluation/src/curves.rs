@@ -82,7 +82,7 @@ mod tests {
     use reachcast_motion::evidence::EvidenceAccumulator;
 
     #[test]
-    fn decision_matches_the_rule_applied_sample_by_sample_works() {
+    fn the_decision_read_off_the_curve_is_the_rules_applied_sample_by_sample() {
         // Evidence that drifts from class 0 to class 1.
         let rows: Vec<[f64; 2]> = (0..60)
             .map(|t| {

@@ -4,9 +4,9 @@
 //! causally filtered gyro speed; [`reduce`] projects the 28 channels to a few features; [`gmm`] models
 //! each direction's features. Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and
 //! normalised class posteriors ρ̃, and [`decision`] accumulates evidence ([`evidence`]) and drives the
-//! robot state machine ([`fsm`]); [`online`] puts both behind the semantics of a stream (gaps, resets,
-//! timeouts), the one way every caller runs them. [`model`] is the file that carries every fitted part from training
-//! to the processes; [`training`] fits one from labelled frames.
+//! robot state machine ([`fsm`]); [`online`] puts both behind the semantics of a stream (gaps,
+//! resets, timeouts), the one way every caller runs them. [`model`] is the file that carries every
+//! fitted part from training to the processes; `reachcast-evaluation` fits one from labelled frames.
 
 pub mod channels;
 pub mod decision;
@@ -22,7 +22,6 @@ pub mod online;
 pub mod predictor;
 pub mod reduce;
 pub mod segmentation;
-pub mod training;
 
 pub use channels::{
     Armband, CHANNEL_NAMES, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS,
