@@ -9,21 +9,35 @@ use reachcast_evaluation::test::LiveRecord;
 use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::transport::Isolation;
-use reachcast_subscribers::launch::binaries_dir;
+use reachcast_subscribers::launch::LaunchConfig;
 use reachcast_subscribers::pipeline::{Observation, Seen, run, session_launch};
 
-/// The process binaries, or an error that says how to build them.
-pub fn binaries() -> Result<PathBuf, String> {
-    let dir = binaries_dir();
-    for name in ["sensor", "predictor", "fsm", "robot-driver"] {
-        if !dir.join(name).is_file() {
-            return Err(format!(
-                "{} has no `{name}` binary; build the processes first: cargo build --release --workspace (or ./launch.sh)",
-                dir.display()
-            ));
+/// A process binary the launch needs is not built.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{} has no `{name}` binary; build the processes first: cargo build --release --workspace (or ./launch.sh)",
+    dir.display()
+)]
+pub struct MissingBinary {
+    /// Where it was looked for.
+    pub dir: PathBuf,
+    /// The program.
+    pub name: String,
+}
+
+/// Checks that every program of `config` is built, so a missing one is one clear error rather
+/// than a restart loop.
+pub fn check_binaries(config: &LaunchConfig) -> Result<(), MissingBinary> {
+    for process in &config.process {
+        let program = config.program(process);
+        if !program.is_file() {
+            return Err(MissingBinary {
+                dir: program.parent().map_or_else(PathBuf::new, Path::to_path_buf),
+                name: process.name.clone(),
+            });
         }
     }
-    Ok(dir)
+    Ok(())
 }
 
 /// Writes `session` into `dir` and replays it through the processes of the pipeline's launch with
@@ -35,7 +49,6 @@ pub fn replay(
     paced: bool,
     seen: impl FnMut(Seen<'_>),
 ) -> Result<Observation, Box<dyn std::error::Error>> {
-    binaries()?;
     std::fs::create_dir_all(dir)?;
     let file = dir.join(format!(
         "{}-session{}.session.csv",
@@ -52,6 +65,7 @@ pub fn replay(
         sensor.push("--as-fast-as-possible".into());
     }
     let config = session_launch(model, sensor, &Isolation::private("replay"))?;
+    check_binaries(&config)?;
     // Paced, a session takes its own duration; as fast as possible, a few seconds.
     let timeout =
         Duration::from_secs_f64(session.duration_s() * if paced { 1.5 } else { 0.5 } + 60.0);
