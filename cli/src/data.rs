@@ -5,6 +5,7 @@ use std::path::Path;
 use clap::Args;
 use reachcast_datasets::open;
 use reachcast_evaluation::Subject;
+use reachcast_evaluation::movements::segmentation_for;
 use reachcast_motion::gmm::DirectionParams;
 
 /// Which recordings of a `--data` folder to use.
@@ -50,7 +51,7 @@ fn load(
         .into());
     }
     chosen.sort_by(|a, b| (&a.subject, a.session).cmp(&(&b.subject, b.session)));
-    Ok(Subject::group(chosen, &dataset.segmentation)?)
+    Ok(Subject::group(chosen, &segmentation_for(dataset.format))?)
 }
 
 /// How the cross-validated fits are made.

@@ -15,7 +15,7 @@ use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_subscribers::pipeline::Seen;
 use reachcast_subscribers::supervisor::Event;
 
-use crate::live::replay;
+use crate::replay::replay;
 
 /// Options of `reachcast demo`.
 #[derive(Debug, Args)]
@@ -212,8 +212,9 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
             &mut observed
                 .robot
                 .iter()
-                .filter(|r| r.command_seq > 0)
-                .map(|r| (r.t_sensor_ns, r.t_received_ns))
+                .filter(|r| r.state() == Ok(RobotState::Moving))
+                .filter_map(|r| r.last_command())
+                .map(|c| (c.t_sensor_ns, c.t_received_ns))
         )
     );
     Ok(())

@@ -4,8 +4,8 @@ mod data;
 mod demo;
 mod evaluate;
 mod figures;
-mod live;
 mod plot;
+mod replay;
 mod replay_eval;
 mod simulate;
 mod test_model;
@@ -52,12 +52,6 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => evaluate::run(&args),
         Command::ReplayEval(args) => replay_eval::run(&args),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(error) => {
-            // Every error's message already names its cause and place.
-            eprintln!("error: {error}");
-            ExitCode::FAILURE
-        }
-    }
+    // Every error's message already names its cause and place.
+    reachcast_shared_types::process::exit_code("reachcast", result)
 }

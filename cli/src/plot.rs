@@ -6,6 +6,7 @@ use clap::Args;
 use plotters::prelude::*;
 use reachcast_datasets::format::read_session;
 use reachcast_datasets::{Session, open};
+use reachcast_evaluation::movements::segmentation_for;
 use reachcast_motion::segmentation::{Segmentation, SegmentationParams};
 use reachcast_motion::{Armband, Frame};
 
@@ -48,7 +49,7 @@ pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
                     args.index
                 )
             })?;
-        (session, dataset.segmentation)
+        (session, segmentation_for(dataset.format))
     } else {
         (read_session(&args.path)?, SegmentationParams::default())
     };

@@ -5,7 +5,7 @@ use reachcast_evaluation::test::score_live;
 use reachcast_motion::model::Model;
 
 use crate::data::DataArgs;
-use crate::live::{record, replay};
+use crate::replay::{record, replay};
 
 /// Options of `reachcast replay-eval`.
 #[derive(Debug, Args)]
@@ -42,6 +42,15 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
                 );
             }
             let observed = replay(session, &args.model, &scratch, args.paced, |_| {})?;
+            if !observed.exits.is_empty() {
+                return Err(format!(
+                    "{} session {}: {} exited during the replay, so its scores would not be the session's alone; replay again",
+                    session.subject,
+                    session.session,
+                    observed.exits.join(", ")
+                )
+                .into());
+            }
             per_session.push(record(&observed, session.frames.len()));
         }
         records.push(per_session);

@@ -2,8 +2,6 @@
 
 use std::path::Path;
 
-use reachcast_motion::segmentation::{RestReference, SegmentationParams};
-
 use crate::format::{FormatError, SESSION_EXTENSION, read_session};
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
 use crate::session::Session;
@@ -17,16 +15,13 @@ pub enum RecordingFormat {
     MyoCsv,
 }
 
-/// Sessions read from one folder, with the segmentation parameters that suit them.
+/// Sessions read from one folder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
     /// What the folder held.
     pub format: RecordingFormat,
     /// The sessions, in file-name order (tasks in task order).
     pub sessions: Vec<Session>,
-    /// The paper's segmentation for protocol recordings; for the Myo files, which have no rest at
-    /// their ends and pauses of only 0.2-0.5 s, [`myo_segmentation`].
-    pub segmentation: SegmentationParams,
 }
 
 /// Why a folder could not be opened.
@@ -57,23 +52,6 @@ pub enum OpenError {
     },
 }
 
-/// The segmentation that suits the real two-Myo files (see [`Dataset::segmentation`]): the same
-/// procedure with other parameters. These recordings move almost all the time (summed gyro speed
-/// median 1.2-2.7 rad/s), so a 0.01 Hz high-pass edge leaves a baseline that wanders by several rad/s
-/// over the 30 s and one threshold merges whole repetitions; a 0.2 Hz edge tracks it. Rest is the
-/// quietest 20 % of the band-passed signal, threshold 1 its mean + 3σ, and the moving average of
-/// stage 2 spans 0.2 s (the pauses last 0.2-0.5 s). On the shared files this finds 27-31 movements
-/// per task, about 4 per repetition as the protocol has, none longer than 2 s.
-pub fn myo_segmentation() -> SegmentationParams {
-    SegmentationParams {
-        low_hz: 0.2,
-        rest_reference: RestReference::Quietest { percentile: 20.0 },
-        rest_sigmas: 3.0,
-        window_s: 0.2,
-        ..SegmentationParams::default()
-    }
-}
-
 /// Opens a folder: session files if there are any, else the two-Myo layout.
 pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
     let dir = dir.as_ref();
@@ -95,7 +73,6 @@ pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
         return Ok(Dataset {
             format: RecordingFormat::Sessions,
             sessions,
-            segmentation: SegmentationParams::default(),
         });
     }
     let tasks = find_tasks(dir)?;
@@ -114,6 +91,5 @@ pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
     Ok(Dataset {
         format: RecordingFormat::MyoCsv,
         sessions,
-        segmentation: myo_segmentation(),
     })
 }

@@ -108,41 +108,6 @@ fn real_recordings_load_with_rates_units_and_alignment() {
     }
 }
 
-#[test]
-fn real_recordings_segment_into_about_four_movements_per_repetition() {
-    let Some(dir) = shared_recordings() else {
-        return;
-    };
-    let sut = open(&dir).unwrap();
-    for (k, session) in sut.sessions.iter().enumerate() {
-        let movements = sut
-            .segmentation
-            .segment(&session.frames)
-            .unwrap()
-            .movements();
-        // About 6 repetitions of 4 movements each, and no merged repetition.
-        let task = k + 1;
-        assert!(
-            (20..=36).contains(&movements.len()),
-            "task {task}: {} movements",
-            movements.len()
-        );
-        let longest = movements.iter().map(|m| m.len()).max().unwrap();
-        assert!(
-            longest <= 250,
-            "task {task}: a movement of {longest} frames"
-        );
-    }
-    // The paper's parameters find nothing here (no rest at the ends): the data's README says so.
-    let paper = reachcast_motion::segmentation::SegmentationParams::default();
-    let none = paper.segment(&sut.sessions[0].frames).unwrap().movements();
-    assert!(
-        none.len() <= 2,
-        "{} movements with the paper's parameters",
-        none.len()
-    );
-}
-
 const IMU_HEADER: &str = "time,.header.seq,.header.stamp.secs,.header.stamp.nsecs,.header.frame_id,.orientation.x,.orientation.y,.orientation.z,.orientation.w,.orientation_covariance,.angular_velocity.x,.angular_velocity.y,.angular_velocity.z,.angular_velocity_covariance,.linear_acceleration.x,.linear_acceleration.y,.linear_acceleration.z,.linear_acceleration_covariance";
 
 fn stamp(ms: u64) -> String {

@@ -96,6 +96,19 @@ pub enum EvalError {
         "the offline block scores the paper's sample-count sum criterion; this model's rule sums likelihood mass: score it live with `reachcast replay-eval`"
     )]
     LikelihoodMassRule,
+    /// A frame no armband can produce.
+    #[error("{subject} session {session}, frame {frame}: {source}; check the recording")]
+    Frame {
+        /// The subject.
+        subject: String,
+        /// The session.
+        session: u32,
+        /// The frame.
+        frame: usize,
+        /// What is wrong with it.
+        #[source]
+        source: reachcast_motion::features::FrameError,
+    },
     /// A live record that does not cover its session.
     #[error(
         "{subject} session {session}: {recorded} frames recorded, {segmented} in the session; score every session with a record of all its frames"

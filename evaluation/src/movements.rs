@@ -2,10 +2,38 @@
 
 use std::ops::Range;
 
-use reachcast_datasets::{Session, check_class_lists};
-use reachcast_motion::segmentation::{Segmentation, SegmentationParams, runs};
+use reachcast_datasets::{RecordingFormat, Session, check_class_lists};
+use reachcast_motion::features::validate_frame;
+use reachcast_motion::segmentation::{RestReference, Segmentation, SegmentationParams, runs};
 
 use crate::EvalError;
+
+/// The segmentation that gives the movements of recordings of `format`: the paper's for protocol
+/// recordings (session files), [`myo_segmentation`] for the two-Myo files, which have no rest at
+/// their ends and pauses of only 0.2-0.5 s.
+pub fn segmentation_for(format: RecordingFormat) -> SegmentationParams {
+    match format {
+        RecordingFormat::Sessions => SegmentationParams::default(),
+        RecordingFormat::MyoCsv => myo_segmentation(),
+    }
+}
+
+/// The segmentation that suits the real two-Myo files: the paper's procedure with other
+/// parameters. These recordings move almost all the time (summed gyro speed
+/// median 1.2-2.7 rad/s), so a 0.01 Hz high-pass edge leaves a baseline that wanders by several rad/s
+/// over the 30 s and one threshold merges whole repetitions; a 0.2 Hz edge tracks it. Rest is the
+/// quietest 20 % of the band-passed signal, threshold 1 its mean + 3σ, and the moving average of
+/// stage 2 spans 0.2 s (the pauses last 0.2-0.5 s). On the shared files this finds 27-31 movements
+/// per task, about 4 per repetition as the protocol has, none longer than 2 s.
+pub fn myo_segmentation() -> SegmentationParams {
+    SegmentationParams {
+        low_hz: 0.2,
+        rest_reference: RestReference::Quietest { percentile: 20.0 },
+        rest_sigmas: 3.0,
+        window_s: 0.2,
+        ..SegmentationParams::default()
+    }
+}
 
 /// One forward movement: where it is and where it went.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -116,6 +144,18 @@ impl Subject {
             .classes
             .clone();
         check_class_lists(&sessions)?;
+        // Offline, a frame no armband can produce is refused here, before the segmentation and the
+        // evidence curves take it in; online the same frame is dropped and leaves a gap.
+        for s in &sessions {
+            for (frame, values) in s.frames.iter().enumerate() {
+                validate_frame(values).map_err(|source| EvalError::Frame {
+                    subject: s.subject.clone(),
+                    session: s.session,
+                    frame,
+                    source,
+                })?;
+            }
+        }
         let segmentations = sessions
             .iter()
             .map(|s| params.segment(&s.frames))

@@ -298,7 +298,7 @@ fn time_steps(subject: &Subject, options: &TrainOptions) -> Result<StepTime, Eva
         let mut chain = OnlineChain::new(&model);
         for (seq, frame) in session.frames.iter().enumerate() {
             let stamp = Stamp {
-                session: 0,
+                stream: 0,
                 seq: seq as u64,
             };
             let t = Instant::now();

@@ -237,6 +237,23 @@ impl LiveRecord {
         }
     }
 
+    /// The record of a session of `frames` frames from what the stages said about them: the
+    /// predictor's outputs and the decision stage's steps, each with its frame.
+    pub fn from_steps(
+        frames: usize,
+        predictions: impl IntoIterator<Item = (usize, FramePrediction)>,
+        steps: impl IntoIterator<Item = (usize, DecisionStep)>,
+    ) -> Self {
+        let mut record = Self::new(frames);
+        for (frame, prediction) in predictions {
+            record.record_prediction(frame, &prediction);
+        }
+        for (frame, step) in steps {
+            record.record_decision(frame, &step);
+        }
+        record
+    }
+
     /// The predictor's output for frame `frame` (ignored beyond the session's end).
     pub fn record_prediction(&mut self, frame: usize, prediction: &FramePrediction) {
         if let (Some(m), Some(p)) = (self.motion.get_mut(frame), self.predicted.get_mut(frame)) {
@@ -271,7 +288,7 @@ pub fn record_live(model: &Model, session: &reachcast_datasets::Session) -> Live
     let mut chain = OnlineChain::new(model);
     for (i, frame) in session.frames.iter().enumerate() {
         let stamp = Stamp {
-            session: 0,
+            stream: 0,
             seq: i as u64,
         };
         if let Ok(step) = chain.step(stamp, frame) {

@@ -155,3 +155,16 @@ fn too_few_movements_or_unknown_classes_are_refused_naming_them() {
         "{err}"
     );
 }
+
+#[test]
+fn a_recording_with_an_impossible_frame_is_refused_naming_it() {
+    let mut all = sessions(4, 1, 1, 3);
+    all[0].frames[123][20] = f64::NAN;
+    let error = Subject::new("s1".into(), all, &SegmentationParams::default()).unwrap_err();
+    assert!(
+        error
+            .to_string()
+            .starts_with("s1 session 0, frame 123: channel 20 is not finite"),
+        "{error}"
+    );
+}

@@ -52,7 +52,7 @@ fn main() {
         let (mut predict, mut decide, mut both) = (Latency::new(), Latency::new(), Latency::new());
         for (seq, frame) in held_out.frames.iter().cycle().take(STEPS).enumerate() {
             let stamp = Stamp {
-                session: 0,
+                stream: 0,
                 seq: seq as u64,
             };
             let t0 = Instant::now();

@@ -1,18 +1,20 @@
 //! The online path as a stream: the predictor and the decision stage behind the stream's semantics.
 //!
 //! Every caller that runs a model on a stream of frames goes through these stages: the predictor
-//! and fsm processes (one stage each, with the wire between them), and in one process
-//! [`OnlineChain`] for `test-model`'s live block, the tests and the benchmark. So the pipeline and the
-//! offline evaluation cannot disagree about what a gap, a bad frame or a silence does.
+//! and fsm processes (one stage each, with the wire between them), the benchmark (the two stages
+//! side by side), and [`OnlineChain`] (both in one process) for `test-model`'s live block and the
+//! tests. So the pipeline and the offline evaluation cannot disagree about what a gap, a bad frame
+//! or a silence does.
 //!
 //! The reactions, documented once here:
 //! - A frame with a NaN or out-of-range value is rejected with its channel ([`FrameError`]): it gets
-//!   no prediction and leaves the predictor untouched, as if it had not arrived.
+//!   no prediction, and the predictor's filters do not see it; it still counts as the stream's
+//!   position, so the next frame continues the stream.
 //! - The predictor restarts its intention filter and HMM when a frame does not continue the stream
-//!   (another session, or a `seq` that is not the next one), and forgets the stream after
+//!   (another stream, or a `seq` that is not the next one), and forgets the stream after
 //!   [`PREDICTOR_TIMEOUT`] without frames.
 //! - The decision stage goes back to Home with no evidence on any gap in the predictions: another
-//!   session, another predictor epoch (a restarted predictor), a `seq` that is not the next one (a
+//!   stream, another predictor epoch (a restarted predictor), a `seq` that is not the next one (a
 //!   rejected or lost frame), a prediction for another class count than the model's, or
 //!   [`DECISION_TIMEOUT`] of silence. So no command ever comes from stale or partial evidence.
 //!
@@ -41,16 +43,16 @@ pub const CHAIN_EPOCH: u64 = 0;
 /// Where a sample sits in the stream of frames it derives from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Stamp {
-    /// Identifies the sensor's session: a new value starts a new stream.
-    pub session: u64,
-    /// The frame's number within its session, from 0.
+    /// Identifies the stream: one run of the sensor (a new value starts a new stream).
+    pub stream: u64,
+    /// The frame's number within its stream, from 0.
     pub seq: u64,
 }
 
 impl Stamp {
-    /// Whether this sample is the one right after `previous` in the same session.
+    /// Whether this sample is the one right after `previous` in the same stream.
     pub fn follows(&self, previous: &Stamp) -> bool {
-        self.session == previous.session && self.seq == previous.seq.wrapping_add(1)
+        self.stream == previous.stream && self.seq == previous.seq.wrapping_add(1)
     }
 }
 
@@ -214,8 +216,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_stamp_follows_only_the_previous_frame_of_its_session() {
-        let at = |session, seq| Stamp { session, seq };
+    fn a_stamp_follows_only_the_previous_frame_of_its_stream() {
+        let at = |stream, seq| Stamp { stream, seq };
         assert!(at(1, 5).follows(&at(1, 4)));
         assert!(!at(1, 6).follows(&at(1, 4)));
         assert!(!at(1, 4).follows(&at(1, 4)));

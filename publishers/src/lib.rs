@@ -9,5 +9,5 @@
 pub mod sensor;
 pub mod source;
 
-pub use sensor::{ACK_TIMEOUT, Pacing, SensorHandler};
+pub use sensor::{ACK_TIMEOUT, CHAIN_TIMEOUT, Pacing, SensorHandler, sensor_loop, wait_for_chain};
 pub use source::{FrameSource, SourceError};

@@ -2,18 +2,54 @@
 
 use core::time::Duration;
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
 use reachcast_motion::Frame;
 use reachcast_motion::online::Stamp;
 use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
 use reachcast_shared_types::seam::FrameOrigin;
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive};
-use reachcast_shared_types::transport::{Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
+use reachcast_shared_types::transport::{
+    Receiver, Sender, Topic, TransportError, Waited, wait_until,
+};
 
-/// How long lock-step waits for the FSM's status of a frame before sending the next frame anyway
-/// (a rejected frame gets no status). Shorter than the stages' timeouts (200 and 500 ms), so a
-/// rejected frame never makes a stage lose its stream, and a replay as fast as possible reacts to
-/// it as a replay in one process does.
+/// How long lock-step waits for the FSM's status of a frame before sending the next frame anyway:
+/// a rejected frame gets no status. (Under a lock-step sensor the predictor and fsm run without
+/// timeouts of silence, so the wait changes nothing downstream.)
 pub const ACK_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// How long the sensor waits for the rest of the chain to come up.
+pub const CHAIN_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// Waits until the chain can take frames: the predictor subscribed and, in lock-step, the FSM
+/// publishing its status. History is 0, so a frame sent earlier would be lost.
+pub fn wait_for_chain<S: Service>(
+    node: &Node<S>,
+    frames: &Sender<S, SensorFrame>,
+    acks: &Receiver<S, FsmStatus>,
+    pacing: Pacing,
+) -> Waited {
+    wait_until(node, CHAIN_TIMEOUT, || {
+        frames.receivers() > 0 && (pacing == Pacing::Paced || acks.senders() > 0)
+    })
+}
+
+/// The sensor process's serve loop: the FSM's statuses, and a tick every `period` (paced) or a
+/// deadline of [`ACK_TIMEOUT`] (lock-step).
+pub fn sensor_loop<'a, S: Service, H: Receive<FsmStatus>>(
+    acks: &'a Receiver<S, FsmStatus>,
+    pacing: Pacing,
+    period: Duration,
+) -> Serve<'a, S, H>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let serve = Serve::new().input(acks);
+    match pacing {
+        Pacing::Paced => serve.interval(period),
+        Pacing::LockStep => serve.deadline(ACK_TIMEOUT),
+    }
+}
 
 /// When the next frame goes out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,24 +61,24 @@ pub enum Pacing {
     LockStep,
 }
 
-/// Publishes one session's frames, stamped with a session id of this run and the time each goes
+/// Publishes one session's frames, stamped with a stream id of this run and the time each goes
 /// out, and stops after the last (in lock-step, once its status is back or timed out).
 #[derive(Debug)]
 pub struct SensorHandler<'a, F> {
     frames: &'a [Frame],
-    session: u64,
+    stream: u64,
     pacing: Pacing,
     next: usize,
     out: F,
 }
 
 impl<'a, F: Publish<SensorFrame>> SensorHandler<'a, F> {
-    /// The frames of one session under `session`, an id of this run (a new value starts a new
-    /// stream for the predictor).
-    pub fn new(frames: &'a [Frame], session: u64, pacing: Pacing, out: F) -> Self {
+    /// The frames of one session as the stream `stream`, an id of this run (a new value starts a
+    /// new stream for the predictor).
+    pub fn new(frames: &'a [Frame], stream: u64, pacing: Pacing, out: F) -> Self {
         Self {
             frames,
-            session,
+            stream,
             pacing,
             next: 0,
             out,
@@ -66,7 +102,7 @@ impl<'a, F: Publish<SensorFrame>> SensorHandler<'a, F> {
         };
         let origin = FrameOrigin {
             stamp: Stamp {
-                session: self.session,
+                stream: self.stream,
                 seq: self.next as u64,
             },
             t_sensor_ns: now_ns,
@@ -114,7 +150,11 @@ impl<F: Publish<SensorFrame>> Handler for SensorHandler<'_, F> {
 
 impl<F: Publish<SensorFrame>> Receive<FsmStatus> for SensorHandler<'_, F> {
     fn receive(&mut self, status: &FsmStatus, now_ns: u64) -> Result<Flow, TransportError> {
-        let acked = status.session == self.session && status.seq + 1 >= self.next as u64;
+        let acked = status.stream == self.stream
+            && status
+                .seq
+                .checked_add(1)
+                .is_some_and(|n| n >= self.next as u64);
         if self.pacing == Pacing::LockStep && acked {
             self.send_next(now_ns)
         } else {
@@ -171,7 +211,7 @@ mod tests {
             sent.iter().map(|f| f.t_sensor_ns).collect::<Vec<_>>(),
             [10, 20, 30]
         );
-        assert!(sent.iter().all(|f| f.session == 9));
+        assert!(sent.iter().all(|f| f.stream == 9));
         assert_eq!(sent[2].values[0], 2.0);
     }
 
@@ -181,10 +221,10 @@ mod tests {
         let mut sut = SensorHandler::new(&frames, 9, Pacing::LockStep, Vec::new());
         assert_eq!(sut.start(0).unwrap(), Flow::Continue);
         assert_eq!(sut.sent(), 1);
-        // Ticks and statuses of another session or an older frame do not move it on.
+        // Ticks and statuses of another stream or an older frame do not move it on.
         assert_eq!(sut.tick(1).unwrap(), Flow::Continue);
         let mut other = status_of(&sut.output()[0]);
-        other.session = 8;
+        other.stream = 8;
         sut.receive(&other, 2).unwrap();
         assert_eq!(sut.sent(), 1);
         let ack = status_of(&sut.output()[0]);

@@ -6,6 +6,10 @@ use reachcast_datasets::format::{FormatError, read_session};
 use reachcast_datasets::simulate::{SimParams, SimulateError, simulate_subject};
 use reachcast_datasets::{OpenError, Session, open};
 
+/// The most sessions a simulated subject is simulated for: enough for any protocol, few enough
+/// that an index typed by mistake does not simulate for hours.
+pub const MAX_SIM_SESSIONS: usize = 100;
+
 /// A session to publish.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FrameSource {
@@ -38,6 +42,11 @@ pub enum SourceError {
     /// The recordings folder is not readable.
     #[error(transparent)]
     Folder(#[from] OpenError),
+    /// A simulated subject has no such session.
+    #[error(
+        "simulated session index {0}: a simulated subject has at most {MAX_SIM_SESSIONS} sessions"
+    )]
+    NoSuchSession(usize),
     /// The folder has fewer tasks.
     #[error("{folder}: task index {index}, the folder has {count} (indices are 0-based)")]
     NoSuchTask {
@@ -60,6 +69,9 @@ impl FrameSource {
                 repetitions,
                 session,
             } => {
+                if *session >= MAX_SIM_SESSIONS {
+                    return Err(SourceError::NoSuchSession(*session));
+                }
                 let params = SimParams {
                     classes: *classes,
                     sessions: session + 1,

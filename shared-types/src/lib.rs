@@ -5,7 +5,8 @@
 //! so the algorithms define the limits and the wire follows them. [`transport`] names their services,
 //! fixes the services' settings, and is the one way every process opens them.
 //! [`seam`] turns domain values into messages and back, the only place that knows how a message
-//! encodes them; [`serve`] is the loop every process runs around its handler.
+//! encodes them; [`serve`] is the loop every process runs around its handler; [`process`] how a
+//! process reports repeated warnings and its end.
 
 pub mod messages;
 pub mod process;

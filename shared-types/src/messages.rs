@@ -1,7 +1,7 @@
 //! The fixed-size messages of the pipeline, one per service.
 //!
 //! `#[repr(C)]`, `Copy`, no heap: they live in shared memory and are read in place by other
-//! processes. Every message carries the `seq`, `session` and `t_sensor_ns` of the frame it derives
+//! processes. Every message carries the `stream`, `seq` and `t_sensor_ns` of the frame it derives
 //! from, so any process can tell what a message is about and how old it is; `t_*_ns` are
 //! CLOCK_MONOTONIC nanoseconds, comparable across processes of one machine, and `t_sent_ns` is
 //! stamped by the transport as the message goes out.
@@ -18,14 +18,15 @@ use reachcast_motion::{CHANNELS, MAX_CLASSES};
 #[repr(C)]
 #[type_name("reachcast::SensorFrame")]
 pub struct SensorFrame {
-    /// Frame number within the session, from 0.
+    /// Frame number within the stream, from 0.
     pub seq: u64,
     /// When the frame was sampled.
     pub t_sensor_ns: u64,
     /// When the sensor process sent it.
     pub t_sent_ns: u64,
-    /// Identifies the sensor's session: a new value starts a new stream.
-    pub session: u64,
+    /// Identifies the stream: one run of the sensor (a new value starts a new stream, and the
+    /// stages downstream start over).
+    pub stream: u64,
     /// The 28 channels in the frame order of `reachcast_motion::channels`.
     pub values: [f64; CHANNELS],
 }
@@ -43,8 +44,8 @@ pub struct Prediction {
     pub t_received_ns: u64,
     /// When the predictor sent this prediction.
     pub t_sent_ns: u64,
-    /// The frame's sensor session.
-    pub session: u64,
+    /// The frame's stream.
+    pub stream: u64,
     /// Identifies the predictor process instance: it changes when the predictor restarts, so the
     /// FSM knows to drop evidence it accumulated before.
     pub epoch: u64,
@@ -69,8 +70,8 @@ pub struct FsmStatus {
     pub t_received_ns: u64,
     /// When the FSM sent this status.
     pub t_sent_ns: u64,
-    /// The frame's sensor session.
-    pub session: u64,
+    /// The frame's stream.
+    pub stream: u64,
     pub(crate) ratio: f64,
     pub(crate) from: u32,
     pub(crate) to: u32,
@@ -91,25 +92,24 @@ pub struct RobotCommand {
     pub t_sensor_ns: u64,
     /// When the FSM sent it.
     pub t_sent_ns: u64,
-    /// The frame's sensor session.
-    pub session: u64,
+    /// The frame's stream.
+    pub stream: u64,
     pub(crate) kind: u32,
     pub(crate) target: u32,
 }
 
-/// The robot driver's state, published on every change and with every command it takes.
+/// The robot driver's state, published on every change and with every command it takes. The last
+/// command it took (if any) is read with `last_command()`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("reachcast::RobotStatus")]
 pub struct RobotStatus {
-    /// `seq` of the last command taken (0 before any).
-    pub command_seq: u64,
-    /// That command's `t_sensor_ns`.
-    pub t_sensor_ns: u64,
-    /// When the driver received it.
-    pub t_received_ns: u64,
     /// When the driver sent this status.
     pub t_sent_ns: u64,
+    pub(crate) command_seq: u64,
+    pub(crate) command_t_sensor_ns: u64,
+    pub(crate) command_t_received_ns: u64,
+    pub(crate) commanded: u32,
     pub(crate) state: u32,
     pub(crate) pose: u32,
 }
@@ -119,4 +119,4 @@ const _: () = assert!(core::mem::size_of::<SensorFrame>() == 32 + 8 * CHANNELS);
 const _: () = assert!(core::mem::size_of::<Prediction>() == 72 + 8 * MAX_CLASSES + 8);
 const _: () = assert!(core::mem::size_of::<FsmStatus>() == 72);
 const _: () = assert!(core::mem::size_of::<RobotCommand>() == 40);
-const _: () = assert!(core::mem::size_of::<RobotStatus>() == 40);
+const _: () = assert!(core::mem::size_of::<RobotStatus>() == 48);

@@ -2,10 +2,10 @@
 //! `reachcast-motion` and reading them back.
 //!
 //! Every code a message carries (intention, FSM state, FSM action, command kind, robot state and
-//! pose) is written and read here and nowhere else. Reading checks every code and count, so a
-//! message from a process of another build, or a corrupted one, is a [`WireError`] rather than a
-//! wrong state or an out-of-bounds slice; a receiver drops such a message and treats the hole it
-//! leaves as any other gap.
+//! pose) is written and read here and nowhere else. Reading checks every code, count and
+//! probability, so a message from a process of another build, or a corrupted one, is a
+//! [`WireError`] rather than a wrong state, an out-of-bounds slice or NaN evidence; a receiver
+//! drops such a message and treats the hole it leaves as any other gap.
 
 use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState, FsmStep, Intention};
@@ -16,7 +16,7 @@ use reachcast_motion::{Frame, MAX_CLASSES};
 use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
 
 /// A message field that does not decode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum WireError {
     /// A code this build does not know.
     #[error(
@@ -36,6 +36,30 @@ pub enum WireError {
         /// The count found.
         classes: u32,
     },
+    /// A value that no stage computes: NaN, infinite, or a probability outside 0-1.
+    #[error("{message}.{field} = {value} is not a value the stage that sent it computes")]
+    Value {
+        /// The message type.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+        /// The value found.
+        value: f64,
+    },
+}
+
+/// Checks that `value` is finite and, for a probability, within 0-1.
+fn checked(field: &'static str, value: f64, probability: bool) -> Result<f64, WireError> {
+    let fits = value.is_finite() && (!probability || (0.0..=1.0).contains(&value));
+    if fits {
+        Ok(value)
+    } else {
+        Err(WireError::Value {
+            message: "Prediction",
+            field,
+            value,
+        })
+    }
 }
 
 /// What every message says about the frame it derives from.
@@ -67,7 +91,60 @@ pub enum RobotState {
     Holding,
 }
 
+/// What a [`RobotStatus`] says about the last command the robot took.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TakenCommand {
+    /// The `seq` of the frame that triggered it.
+    pub seq: u64,
+    /// That frame's `t_sensor_ns`.
+    pub t_sensor_ns: u64,
+    /// When the driver received the command.
+    pub t_received_ns: u64,
+}
+
 const HOME_CODE: u32 = u32::MAX;
+
+/// One table per code: the only place a value and its number meet. Each table gives `encode` and
+/// `decode` (`None` for a number that is not in it).
+macro_rules! code_table {
+    ($table:ident, $type:ty { $($value:path = $code:literal),+ $(,)? }) => {
+        mod $table {
+            use super::*;
+
+            pub(super) fn encode(value: $type) -> u32 {
+                match value {
+                    $($value => $code,)+
+                }
+            }
+
+            pub(super) fn decode(code: u32) -> Option<$type> {
+                match code {
+                    $($code => Some($value),)+
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+code_table!(intention_code, Intention {
+    Intention::Rest = 0,
+    Intention::Motion = 1,
+});
+
+code_table!(state_code, FsmState {
+    FsmState::Home = 0,
+    FsmState::EvidenceAccumulation = 1,
+    FsmState::SendCommand = 2,
+    FsmState::OnTarget = 3,
+    FsmState::BackMovement = 4,
+});
+
+code_table!(robot_state_code, RobotState {
+    RobotState::AtPose = 0,
+    RobotState::Moving = 1,
+    RobotState::Holding = 2,
+});
 
 fn unknown(message: &'static str, field: &'static str, code: u32) -> WireError {
     WireError::UnknownCode {
@@ -77,21 +154,8 @@ fn unknown(message: &'static str, field: &'static str, code: u32) -> WireError {
     }
 }
 
-fn state_code(state: FsmState) -> u32 {
-    match state {
-        FsmState::Home => 0,
-        FsmState::EvidenceAccumulation => 1,
-        FsmState::SendCommand => 2,
-        FsmState::OnTarget => 3,
-        FsmState::BackMovement => 4,
-    }
-}
-
 fn state_of(code: u32, field: &'static str) -> Result<FsmState, WireError> {
-    FsmState::ALL
-        .into_iter()
-        .find(|&s| state_code(s) == code)
-        .ok_or_else(|| unknown("FsmStatus", field, code))
+    state_code::decode(code).ok_or_else(|| unknown("FsmStatus", field, code))
 }
 
 /// A count or index as the wire's `u32`; the values are bounded (samples of one accumulation,
@@ -127,20 +191,20 @@ impl SensorFrame {
             seq: origin.stamp.seq,
             t_sensor_ns: origin.t_sensor_ns,
             t_sent_ns: 0,
-            session: origin.stamp.session,
+            stream: origin.stamp.stream,
             values,
         }
     }
 
     /// Where the frame sits in its stream, and when it was sampled.
     pub fn origin(&self) -> FrameOrigin {
-        origin(self.session, self.seq, self.t_sensor_ns)
+        origin(self.stream, self.seq, self.t_sensor_ns)
     }
 }
 
-fn origin(session: u64, seq: u64, t_sensor_ns: u64) -> FrameOrigin {
+fn origin(stream: u64, seq: u64, t_sensor_ns: u64) -> FrameOrigin {
     FrameOrigin {
-        stamp: Stamp { session, seq },
+        stamp: Stamp { stream, seq },
         t_sensor_ns,
     }
 }
@@ -159,23 +223,20 @@ impl Prediction {
             t_sensor_ns: origin.t_sensor_ns,
             t_received_ns,
             t_sent_ns: 0,
-            session: origin.stamp.session,
+            stream: origin.stamp.stream,
             epoch,
             p_motion: prediction.p_motion,
             intention_feature: prediction.intention_feature,
             log_likelihood_total: prediction.log_likelihood_total,
             posteriors: prediction.posteriors,
             classes: narrow(prediction.classes),
-            intention: match prediction.intention {
-                Intention::Rest => 0,
-                Intention::Motion => 1,
-            },
+            intention: intention_code::encode(prediction.intention),
         }
     }
 
     /// The frame it is about.
     pub fn origin(&self) -> FrameOrigin {
-        origin(self.session, self.seq, self.t_sensor_ns)
+        origin(self.stream, self.seq, self.t_sensor_ns)
     }
 }
 
@@ -187,15 +248,19 @@ impl TryFrom<&Prediction> for FramePrediction {
             .ok()
             .filter(|c| (2..=MAX_CLASSES).contains(c))
             .ok_or(WireError::ClassCount { classes: p.classes })?;
-        let intention = match p.intention {
-            0 => Intention::Rest,
-            1 => Intention::Motion,
-            code => return Err(unknown("Prediction", "intention", code)),
-        };
+        let intention = intention_code::decode(p.intention)
+            .ok_or_else(|| unknown("Prediction", "intention", p.intention))?;
+        for &posterior in &p.posteriors[..classes] {
+            checked("posteriors", posterior, true)?;
+        }
+        // The log of a likelihood total that underflowed is −∞; NaN or +∞ never is one.
+        if p.log_likelihood_total.is_nan() || p.log_likelihood_total == f64::INFINITY {
+            checked("log_likelihood_total", p.log_likelihood_total, false)?;
+        }
         Ok(FramePrediction {
-            p_motion: p.p_motion,
+            p_motion: checked("p_motion", p.p_motion, true)?,
             intention,
-            intention_feature: p.intention_feature,
+            intention_feature: checked("intention_feature", p.intention_feature, false)?,
             classes,
             posteriors: p.posteriors,
             log_likelihood_total: p.log_likelihood_total,
@@ -213,10 +278,10 @@ impl FsmStatus {
             t_sensor_ns: origin.t_sensor_ns,
             t_received_ns,
             t_sent_ns: 0,
-            session: origin.stamp.session,
+            stream: origin.stamp.stream,
             ratio: step.ratio,
-            from: state_code(step.fsm.from),
-            to: state_code(step.fsm.to),
+            from: state_code::encode(step.fsm.from),
+            to: state_code::encode(step.fsm.to),
             action,
             target,
             samples: narrow(step.samples),
@@ -226,7 +291,7 @@ impl FsmStatus {
 
     /// The frame it is about.
     pub fn origin(&self) -> FrameOrigin {
-        origin(self.session, self.seq, self.t_sensor_ns)
+        origin(self.stream, self.seq, self.t_sensor_ns)
     }
 }
 
@@ -255,7 +320,7 @@ impl RobotCommand {
             seq: origin.stamp.seq,
             t_sensor_ns: origin.t_sensor_ns,
             t_sent_ns: 0,
-            session: origin.stamp.session,
+            stream: origin.stamp.stream,
             kind,
             target,
         }
@@ -263,7 +328,7 @@ impl RobotCommand {
 
     /// The frame that triggered it.
     pub fn origin(&self) -> FrameOrigin {
-        origin(self.session, self.seq, self.t_sensor_ns)
+        origin(self.stream, self.seq, self.t_sensor_ns)
     }
 }
 
@@ -286,30 +351,35 @@ impl RobotStatus {
     /// The robot in `state`, at or towards `pose`, after taking `command` (received at
     /// `t_received_ns`), or before taking any.
     pub fn new(command: Option<(&RobotCommand, u64)>, state: RobotState, pose: Pose) -> Self {
-        let (command_seq, t_sensor_ns, t_received_ns) =
-            command.map_or((0, 0, 0), |(c, t)| (c.seq, c.t_sensor_ns, t));
+        let taken = command.map(|(c, t)| TakenCommand {
+            seq: c.seq,
+            t_sensor_ns: c.t_sensor_ns,
+            t_received_ns: t,
+        });
         Self {
-            command_seq,
-            t_sensor_ns,
-            t_received_ns,
             t_sent_ns: 0,
-            state: match state {
-                RobotState::AtPose => 0,
-                RobotState::Moving => 1,
-                RobotState::Holding => 2,
-            },
+            command_seq: taken.map_or(0, |c| c.seq),
+            command_t_sensor_ns: taken.map_or(0, |c| c.t_sensor_ns),
+            command_t_received_ns: taken.map_or(0, |c| c.t_received_ns),
+            commanded: u32::from(taken.is_some()),
+            state: robot_state_code::encode(state),
             pose: pose_code(pose),
         }
     }
 
+    /// The last command the robot took, if it took any.
+    pub fn last_command(&self) -> Option<TakenCommand> {
+        (self.commanded != 0).then_some(TakenCommand {
+            seq: self.command_seq,
+            t_sensor_ns: self.command_t_sensor_ns,
+            t_received_ns: self.command_t_received_ns,
+        })
+    }
+
     /// What the robot is doing.
     pub fn state(&self) -> Result<RobotState, WireError> {
-        match self.state {
-            0 => Ok(RobotState::AtPose),
-            1 => Ok(RobotState::Moving),
-            2 => Ok(RobotState::Holding),
-            code => Err(unknown("RobotStatus", "state", code)),
-        }
+        robot_state_code::decode(self.state)
+            .ok_or_else(|| unknown("RobotStatus", "state", self.state))
     }
 
     /// The pose it is at or moves to.
@@ -327,10 +397,7 @@ mod tests {
     use super::*;
 
     const AT: FrameOrigin = FrameOrigin {
-        stamp: Stamp {
-            session: 7,
-            seq: 42,
-        },
+        stamp: Stamp { stream: 7, seq: 42 },
         t_sensor_ns: 1_000,
     };
 
@@ -378,12 +445,19 @@ mod tests {
             for pose in [Pose::Home, Pose::Target(0), Pose::Target(15)] {
                 let status = RobotStatus::new(Some((&command, 5)), state, pose);
                 assert_eq!((status.state(), status.pose()), (Ok(state), Ok(pose)));
-                assert_eq!((status.command_seq, status.t_received_ns), (42, 5));
+                assert_eq!(
+                    status.last_command(),
+                    Some(TakenCommand {
+                        seq: 42,
+                        t_sensor_ns: AT.t_sensor_ns,
+                        t_received_ns: 5
+                    })
+                );
             }
         }
         assert_eq!(
-            RobotStatus::new(None, RobotState::AtPose, Pose::Home).command_seq,
-            0
+            RobotStatus::new(None, RobotState::AtPose, Pose::Home).last_command(),
+            None
         );
     }
 
@@ -433,6 +507,32 @@ mod tests {
             let error = Action::try_from(&command).unwrap_err();
             assert!(error.to_string().contains("RobotCommand.kind"), "{error}");
         }
+        let mut message = Prediction::new(AT, 9, 2_000, &prediction());
+        for (field, value) in [
+            ("p_motion", f64::NAN),
+            ("p_motion", 1.5),
+            ("posteriors", -0.1),
+            ("posteriors", f64::NAN),
+            ("intention_feature", f64::INFINITY),
+            ("log_likelihood_total", f64::NAN),
+        ] {
+            let mut bad = message;
+            match field {
+                "p_motion" => bad.p_motion = value,
+                "posteriors" => bad.posteriors[3] = value,
+                "intention_feature" => bad.intention_feature = value,
+                _ => bad.log_likelihood_total = value,
+            }
+            match FramePrediction::try_from(&bad) {
+                Err(WireError::Value { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field} = {value}: {other:?}"),
+            }
+        }
+        // Beyond the class count, posteriors are not read; an underflowed total is −∞.
+        message.posteriors[4] = f64::NAN;
+        message.log_likelihood_total = f64::NEG_INFINITY;
+        assert!(FramePrediction::try_from(&message).is_ok());
+
         let mut robot = RobotStatus::new(None, RobotState::AtPose, Pose::Home);
         robot.state = 9;
         robot.pose = 16;

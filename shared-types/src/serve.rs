@@ -4,7 +4,8 @@
 //! A process is a [`Handler`]: what it does with each message ([`Receive`]), on each tick of its
 //! interval, and when its inputs have been silent for its deadline, writing what it sends to
 //! [`Publish`] outputs. [`Serve`] is the only place that waits: one WaitSet holds every input's
-//! listener and the interval's timer, every listener is drained in the WaitSet's callback, nothing
+//! listener and the interval's timer; every input is drained at every wake-up (in the WaitSet's
+//! callback when a listener or the timer woke it, right after when the deadline did), and nothing
 //! busy-polls. A unit test drives a handler with messages and made-up times and reads what it
 //! published from a `Vec`; a process hands it iceoryx2 senders and calls [`Serve::run`].
 //!
@@ -224,8 +225,14 @@ where
         self
     }
 
-    /// Serves until the handler stops, a signal comes, or a transport error.
+    /// Serves until the handler stops, a signal comes, or a transport error. A zero interval or
+    /// deadline is refused: one would never tick again, the other would spin.
     pub fn run(self, handler: &mut H) -> Result<Ended, TransportError> {
+        for (period, what) in [(self.interval, "interval"), (self.deadline, "deadline")] {
+            if period == Some(Duration::ZERO) {
+                return Err(TransportError::ZeroPeriod(what));
+            }
+        }
         let waitset = WaitSetBuilder::new()
             .create::<S>()
             .map_err(TransportError::WaitSet)?;
@@ -261,8 +268,10 @@ where
         if handler.start(now_ns())? == Flow::Stop {
             return Ok(Ended::Done);
         }
-        let deadline_ns = self.deadline.map(|d| d.as_nanos() as u64);
-        let mut silent_until = deadline_ns.map(|d| now_ns() + d);
+        let deadline_ns = self
+            .deadline
+            .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        let mut silent_until = deadline_ns.map(|d| now_ns().saturating_add(d));
         loop {
             let timeout = silent_until.map_or(Duration::MAX, |t| {
                 Duration::from_nanos(t.saturating_sub(now_ns()))
@@ -315,9 +324,9 @@ where
             if let (Some(d), Some(until)) = (deadline_ns, silent_until.as_mut()) {
                 let now = now_ns();
                 if received > 0 {
-                    *until = now + d;
+                    *until = now.saturating_add(d);
                 } else if now >= *until {
-                    *until = now + d;
+                    *until = now.saturating_add(d);
                     if handler.silence(now)? == Flow::Stop {
                         return Ok(Ended::Done);
                     }

@@ -248,6 +248,9 @@ pub enum TransportError {
     /// The interval timer failed.
     #[error("interval timer: {0}")]
     Timer(#[source] nix::Error),
+    /// A serve loop was given a zero interval or deadline.
+    #[error("a serve loop's {0} must be longer than zero")]
+    ZeroPeriod(&'static str),
 }
 
 fn publisher_hint(source: &PublisherCreateError) -> &'static str {
@@ -259,8 +262,10 @@ fn publisher_hint(source: &PublisherCreateError) -> &'static str {
 }
 
 /// Where a launch's iceoryx2 files live: the shared-memory prefix and the root path. Two launches
-/// (or tests) with different isolations never see each other's services.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// (or tests) with different isolations never see each other's services. A launch file's
+/// `[isolation]` table.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Isolation {
     /// Prefix of the shared-memory segments in `/dev/shm`.
     pub prefix: String,

@@ -14,9 +14,9 @@ use reachcast_shared_types::transport::{
     Isolation, TransportError, node, now_ns, receiver, sender,
 };
 
-fn origin(session: u64, seq: u64) -> FrameOrigin {
+fn origin(stream: u64, seq: u64) -> FrameOrigin {
     FrameOrigin {
-        stamp: Stamp { session, seq },
+        stamp: Stamp { stream, seq },
         t_sensor_ns: now_ns(),
     }
 }
@@ -173,6 +173,21 @@ where
         frames: 8,
         ..Recorder::default()
     };
+    for (serve, what) in [
+        (
+            Serve::new().input(&frames).interval(Duration::ZERO),
+            "interval",
+        ),
+        (
+            Serve::new().input(&frames).deadline(Duration::ZERO),
+            "deadline",
+        ),
+    ] {
+        match serve.run(&mut recorder) {
+            Err(TransportError::ZeroPeriod(w)) => assert_eq!(w, what),
+            other => panic!("a zero {what} was served: {other:?}"),
+        }
+    }
     let started = Instant::now();
     let ended = Serve::new()
         .input(&frames)

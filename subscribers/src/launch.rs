@@ -71,11 +71,9 @@ pub struct ProcessConfig {
     /// Its arguments; `{var}` is replaced by the launch's variable `var`.
     #[serde(default)]
     pub args: Vec<String>,
-    /// Topics it publishes.
-    #[serde(default)]
+    /// Topics it publishes (required, `[]` for none, so the graph is never checked empty).
     pub publishes: Vec<String>,
-    /// Topics it subscribes to.
-    #[serde(default)]
+    /// Topics it subscribes to (required, `[]` for none).
     pub subscribes: Vec<String>,
     /// Restart it when it exits.
     #[serde(default = "yes")]
@@ -89,34 +87,6 @@ fn yes() -> bool {
     true
 }
 
-/// Where the launch's iceoryx2 files go.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IsolationConfig {
-    /// Shared-memory prefix.
-    pub prefix: String,
-    /// Root path.
-    pub root: String,
-}
-
-impl From<&Isolation> for IsolationConfig {
-    fn from(i: &Isolation) -> Self {
-        Self {
-            prefix: i.prefix.clone(),
-            root: i.root.clone(),
-        }
-    }
-}
-
-impl From<&IsolationConfig> for Isolation {
-    fn from(i: &IsolationConfig) -> Self {
-        Self {
-            prefix: i.prefix.clone(),
-            root: i.root.clone(),
-        }
-    }
-}
-
 /// A launch file.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -124,9 +94,9 @@ pub struct LaunchConfig {
     /// Values of the `{var}`s in arguments.
     #[serde(default)]
     pub vars: BTreeMap<String, String>,
-    /// Optional isolation.
+    /// Where the launch's iceoryx2 files go; a private place of this launch's own if not given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub isolation: Option<IsolationConfig>,
+    pub isolation: Option<Isolation>,
     /// Restart policy.
     #[serde(default)]
     pub restart: RestartPolicy,
@@ -205,12 +175,24 @@ pub enum LaunchError {
         subscriber: String,
     },
     /// An argument names a variable the launch does not set.
-    #[error("{process}: argument {arg:?} uses a variable that [vars] does not set")]
+    #[error("{process}: argument {arg:?} uses {{{var}}}, which [vars] does not set")]
     UnsetVar {
         /// The process.
         process: String,
         /// The argument.
         arg: String,
+        /// The variable.
+        var: String,
+    },
+    /// A program is not there: nothing was started.
+    #[error(
+        "{name}: {program} does not exist; build the processes first: cargo build --release --workspace (or ./launch.sh)"
+    )]
+    MissingProgram {
+        /// The process.
+        name: String,
+        /// Its program.
+        program: String,
     },
     /// A process could not be started.
     #[error("starting {name} ({program}): {source}")]
@@ -297,8 +279,8 @@ impl LaunchConfig {
     /// The isolation the launch runs in: the file's, or a private one of this process's.
     pub fn isolation(&self) -> Isolation {
         self.isolation
-            .as_ref()
-            .map_or_else(|| Isolation::private("launch"), Isolation::from)
+            .clone()
+            .unwrap_or_else(|| Isolation::private("launch"))
     }
 
     /// Checks the graph and the arguments; see the module's documentation.
@@ -362,23 +344,37 @@ impl LaunchConfig {
         }
     }
 
-    /// The arguments of a process with the variables replaced.
+    /// The arguments of a process with the variables replaced. A variable is `{name}` with a name
+    /// of letters, digits and `_`; other braces (JSON, say) are left alone.
     pub fn args(&self, process: &ProcessConfig) -> Result<Vec<String>, LaunchError> {
         process
             .args
             .iter()
             .map(|arg| {
-                let replaced = self.vars.iter().fold(arg.clone(), |a, (name, value)| {
-                    a.replace(&format!("{{{name}}}"), value)
-                });
-                if replaced.contains('{') && replaced.contains('}') {
-                    Err(LaunchError::UnsetVar {
+                let mut out = String::new();
+                let mut rest = arg.as_str();
+                while let Some(open) = rest.find('{') {
+                    out.push_str(&rest[..open]);
+                    let after = &rest[open + 1..];
+                    let name_len = after
+                        .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                        .unwrap_or(after.len());
+                    let name = &after[..name_len];
+                    if name.is_empty() || !after[name_len..].starts_with('}') {
+                        out.push('{');
+                        rest = after;
+                        continue;
+                    }
+                    let value = self.vars.get(name).ok_or_else(|| LaunchError::UnsetVar {
                         process: process.name.clone(),
                         arg: arg.clone(),
-                    })
-                } else {
-                    Ok(replaced)
+                        var: name.into(),
+                    })?;
+                    out.push_str(value);
+                    rest = &after[name_len + 1..];
                 }
+                out.push_str(rest);
+                Ok(out)
             })
             .collect()
     }
@@ -439,7 +435,7 @@ mod tests {
             c.vars.clear();
         });
         assert!(
-            error.contains("uses a variable that [vars] does not set"),
+            error.contains("argument \"{model}\" uses {model}, which [vars] does not set"),
             "{error}"
         );
         let error = broken(&|c| c.process.clear());
@@ -466,7 +462,7 @@ mod tests {
         let file = dir.join("launch.toml");
         std::fs::write(
             &file,
-            "[vars]\nx = \"1\"\n[[process]]\nname = \"a\"\nprogram = \"bin/a\"\nargs = [\"--x={x}\"]\n[[process]]\nname = \"b\"\n",
+            "[vars]\nx = \"1\"\n[[process]]\nname = \"a\"\nprogram = \"bin/a\"\nargs = [\"--x={x}\", \"{\\\"json\\\": {}}\"]\npublishes = []\nsubscribes = []\n[[process]]\nname = \"b\"\npublishes = []\nsubscribes = []\n",
         )
         .unwrap();
         let config = LaunchConfig::load(&file).unwrap();
@@ -474,6 +470,9 @@ mod tests {
         config.check().unwrap();
         assert_eq!(config.program(&config.process[0]), dir.join("bin/a"));
         assert_eq!(config.program(&config.process[1]), binaries_dir().join("b"));
-        assert_eq!(config.args(&config.process[0]).unwrap(), ["--x=1"]);
+        assert_eq!(
+            config.args(&config.process[0]).unwrap(),
+            ["--x=1", "{\"json\": {}}"]
+        );
     }
 }

@@ -8,8 +8,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
 use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState};
+use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
 use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_shared_types::transport::{Isolation, TransportError, node, receiver};
@@ -18,17 +20,27 @@ use crate::launch::{LaunchConfig, LaunchError};
 use crate::supervisor::{Event, Supervisor};
 
 /// The pipeline ([`LaunchConfig::pipeline`]) with `model`, in `isolation`, and a sensor with
-/// `sensor_args` that ends the launch when its session is over (it is not restarted).
+/// `source_args` that ends the launch when its session is over (it is not restarted). In
+/// `lock_step` the sensor goes as fast as the chain takes its frames, and the predictor and fsm run
+/// without timeouts of silence: a run then gives exactly what the stages give in one process,
+/// however the machine schedules it.
 pub fn session_launch(
     model: &Path,
-    sensor_args: Vec<String>,
+    mut source_args: Vec<String>,
+    lock_step: bool,
     isolation: &Isolation,
 ) -> Result<LaunchConfig, LaunchError> {
     let mut config = LaunchConfig::pipeline();
     config.set_var("model", model.display().to_string());
-    config.isolation = Some(isolation.into());
+    config.isolation = Some(isolation.clone());
+    if lock_step {
+        source_args.push("--as-fast-as-possible".into());
+        for stage in ["predictor", "fsm"] {
+            config.process_mut(stage)?.args.push("--lock-step".into());
+        }
+    }
     let sensor = config.process_mut("sensor")?;
-    sensor.args = sensor_args;
+    sensor.args = source_args;
     sensor.restart = false;
     sensor.finish = true;
     Ok(config)
@@ -45,6 +57,29 @@ pub struct Observation {
     pub commands: Vec<RobotCommand>,
     /// The robot driver's statuses.
     pub robot: Vec<RobotStatus>,
+    /// Every exit that did not end the launch, as `name (how)`: a process that crashed and was
+    /// restarted lost its stream, so the run is not what the session alone would give.
+    pub exits: Vec<String>,
+}
+
+impl Observation {
+    /// The predictions that decode, each with its frame.
+    pub fn decoded_predictions(&self) -> impl Iterator<Item = (usize, FramePrediction)> + '_ {
+        self.predictions.iter().filter_map(|p| {
+            FramePrediction::try_from(p)
+                .ok()
+                .map(|prediction| (p.seq as usize, prediction))
+        })
+    }
+
+    /// The FSM steps that decode, each with its frame.
+    pub fn decoded_steps(&self) -> impl Iterator<Item = (usize, DecisionStep)> + '_ {
+        self.statuses.iter().filter_map(|s| {
+            DecisionStep::try_from(s)
+                .ok()
+                .map(|step| (s.seq as usize, step))
+        })
+    }
 }
 
 /// What the observer reports as it happens, read through the seam (a message that does not
@@ -91,6 +126,12 @@ pub enum PipelineError {
     /// The launch did not end in time.
     #[error("the session did not end within {0:?}")]
     Timeout(Duration),
+    /// SIGINT or SIGTERM ended the run before the session did.
+    #[error("interrupted before the session ended")]
+    Interrupted,
+    /// A process that is not restarted failed, so the launch cannot end.
+    #[error("{0} failed and is not restarted; its own message above says why")]
+    Failed(String),
 }
 
 /// Launches `config`, observes until the sensor is done (or `timeout`), stops everything and
@@ -143,7 +184,7 @@ fn observe(
     let started = Instant::now();
     let mut finished_at: Option<Instant> = None;
     let mut failure: Option<PipelineError> = None;
-    waitset
+    let run = waitset
         .wait_and_process(|id| {
             let result = (|| -> Result<(), PipelineError> {
                 if id.has_event_from(&guards[0]) {
@@ -180,7 +221,25 @@ fn observe(
                     })?;
                 }
                 if id.has_event_from(&tick) {
-                    supervisor.poll(&mut |e| seen(Seen::Process(e)))?;
+                    let mut failed = None;
+                    supervisor.poll(&mut |e| {
+                        if let Event::Exited {
+                            name,
+                            status,
+                            restart_in,
+                            finished: false,
+                        } = e
+                        {
+                            observed.exits.push(format!("{name} ({status})"));
+                            if restart_in.is_none() {
+                                failed = Some(name.clone());
+                            }
+                        }
+                        seen(Seen::Process(e));
+                    })?;
+                    if let Some(name) = failed {
+                        return Err(PipelineError::Failed(name));
+                    }
                 }
                 Ok(())
             })();
@@ -203,5 +262,13 @@ fn observe(
         })
         .map_err(TransportError::Wait)?;
     supervisor.stop();
-    failure.map_or(Ok(observed), Err)
+    if let Some(failure) = failure {
+        return Err(failure);
+    }
+    match run {
+        WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => {
+            Err(PipelineError::Interrupted)
+        }
+        _ => Ok(observed),
+    }
 }

@@ -6,7 +6,7 @@ use reachcast_shared_types::seam::{Pose, WireError};
 pub const SPEED_M_S: f64 = 0.5;
 
 /// Why a command was refused.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CommandError {
     /// The command does not decode.
     #[error("unreadable command: {0}")]
@@ -18,6 +18,18 @@ pub enum CommandError {
         target: usize,
         /// Taught target poses.
         taught: usize,
+    },
+    /// The command says it was triggered later than now: a clock that cannot be this machine's.
+    #[error("command is stamped {ahead_us} µs in the future")]
+    FromTheFuture {
+        /// How far ahead.
+        ahead_us: u64,
+    },
+    /// No FSM heartbeat within the deadline: nothing supervises the command.
+    #[error("no FSM heartbeat within the last {deadline_ms} ms")]
+    Unsupervised {
+        /// The deadline.
+        deadline_ms: u64,
     },
     /// The command is older than the driver's deadline.
     #[error("command is {age_ms} ms old, beyond the {deadline_ms} ms deadline")]
@@ -36,7 +48,6 @@ pub struct SimRobot {
     targets: Vec<[f64; 2]>,
     position: [f64; 2],
     goal: Option<Pose>,
-    holding: bool,
 }
 
 impl SimRobot {
@@ -55,7 +66,6 @@ impl SimRobot {
             targets,
             position: [0.0, 0.0],
             goal: None,
-            holding: false,
         }
     }
 
@@ -68,27 +78,17 @@ impl SimRobot {
             });
         }
         self.goal = Some(Pose::Target(target));
-        self.holding = false;
         Ok(())
     }
 
     /// Goes home.
     pub fn go_home(&mut self) {
         self.goal = Some(Pose::Home);
-        self.holding = false;
     }
 
     /// Stops where it is until the next command.
     pub fn hold(&mut self) {
-        if self.goal.is_some() {
-            self.goal = None;
-            self.holding = true;
-        }
-    }
-
-    /// Whether it stopped short of a goal because of [`hold`](Self::hold).
-    pub fn holding(&self) -> bool {
-        self.holding
+        self.goal = None;
     }
 
     /// Where it is going; `None` when still.
@@ -153,7 +153,7 @@ mod tests {
         sut.tick(0.1);
         sut.hold();
         let held = sut.position();
-        assert!(sut.holding());
+        assert_eq!(sut.goal(), None);
         assert_eq!(sut.tick(1.0), None);
         assert_eq!(sut.position(), held);
     }

@@ -37,6 +37,8 @@ pub enum Event {
         status: String,
         /// Whether it will be restarted, and after how long.
         restart_in: Option<Duration>,
+        /// Whether this exit is the launch's end: a `finish` process that exited successfully.
+        finished: bool,
     },
 }
 
@@ -51,7 +53,6 @@ struct Slot {
     backoff: Duration,
     started: Instant,
     due: Option<Instant>,
-    done: bool,
 }
 
 /// A running launch.
@@ -66,12 +67,19 @@ pub struct Supervisor {
 const STABLE: Duration = Duration::from_secs(10);
 
 impl Supervisor {
-    /// Checks the launch's graph, then starts every process, in order.
+    /// Checks the launch's graph and that every program exists, then starts every process, in
+    /// order; on any error nothing is left running.
     pub fn start(
         config: &LaunchConfig,
         events: &mut impl FnMut(&Event),
     ) -> Result<Self, LaunchError> {
         config.check()?;
+        if let Some(p) = config.process.iter().find(|p| !config.program(p).is_file()) {
+            return Err(LaunchError::MissingProgram {
+                name: p.name.clone(),
+                program: config.program(p).display().to_string(),
+            });
+        }
         let initial = Duration::from_millis(config.restart.initial_backoff_ms);
         let slots = config
             .process
@@ -88,7 +96,6 @@ impl Supervisor {
                     backoff: initial,
                     started: Instant::now(),
                     due: None,
-                    done: false,
                 })
             })
             .collect::<Result<_, LaunchError>>()?;
@@ -157,11 +164,9 @@ impl Supervisor {
                 && let Ok(Some(status)) = child.try_wait()
             {
                 slot.child = None;
-                let success = status.success();
-                if slot.finish && success {
-                    self.finished = true;
-                }
-                let restart = slot.restart && !(slot.finish && success);
+                let finished = slot.finish && status.success();
+                self.finished |= finished;
+                let restart = slot.restart && !finished;
                 if slot.started.elapsed() > STABLE {
                     slot.backoff = Duration::from_millis(self.policy.initial_backoff_ms);
                 }
@@ -170,14 +175,13 @@ impl Supervisor {
                     name: slot.name.clone(),
                     status: describe(status),
                     restart_in,
+                    finished,
                 });
                 if let Some(delay) = restart_in {
                     slot.due = Some(now + delay);
                     slot.backoff =
                         (slot.backoff * 2).min(Duration::from_millis(self.policy.max_backoff_ms));
                     slot.restarts += 1;
-                } else {
-                    slot.done = true;
                 }
             }
             if self.slots[i].due.is_some_and(|due| due <= now) {
@@ -249,5 +253,35 @@ fn describe(status: ExitStatus) -> String {
             Signal::try_from(signal).map_or_else(|_| format!("signal {signal}"), |s| format!("{s}"))
         }
         _ => "unknown".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_broken_graph_or_a_missing_program_starts_nothing() {
+        let mut events = Vec::new();
+        let mut broken = LaunchConfig::pipeline();
+        broken.process.retain(|p| p.name != "predictor");
+        let error = Supervisor::start(&broken, &mut |e| events.push(e.clone()))
+            .err()
+            .expect("refused");
+        assert!(matches!(error, LaunchError::NoPublisher { .. }), "{error}");
+
+        let mut missing = LaunchConfig::pipeline();
+        for p in &mut missing.process {
+            p.program = Some(format!("/nonexistent/{}", p.name).into());
+        }
+        let error = Supervisor::start(&missing, &mut |e| events.push(e.clone()))
+            .err()
+            .expect("refused");
+        assert_eq!(
+            error.to_string(),
+            "robot-driver: /nonexistent/robot-driver does not exist; build the processes first: \
+             cargo build --release --workspace (or ./launch.sh)"
+        );
+        assert!(events.is_empty(), "started: {events:?}");
     }
 }

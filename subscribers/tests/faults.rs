@@ -13,11 +13,13 @@ use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState, FsmStep};
 use reachcast_motion::online::Stamp;
 use reachcast_motion::predictor::FramePrediction;
+use reachcast_motion::reduce::ReducerKind;
 use reachcast_shared_types::messages::{
     FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame,
 };
 use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotState};
 use reachcast_shared_types::transport::{Isolation, Receiver, node, now_ns, receiver, sender};
+use reachcast_subscribers::launch::LaunchConfig;
 use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
@@ -26,28 +28,12 @@ fn bin() -> PathBuf {
     reachcast_tests::process_binaries()
 }
 
-/// A small model trained on the simulator, written once per test.
+/// A small model trained on the simulator, written into `dir`.
 fn model(dir: &Path) -> PathBuf {
-    use reachcast_datasets::simulate::{SimParams, simulate_subject};
-    use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
-    use reachcast_motion::reduce::{ReducerKind, ReducerParams};
-    let sessions = simulate_subject(
-        0,
-        &SimParams {
-            classes: 4,
-            sessions: 2,
-            repetitions: 3,
-            seed: 1,
-        },
-    )
-    .unwrap();
-    let params = TrainingParams::demo(ReducerParams::new(ReducerKind::Fda));
+    let (model, _) = reachcast_tests::trained_on_simulation(4, ReducerKind::Fda, 1);
     std::fs::create_dir_all(dir).unwrap();
     let path = dir.join("model.json");
-    fit_on_sessions(&sessions, &params)
-        .unwrap()
-        .save(&path)
-        .unwrap();
+    model.save(&path).unwrap();
     path
 }
 
@@ -94,7 +80,7 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
     .map(String::from)
     .to_vec();
     bin();
-    let mut config = session_launch(&model, sensor, &iso).unwrap();
+    let mut config = session_launch(&model, sensor, false, &iso).unwrap();
     for p in &mut config.process {
         p.restart = true;
         p.finish = false;
@@ -168,9 +154,14 @@ fn up(subscribed: impl Fn() -> bool, what: &str) {
     }
 }
 
-fn spawn(bin: &Path, name: &str, args: &[&str], iso: &Isolation) -> Child {
-    let mut command = Command::new(bin.join(name));
-    command.args(args);
+/// Starts one process of the pipeline's launch, as the launch starts it, with `model`.
+fn spawn(name: &str, model: &Path, iso: &Isolation) -> Child {
+    bin();
+    let mut launch = LaunchConfig::pipeline();
+    launch.set_var("model", model.display().to_string());
+    let process = launch.process.iter().find(|p| p.name == name).unwrap();
+    let mut command = Command::new(launch.program(process));
+    command.args(launch.args(process).unwrap());
     for (k, v) in iso.env() {
         command.env(k, v);
     }
@@ -189,15 +180,11 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
     let commands = sender::<_, RobotCommand>(&test).unwrap();
     let heartbeats = sender::<_, FsmStatus>(&test).unwrap();
     let status = receiver::<_, RobotStatus>(&test).unwrap();
-    let mut driver = spawn(
-        &bin(),
-        "robot-driver",
-        &["--model", model.to_str().unwrap(), "--deadline-ms", "150"],
-        &iso,
-    );
+    // The pipeline's robot driver: a 200 ms deadline.
+    let mut driver = spawn("robot-driver", &model, &iso);
     up(|| commands.receivers() > 0, "robot-driver");
     let origin = |seq, age_ms: u64| FrameOrigin {
-        stamp: Stamp { session: 1, seq },
+        stamp: Stamp { stream: 1, seq },
         t_sensor_ns: now_ns() - age_ms * 1_000_000,
     };
     let beat = |seq| {
@@ -227,7 +214,8 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
     );
 
     // A fresh command with live heartbeats: the robot moves and arrives (15 cm at 0.5 m/s).
-    let mut beats = 2;
+    heartbeats.send(beat(2)).unwrap();
+    let mut beats = 3;
     commands.send(order(3, 1, 0)).unwrap();
     let arrived = {
         let start = Instant::now();
@@ -247,7 +235,8 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
     assert!(arrived, "{seen:?}");
     assert!(
         seen.iter()
-            .any(|s| at(s, RobotState::Moving, Pose::Target(1)) && s.command_seq == 3)
+            .any(|s| at(s, RobotState::Moving, Pose::Target(1))
+                && s.last_command().is_some_and(|c| c.seq == 3))
     );
 
     // Going home, the FSM falls silent: the robot holds within the deadline and a tick.
@@ -308,12 +297,7 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
     let test = node::<ipc::Service>("test", &iso).unwrap();
     let frames = sender::<_, SensorFrame>(&test).unwrap();
     let predictions = receiver::<_, Prediction>(&test).unwrap();
-    let mut predictor = spawn(
-        &bin(),
-        "predictor",
-        &["--model", model.to_str().unwrap()],
-        &iso,
-    );
+    let mut predictor = spawn("predictor", &model, &iso);
     up(|| frames.receivers() > 0, "predictor");
     let mut values = [0.0; 28];
     values[5] = 1.0;
@@ -327,7 +311,7 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
             v[10] = 1e6; // beyond the sEMG range
         }
         let origin = FrameOrigin {
-            stamp: Stamp { session: 3, seq },
+            stamp: Stamp { stream: 3, seq },
             t_sensor_ns: now_ns(),
         };
         frames.send(SensorFrame::new(origin, v)).unwrap();
@@ -374,7 +358,7 @@ fn ctrl_c_stops_the_launch_and_leaves_no_shared_memory() {
     .to_vec();
     // The pipeline's launch file with this test's model, sensor and isolation, and the workspace's
     // binaries named by path: the supervisor reads it as a user's file.
-    let mut config = session_launch(&model, sensor, &iso).unwrap();
+    let mut config = session_launch(&model, sensor, false, &iso).unwrap();
     for p in &mut config.process {
         p.program = Some(bin().join(&p.name));
     }

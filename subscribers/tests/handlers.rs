@@ -17,10 +17,10 @@ use reachcast_tests::trained_on_simulation;
 
 const MS: u64 = 1_000_000;
 
-fn frame(session: u64, seq: usize, values: [f64; 28]) -> SensorFrame {
+fn frame(stream: u64, seq: usize, values: [f64; 28]) -> SensorFrame {
     let origin = FrameOrigin {
         stamp: Stamp {
-            session,
+            stream,
             seq: seq as u64,
         },
         t_sensor_ns: seq as u64 * 10 * MS,
@@ -41,7 +41,7 @@ fn predictor_and_fsm_handlers_give_what_the_chain_gives_in_one_process() {
         predictor.receive(&message, now).unwrap();
         let prediction = predictor.output().last().unwrap();
         assert_eq!(
-            (prediction.seq, prediction.session, prediction.epoch),
+            (prediction.seq, prediction.stream, prediction.epoch),
             (i as u64, 5, 77)
         );
         assert_eq!(prediction.t_received_ns, now);
@@ -146,19 +146,25 @@ fn a_gap_a_new_epoch_or_silence_sends_the_fsm_home_and_a_bad_frame_is_not_predic
 
 fn command(seq: u64, t_sensor_ns: u64, action: Action) -> RobotCommand {
     let origin = FrameOrigin {
-        stamp: Stamp { session: 1, seq },
+        stamp: Stamp { stream: 1, seq },
         t_sensor_ns,
     };
     RobotCommand::new(origin, action)
 }
 
+/// An FSM status at Home: the heartbeat of a resting subject.
 fn heartbeat() -> FsmStatus {
-    let (model, _) = trained_on_simulation(4, ReducerKind::Fda, 3);
-    let mut predictor = PredictorHandler::new(&model, 1, Vec::new());
-    let mut fsm = FsmHandler::new(&model, Vec::new(), Vec::new());
-    predictor.receive(&frame(1, 0, [0.0; 28]), 0).unwrap();
-    fsm.receive(&predictor.output()[0], 0).unwrap();
-    fsm.statuses()[0]
+    let step = DecisionStep {
+        fsm: reachcast_motion::fsm::FsmStep {
+            from: FsmState::Home,
+            to: FsmState::Home,
+            action: None,
+        },
+        samples: 0,
+        prediction: 0,
+        ratio: 0.0,
+    };
+    FsmStatus::new(frame(1, 0, [0.0; 28]).origin(), 0, &step)
 }
 
 #[test]
@@ -171,13 +177,18 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     );
     let t0 = 1_000 * MS;
     sut.start(t0).unwrap();
+    // No heartbeat yet: nothing supervises a command.
+    sut.receive(&command(0, t0, Action::GoTo { target: 1 }), t0)
+        .unwrap();
     sut.receive(&beat, t0).unwrap();
-    // Not a taught pose; older than the deadline.
+    // Not a taught pose; older than the deadline; stamped in the future.
     sut.receive(&command(1, t0, Action::GoTo { target: 9 }), t0)
         .unwrap();
     sut.receive(&command(2, t0 - 300 * MS, Action::GoTo { target: 1 }), t0)
         .unwrap();
-    assert_eq!(sut.refused(), 2);
+    sut.receive(&command(2, t0 + 50 * MS, Action::GoTo { target: 1 }), t0)
+        .unwrap();
+    assert_eq!(sut.refused(), 4);
     assert!(sut.output().is_empty() && sut.robot().goal().is_none());
 
     // A fresh command with live heartbeats: it moves, and arrives 15 cm away at 0.5 m/s.
@@ -185,10 +196,11 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
         .unwrap();
     let moving = sut.output()[0];
     assert_eq!(
-        (moving.state(), moving.pose(), moving.command_seq),
-        (Ok(RobotState::Moving), Ok(Pose::Target(1)), 3)
+        (moving.state(), moving.pose()),
+        (Ok(RobotState::Moving), Ok(Pose::Target(1)))
     );
-    assert_eq!(moving.t_received_ns, t0 + MS);
+    let taken = moving.last_command().unwrap();
+    assert_eq!((taken.seq, taken.t_received_ns), (3, t0 + MS));
     let mut t = t0;
     while sut.output().len() < 2 && t < t0 + 1_000 * MS {
         t += 10 * MS;
@@ -197,8 +209,12 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     }
     let arrived = sut.output()[1];
     assert_eq!(
-        (arrived.state(), arrived.pose(), arrived.command_seq),
-        (Ok(RobotState::AtPose), Ok(Pose::Target(1)), 3)
+        (arrived.state(), arrived.pose(), arrived.last_command()),
+        (
+            Ok(RobotState::AtPose),
+            Ok(Pose::Target(1)),
+            moving.last_command()
+        )
     );
     assert!(
         (290 * MS..=310 * MS).contains(&(t - t0)),

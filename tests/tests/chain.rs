@@ -10,7 +10,7 @@ use reachcast_tests::trained_on_simulation;
 
 fn at(seq: usize) -> Stamp {
     Stamp {
-        session: 1,
+        stream: 1,
         seq: seq as u64,
     }
 }

@@ -56,7 +56,7 @@ fn the_online_chain_does_not_allocate_per_frame() {
         let before = allocations();
         for (seq, frame) in session.frames.iter().enumerate() {
             let stamp = Stamp {
-                session: 1,
+                stream: 1,
                 seq: seq as u64,
             };
             let step = chain.step(stamp, frame).expect("valid frames");

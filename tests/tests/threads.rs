@@ -5,28 +5,25 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use reachcast_evaluation::test::{LiveRecord, record_live};
-use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::Action;
 use reachcast_motion::model::Model;
-use reachcast_motion::online::{DECISION_TIMEOUT, PREDICTOR_TIMEOUT};
-use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::reduce::ReducerKind;
-use reachcast_publishers::{ACK_TIMEOUT, Pacing, SensorHandler};
-use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
+use reachcast_publishers::{Pacing, SensorHandler, sensor_loop, wait_for_chain};
+use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
 use reachcast_shared_types::seam::RobotState;
-use reachcast_shared_types::serve::{Flow, Handler, Publish, Receive, Serve};
+use reachcast_shared_types::serve::{Flow, Handler, Publish, Receive};
 use reachcast_shared_types::transport::{
-    Isolation, Sender, Topic, TransportError, Waited, node, receiver, sender, wait_until,
+    Isolation, Sender, Topic, TransportError, Waited, node, receiver, sender,
 };
 use reachcast_subscribers::handlers::{
-    FsmHandler, PredictorHandler, ROBOT_TICK, RobotDriverHandler,
+    FsmHandler, PredictorHandler, RobotDriverHandler, fsm_loop, predictor_loop, robot_driver_loop,
 };
+use reachcast_subscribers::pipeline::Observation;
 use reachcast_subscribers::robot::SimRobot;
 use reachcast_tests::trained_on_simulation;
 
@@ -52,7 +49,8 @@ impl<S: Service, T: Topic> Publish<T> for Tee<S, T> {
     }
 }
 
-/// A handler that stops at its first tick or silence after `stop` is set.
+/// A handler that stops at its first tick or silence after `stop` is set. Silences are the test's
+/// own way to look at the flag (the stages of a lock-step run have none), so they are not passed on.
 struct UntilStopped<H> {
     inner: H,
     stop: Arc<AtomicBool>,
@@ -74,9 +72,8 @@ impl<H: Handler> Handler for UntilStopped<H> {
         Ok(self.flow(flow))
     }
 
-    fn silence(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
-        let flow = self.inner.silence(now_ns)?;
-        Ok(self.flow(flow))
+    fn silence(&mut self, _now_ns: u64) -> Result<Flow, TransportError> {
+        Ok(self.flow(Flow::Continue))
     }
 
     fn start(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
@@ -90,80 +87,71 @@ impl<T, H: Receive<T>> Receive<T> for UntilStopped<H> {
     }
 }
 
-/// What the pipeline's threads sent.
-struct Sent {
-    predictions: Vec<Prediction>,
-    statuses: Vec<FsmStatus>,
-    commands: Vec<RobotCommand>,
-    robot: Vec<RobotStatus>,
-}
-
-/// Runs the four handlers on four threads over services of type `S` until the sensor is done.
-fn run_threads<S: Service>(model: &Model, frames: Vec<[f64; 28]>, isolation: &Isolation) -> Sent
+/// Runs the four handlers on four threads over services of type `S`, each served by its
+/// process's own loop, until the sensor is done; returns what they sent.
+fn run_threads<S: Service>(
+    model: &Model,
+    frames: Vec<[f64; 28]>,
+    isolation: &Isolation,
+) -> Observation
 where
     Listener<S>: SynchronousMultiplexing,
 {
     let stop = Arc::new(AtomicBool::new(false));
 
-    let (m, iso) = (model.clone(), isolation.clone());
-    let stopping = Arc::clone(&stop);
-    let robot: JoinHandle<Vec<RobotStatus>> = std::thread::spawn(move || {
+    let (m, iso, stopping) = (model.clone(), isolation.clone(), Arc::clone(&stop));
+    let robot = std::thread::spawn(move || {
         let node = node::<S>("robot-driver", &iso).unwrap();
         let heartbeats = receiver::<_, FsmStatus>(&node).unwrap();
         let commands = receiver::<_, RobotCommand>(&node).unwrap();
+        let driver = RobotDriverHandler::new(
+            SimRobot::taught(m.classes.len(), 0.15),
+            Duration::from_millis(200),
+            Tee::new(sender(&node).unwrap()),
+        );
         let mut handler = UntilStopped {
-            inner: RobotDriverHandler::new(
-                SimRobot::taught(m.classes.len(), 0.15),
-                Duration::from_millis(200),
-                Tee::new(sender(&node).unwrap()),
-            ),
+            inner: driver,
             stop: stopping,
         };
-        Serve::new()
-            .input(&heartbeats)
-            .input(&commands)
-            .interval(ROBOT_TICK)
+        robot_driver_loop(&heartbeats, &commands)
             .run(&mut handler)
             .unwrap();
         handler.inner.output().sent.clone()
     });
 
-    let (m, iso) = (model.clone(), isolation.clone());
-    let stopping = Arc::clone(&stop);
+    let (m, iso, stopping) = (model.clone(), isolation.clone(), Arc::clone(&stop));
     let fsm = std::thread::spawn(move || {
         let node = node::<S>("fsm", &iso).unwrap();
         let predictions = receiver::<_, Prediction>(&node).unwrap();
+        let fsm = FsmHandler::new(
+            &m,
+            Tee::new(sender(&node).unwrap()),
+            Tee::new(sender(&node).unwrap()),
+        );
         let mut handler = UntilStopped {
-            inner: FsmHandler::new(
-                &m,
-                Tee::new(sender(&node).unwrap()),
-                Tee::new(sender(&node).unwrap()),
-            ),
+            inner: fsm,
             stop: stopping,
         };
-        Serve::new()
-            .input(&predictions)
-            .deadline(DECISION_TIMEOUT)
+        // Lock-step has no deadline of silence; the test's own looks at the stop flag.
+        fsm_loop(&predictions, true)
+            .deadline(Duration::from_millis(20))
             .run(&mut handler)
             .unwrap();
-        (
-            handler.inner.statuses().sent.clone(),
-            handler.inner.commands().sent.clone(),
-        )
+        let statuses = handler.inner.statuses().sent.clone();
+        (statuses, handler.inner.commands().sent.clone())
     });
 
-    let (m, iso) = (model.clone(), isolation.clone());
-    let stopping = Arc::clone(&stop);
+    let (m, iso, stopping) = (model.clone(), isolation.clone(), Arc::clone(&stop));
     let predictor = std::thread::spawn(move || {
         let node = node::<S>("predictor", &iso).unwrap();
         let frames = receiver(&node).unwrap();
+        let predictor = PredictorHandler::new(&m, 1, Tee::new(sender(&node).unwrap()));
         let mut handler = UntilStopped {
-            inner: PredictorHandler::new(&m, 1, Tee::new(sender(&node).unwrap())),
+            inner: predictor,
             stop: stopping,
         };
-        Serve::new()
-            .input(&frames)
-            .deadline(PREDICTOR_TIMEOUT)
+        predictor_loop(&frames, true)
+            .deadline(Duration::from_millis(20))
             .run(&mut handler)
             .unwrap();
         handler.inner.output().sent.clone()
@@ -174,14 +162,10 @@ where
         let node = node::<S>("sensor", &iso).unwrap();
         let out = sender(&node).unwrap();
         let acks = receiver::<_, FsmStatus>(&node).unwrap();
-        let ready = wait_until(&node, Duration::from_secs(20), || {
-            out.receivers() > 0 && acks.senders() > 0
-        });
+        let ready = wait_for_chain(&node, &out, &acks, Pacing::LockStep);
         assert_eq!(ready, Waited::Ready);
         let mut handler = SensorHandler::new(&frames, 42, Pacing::LockStep, out);
-        Serve::new()
-            .input(&acks)
-            .deadline(ACK_TIMEOUT)
+        sensor_loop(&acks, Pacing::LockStep, Duration::from_millis(10))
             .run(&mut handler)
             .unwrap();
         assert_eq!(handler.sent(), frames.len());
@@ -192,24 +176,13 @@ where
     std::thread::sleep(Duration::from_millis(50));
     stop.store(true, Ordering::Relaxed);
     let (statuses, commands) = fsm.join().unwrap();
-    Sent {
+    Observation {
         predictions: predictor.join().unwrap(),
         statuses,
         commands,
         robot: robot.join().unwrap(),
+        exits: Vec::new(),
     }
-}
-
-/// The live record of what the threads sent, read through the seam.
-fn record(sent: &Sent, frames: usize) -> LiveRecord {
-    let mut record = LiveRecord::new(frames);
-    for p in &sent.predictions {
-        record.record_prediction(p.seq as usize, &FramePrediction::try_from(p).unwrap());
-    }
-    for s in &sent.statuses {
-        record.record_decision(s.seq as usize, &DecisionStep::try_from(s).unwrap());
-    }
-    record
 }
 
 fn holds_the_chain_over<S: Service>(isolation: &Isolation)
@@ -226,13 +199,18 @@ where
     let in_process = record_live(&model, &session);
     assert_eq!(in_process.unpredicted(), 2);
     assert!(in_process.commands.len() >= session.trials.len() - 2);
-    assert_eq!(record(&sent, session.frames.len()), in_process);
+    let threaded = LiveRecord::from_steps(
+        session.frames.len(),
+        sent.decoded_predictions(),
+        sent.decoded_steps(),
+    );
+    assert_eq!(threaded, in_process);
 
     let taken: Vec<u64> = sent
         .robot
         .iter()
         .filter(|s| s.state() == Ok(RobotState::Moving))
-        .map(|s| s.command_seq)
+        .filter_map(|s| s.last_command().map(|c| c.seq))
         .collect();
     let commanded: Vec<u64> = sent.commands.iter().map(|c| c.seq).collect();
     assert_eq!(taken, commanded, "the robot took every command");

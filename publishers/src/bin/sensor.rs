@@ -5,12 +5,12 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
-use reachcast_publishers::{ACK_TIMEOUT, FrameSource, Pacing, SensorHandler};
-use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
-use reachcast_shared_types::serve::{Ended, Serve};
-use reachcast_shared_types::transport::{
-    Isolation, Waited, node, now_ns, receiver, sender, wait_until,
+use reachcast_publishers::{
+    CHAIN_TIMEOUT, FrameSource, Pacing, SensorHandler, sensor_loop, wait_for_chain,
 };
+use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
+use reachcast_shared_types::serve::Ended;
+use reachcast_shared_types::transport::{Isolation, Waited, node, now_ns, receiver, sender};
 
 /// Publishes the frames of one session as `SensorFrame`s.
 #[derive(Debug, Parser)]
@@ -47,9 +47,6 @@ enum Kind {
     MyoCsv,
 }
 
-/// How long the sensor waits for the rest of the chain to come up.
-const CHAIN_TIMEOUT: Duration = Duration::from_secs(20);
-
 fn main() -> std::process::ExitCode {
     reachcast_shared_types::process::exit_code("sensor", run())
 }
@@ -72,7 +69,12 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         Kind::MyoCsv => FrameSource::MyoCsv(path()?, args.index),
     };
     let session = source.load()?;
-    let period = Duration::from_secs_f64(1.0 / session.sample_rate_hz);
+    let period = Duration::try_from_secs_f64(1.0 / session.sample_rate_hz).map_err(|_| {
+        format!(
+            "a frame rate of {} Hz has no period",
+            session.sample_rate_hz
+        )
+    })?;
     let node = node::<ipc::Service>("sensor", &Isolation::from_env())?;
     let out = sender::<_, SensorFrame>(&node)?;
     let acks = receiver::<_, FsmStatus>(&node)?;
@@ -88,10 +90,12 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             ""
         }
     );
-    // History is 0: frames sent before the predictor subscribes would be lost, so wait for the
-    // chain (the predictor's subscription and, in lock-step, the FSM's status publisher).
-    let ready = || out.receivers() > 0 && (!args.as_fast_as_possible || acks.senders() > 0);
-    match wait_until(&node, CHAIN_TIMEOUT, ready) {
+    let pacing = if args.as_fast_as_possible {
+        Pacing::LockStep
+    } else {
+        Pacing::Paced
+    };
+    match wait_for_chain(&node, &out, &acks, pacing) {
         Waited::Ready => {}
         Waited::Signal => return Ok(()),
         Waited::TimedOut => {
@@ -102,20 +106,10 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             .into());
         }
     }
-    let pacing = if args.as_fast_as_possible {
-        Pacing::LockStep
-    } else {
-        Pacing::Paced
-    };
-    // The start time identifies this run's session: a restarted sensor starts a new stream.
+    // The start time identifies this run's stream: a restarted sensor starts a new one.
     let mut handler = SensorHandler::new(&session.frames, now_ns(), pacing, out);
-    let serve = Serve::new().input(&acks);
-    let serve = match pacing {
-        Pacing::Paced => serve.interval(period),
-        Pacing::LockStep => serve.deadline(ACK_TIMEOUT),
-    };
     let start = Instant::now();
-    if serve.run(&mut handler)? == Ended::Done {
+    if sensor_loop(&acks, pacing, period).run(&mut handler)? == Ended::Done {
         eprintln!("sensor: done after {:.1} s", start.elapsed().as_secs_f64());
     }
     Ok(())

@@ -3,10 +3,8 @@
 use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_motion::online::DECISION_TIMEOUT;
-use reachcast_shared_types::serve::Serve;
 use reachcast_shared_types::transport::{Isolation, node, receiver, sender};
-use reachcast_subscribers::handlers::FsmHandler;
+use reachcast_subscribers::handlers::{FsmHandler, fsm_loop};
 
 /// Runs evidence accumulation, the stopping rule and the five-state machine of a trained model.
 #[derive(Debug, Parser)]
@@ -15,6 +13,10 @@ struct Args {
     /// The model file (`reachcast train`).
     #[arg(long)]
     model: std::path::PathBuf,
+    /// The sensor replays in lock-step with the chain (as fast as possible): no timeout of
+    /// silence, since a pause is then the chain's own, not the stream's.
+    #[arg(long)]
+    lock_step: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -27,9 +29,6 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     let node = node::<ipc::Service>("fsm", &Isolation::from_env())?;
     let predictions = receiver(&node)?;
     let mut handler = FsmHandler::new(&model, sender(&node)?, sender(&node)?);
-    Serve::new()
-        .input(&predictions)
-        .deadline(DECISION_TIMEOUT)
-        .run(&mut handler)?;
+    fsm_loop(&predictions, args.lock_step).run(&mut handler)?;
     Ok(())
 }

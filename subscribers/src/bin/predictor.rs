@@ -3,10 +3,8 @@
 use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_motion::online::PREDICTOR_TIMEOUT;
-use reachcast_shared_types::serve::Serve;
 use reachcast_shared_types::transport::{Isolation, node, now_ns, receiver, sender};
-use reachcast_subscribers::handlers::PredictorHandler;
+use reachcast_subscribers::handlers::{PredictorHandler, predictor_loop};
 
 /// Runs the predictor stage of a trained model on the frames of the sensor process.
 #[derive(Debug, Parser)]
@@ -15,6 +13,10 @@ struct Args {
     /// The model file (`reachcast train`).
     #[arg(long)]
     model: std::path::PathBuf,
+    /// The sensor replays in lock-step with the chain (as fast as possible): no timeout of
+    /// silence, since a pause is then the chain's own, not the stream's.
+    #[arg(long)]
+    lock_step: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -28,9 +30,6 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     let frames = receiver(&node)?;
     // The start time tells this instance from the one before a restart.
     let mut handler = PredictorHandler::new(&model, now_ns(), sender(&node)?);
-    Serve::new()
-        .input(&frames)
-        .deadline(PREDICTOR_TIMEOUT)
-        .run(&mut handler)?;
+    predictor_loop(&frames, args.lock_step).run(&mut handler)?;
     Ok(())
 }

@@ -6,9 +6,8 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::messages::{FsmStatus, RobotCommand};
-use reachcast_shared_types::serve::Serve;
 use reachcast_shared_types::transport::{Isolation, node, receiver, sender};
-use reachcast_subscribers::handlers::{ROBOT_TICK, RobotDriverHandler};
+use reachcast_subscribers::handlers::{RobotDriverHandler, robot_driver_loop};
 use reachcast_subscribers::robot::SimRobot;
 
 /// Drives the kinematic stand-in robot: taught poses for the model's targets and home.
@@ -41,11 +40,6 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         Duration::from_millis(args.deadline_ms),
         sender(&node)?,
     );
-    // Heartbeats first: a command and the heartbeat of its step arrive together.
-    Serve::new()
-        .input(&heartbeats)
-        .input(&commands)
-        .interval(ROBOT_TICK)
-        .run(&mut handler)?;
+    robot_driver_loop(&heartbeats, &commands).run(&mut handler)?;
     Ok(())
 }

@@ -35,6 +35,7 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             name,
             status,
             restart_in,
+            ..
         } => match restart_in {
             Some(d) => eprintln!(
                 "supervisor: {name} exited ({status}); restarting in {} ms",

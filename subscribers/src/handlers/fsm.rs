@@ -1,29 +1,48 @@
 //! The fsm process: predictions in; a status every step and the robot's commands out.
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_motion::online::DecisionStage;
+use reachcast_motion::online::{DECISION_TIMEOUT, DecisionStage};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
 use reachcast_shared_types::process::Throttle;
 use reachcast_shared_types::seam::FrameOrigin;
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive};
-use reachcast_shared_types::transport::{Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
+use reachcast_shared_types::transport::{Receiver, Topic, TransportError};
+
+/// The fsm process's serve loop: its predictions, and [`DECISION_TIMEOUT`] of silence unless the
+/// sensor replays in lock-step (then a pause is the chain's own, not the stream's).
+pub fn fsm_loop<'a, S: Service, H: Receive<Prediction>>(
+    predictions: &'a Receiver<S, Prediction>,
+    lock_step: bool,
+) -> Serve<'a, S, H>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let serve = Serve::new().input(predictions);
+    if lock_step {
+        serve
+    } else {
+        serve.deadline(DECISION_TIMEOUT)
+    }
+}
 
 /// The [`DecisionStage`] of a model: per prediction, the robot's command if the step gives one,
 /// then the step's status (which is also the FSM's heartbeat). A prediction that cannot be read or
 /// belongs to another model is logged and dropped, and the stage goes Home: no status for it, so
 /// the robot driver holds if nothing readable follows.
 #[derive(Debug)]
-pub struct FsmHandler<S, C> {
+pub struct FsmHandler<Statuses, Commands> {
     stage: DecisionStage,
     refused: Throttle,
-    status: S,
-    commands: C,
+    status: Statuses,
+    commands: Commands,
 }
 
-impl<S: Publish<FsmStatus>, C: Publish<RobotCommand>> FsmHandler<S, C> {
+impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> FsmHandler<Statuses, Commands> {
     /// The decision stage of `model`, at Home.
-    pub fn new(model: &Model, status: S, commands: C) -> Self {
+    pub fn new(model: &Model, status: Statuses, commands: Commands) -> Self {
         Self {
             stage: DecisionStage::new(model),
             refused: Throttle::default(),
@@ -33,12 +52,12 @@ impl<S: Publish<FsmStatus>, C: Publish<RobotCommand>> FsmHandler<S, C> {
     }
 
     /// Where its statuses went.
-    pub fn statuses(&self) -> &S {
+    pub fn statuses(&self) -> &Statuses {
         &self.status
     }
 
     /// Where its commands went.
-    pub fn commands(&self) -> &C {
+    pub fn commands(&self) -> &Commands {
         &self.commands
     }
 
@@ -58,19 +77,23 @@ impl<S: Publish<FsmStatus>, C: Publish<RobotCommand>> FsmHandler<S, C> {
     }
 }
 
-impl<S, C> Ports for FsmHandler<S, C> {
+impl<Statuses, Commands> Ports for FsmHandler<Statuses, Commands> {
     const PUBLISHES: &'static [&'static str] = &[FsmStatus::NAME, RobotCommand::NAME];
     const SUBSCRIBES: &'static [&'static str] = &[Prediction::NAME];
 }
 
-impl<S: Publish<FsmStatus>, C: Publish<RobotCommand>> Handler for FsmHandler<S, C> {
+impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> Handler
+    for FsmHandler<Statuses, Commands>
+{
     fn silence(&mut self, _now_ns: u64) -> Result<Flow, TransportError> {
         self.stage.lose_stream();
         Ok(Flow::Continue)
     }
 }
 
-impl<S: Publish<FsmStatus>, C: Publish<RobotCommand>> Receive<Prediction> for FsmHandler<S, C> {
+impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> Receive<Prediction>
+    for FsmHandler<Statuses, Commands>
+{
     fn receive(&mut self, message: &Prediction, now_ns: u64) -> Result<Flow, TransportError> {
         let origin = message.origin();
         let prediction = match FramePrediction::try_from(message) {

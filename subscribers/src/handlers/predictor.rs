@@ -1,11 +1,30 @@
 //! The predictor process: frames in, predictions out.
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_motion::online::PredictionStage;
+use reachcast_motion::online::{PREDICTOR_TIMEOUT, PredictionStage};
 use reachcast_shared_types::messages::{Prediction, SensorFrame};
 use reachcast_shared_types::process::Throttle;
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive};
-use reachcast_shared_types::transport::{Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
+use reachcast_shared_types::transport::{Receiver, Topic, TransportError};
+
+/// The predictor process's serve loop: its frames, and [`PREDICTOR_TIMEOUT`] of silence unless the
+/// sensor replays in lock-step (then a pause is the chain's own, not the stream's).
+pub fn predictor_loop<'a, S: Service, H: Receive<SensorFrame>>(
+    frames: &'a Receiver<S, SensorFrame>,
+    lock_step: bool,
+) -> Serve<'a, S, H>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let serve = Serve::new().input(frames);
+    if lock_step {
+        serve
+    } else {
+        serve.deadline(PREDICTOR_TIMEOUT)
+    }
+}
 
 /// The [`PredictionStage`] of a model, publishing a prediction for every frame it accepts. A
 /// rejected frame is logged and gets no prediction: the FSM sees the gap.

@@ -2,22 +2,44 @@
 
 use core::time::Duration;
 
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
 use reachcast_motion::fsm::Action;
 use reachcast_shared_types::messages::{FsmStatus, RobotCommand, RobotStatus};
 use reachcast_shared_types::process::Throttle;
 use reachcast_shared_types::seam::{Pose, RobotState};
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive};
-use reachcast_shared_types::transport::{Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
+use reachcast_shared_types::transport::{Receiver, Topic, TransportError};
 
 use crate::robot::{CommandError, SimRobot};
 
 /// Period of the robot driver's motion and watchdog tick.
 pub const ROBOT_TICK: Duration = Duration::from_millis(10);
 
+/// The robot-driver process's serve loop: heartbeats first, so a command is judged against the
+/// freshest heartbeat there is, then commands, and the motion and watchdog tick.
+pub fn robot_driver_loop<'a, S: Service, H: Receive<FsmStatus> + Receive<RobotCommand>>(
+    heartbeats: &'a Receiver<S, FsmStatus>,
+    commands: &'a Receiver<S, RobotCommand>,
+) -> Serve<'a, S, H>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    Serve::new()
+        .input(heartbeats)
+        .input(commands)
+        .interval(ROBOT_TICK)
+}
+
+/// How far in the future a command's `t_sensor_ns` may lie: every process reads one
+/// CLOCK_MONOTONIC, so anything beyond a reading's jitter is a corrupt or foreign stamp.
+const CLOCK_SLACK_NS: u64 = 1_000_000;
+
 /// Drives the kinematic stand-in robot. It refuses a command that cannot be read, names a target
-/// that is not taught, or is older than the deadline (counted from its frame's `t_sensor_ns`), and
-/// holds position when the FSM's heartbeat (its status, every frame) is older than the deadline.
-/// Every taken command and every change of state is published.
+/// that is not taught, is older than the deadline (counted from its frame's `t_sensor_ns`) or
+/// stamped in the future, or comes while the FSM's heartbeat (its status, every frame) is older
+/// than the deadline; and it holds position when the heartbeat gets older than the deadline while
+/// it moves. Every taken command and every change of state is published.
 #[derive(Debug)]
 pub struct RobotDriverHandler<R> {
     robot: SimRobot,
@@ -25,7 +47,6 @@ pub struct RobotDriverHandler<R> {
     last_heartbeat_ns: Option<u64>,
     last_tick_ns: Option<u64>,
     taken: Option<(RobotCommand, u64)>,
-    state: RobotState,
     pose: Pose,
     refused: Throttle,
     out: R,
@@ -36,11 +57,10 @@ impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
     pub fn new(robot: SimRobot, deadline: Duration, out: R) -> Self {
         Self {
             robot,
-            deadline_ns: deadline.as_nanos() as u64,
+            deadline_ns: u64::try_from(deadline.as_nanos()).unwrap_or(u64::MAX),
             last_heartbeat_ns: None,
             last_tick_ns: None,
             taken: None,
-            state: RobotState::AtPose,
             pose: Pose::Home,
             refused: Throttle::default(),
             out,
@@ -63,13 +83,28 @@ impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
     }
 
     fn publish(&mut self, state: RobotState, pose: Pose) -> Result<(), TransportError> {
-        self.state = state;
         self.pose = pose;
         let taken = self.taken.as_ref().map(|(c, t)| (c, *t));
         self.out.publish(RobotStatus::new(taken, state, pose))
     }
 
+    /// Whether the last heartbeat is older than the deadline (or there was none).
+    fn unsupervised(&self, now_ns: u64) -> bool {
+        self.last_heartbeat_ns
+            .is_none_or(|h| now_ns.saturating_sub(h) > self.deadline_ns)
+    }
+
     fn take(&mut self, command: &RobotCommand, now_ns: u64) -> Result<Pose, CommandError> {
+        if command.t_sensor_ns > now_ns.saturating_add(CLOCK_SLACK_NS) {
+            return Err(CommandError::FromTheFuture {
+                ahead_us: (command.t_sensor_ns - now_ns) / 1_000,
+            });
+        }
+        if self.unsupervised(now_ns) {
+            return Err(CommandError::Unsupervised {
+                deadline_ms: self.deadline_ns / 1_000_000,
+            });
+        }
         let age_ns = now_ns.saturating_sub(command.t_sensor_ns);
         if age_ns > self.deadline_ns {
             return Err(CommandError::Stale {
@@ -105,10 +140,7 @@ impl<R: Publish<RobotStatus>> Handler for RobotDriverHandler<R> {
     fn tick(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
         let dt = now_ns.saturating_sub(self.last_tick_ns.unwrap_or(now_ns)) as f64 * 1e-9;
         self.last_tick_ns = Some(now_ns);
-        let stale = self
-            .last_heartbeat_ns
-            .is_none_or(|h| now_ns.saturating_sub(h) > self.deadline_ns);
-        if stale && self.robot.goal().is_some() {
+        if self.unsupervised(now_ns) && self.robot.goal().is_some() {
             self.robot.hold();
             eprintln!(
                 "robot-driver: FSM heartbeat older than {} ms: holding position",
