@@ -9,13 +9,7 @@ use reachcast_motion::Armband;
 use reachcast_motion::features::gyro_speed;
 
 fn shared_recordings() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/myo-reaching-5dir");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} is not there", dir.display());
-        None
-    }
+    reachcast_tests::shared_data("myo-reaching-5dir")
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -1,24 +1,12 @@
 //! The segmentation of the shared real two-Myo recordings (skipped, with a message, when they are
 //! not there).
 
-use std::path::{Path, PathBuf};
-
 use reachcast_datasets::open;
 use reachcast_evaluation::movements::segmentation_for;
 
-fn shared_recordings() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/myo-reaching-5dir");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} is not there", dir.display());
-        None
-    }
-}
-
 #[test]
 fn real_recordings_segment_into_about_four_movements_per_repetition() {
-    let Some(dir) = shared_recordings() else {
+    let Some(dir) = reachcast_tests::shared_data("myo-reaching-5dir") else {
         return;
     };
     let sut = open(&dir).unwrap();

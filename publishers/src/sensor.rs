@@ -166,8 +166,6 @@ impl<F: Publish<SensorFrame>> Receive<FsmStatus> for SensorHandler<'_, F> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use reachcast_motion::decision::DecisionStep;
-    use reachcast_motion::fsm::{FsmState, FsmStep};
 
     fn frames(n: usize) -> Vec<Frame> {
         (0..n)
@@ -180,17 +178,7 @@ mod tests {
     }
 
     fn status_of(frame: &SensorFrame) -> FsmStatus {
-        let step = DecisionStep {
-            fsm: FsmStep {
-                from: FsmState::Home,
-                to: FsmState::Home,
-                action: None,
-            },
-            samples: 0,
-            prediction: 0,
-            ratio: 0.0,
-        };
-        FsmStatus::new(frame.origin(), 0, &step)
+        FsmStatus::new(frame.origin(), 0, &reachcast_tests::resting_step())
     }
 
     #[test]

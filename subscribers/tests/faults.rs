@@ -10,7 +10,7 @@ use iceoryx2::prelude::*;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use reachcast_motion::decision::DecisionStep;
-use reachcast_motion::fsm::{Action, FsmState, FsmStep};
+use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::online::Stamp;
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::reduce::ReducerKind;
@@ -187,19 +187,7 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
         stamp: Stamp { stream: 1, seq },
         t_sensor_ns: now_ns() - age_ms * 1_000_000,
     };
-    let beat = |seq| {
-        let step = DecisionStep {
-            fsm: FsmStep {
-                from: FsmState::Home,
-                to: FsmState::Home,
-                action: None,
-            },
-            samples: 0,
-            prediction: 0,
-            ratio: 0.0,
-        };
-        FsmStatus::new(origin(seq, 0), now_ns(), &step)
-    };
+    let beat = |seq| FsmStatus::new(origin(seq, 0), now_ns(), &reachcast_tests::resting_step());
     let order =
         |seq, target, age_ms| RobotCommand::new(origin(seq, age_ms), Action::GoTo { target });
     let at = |s: &RobotStatus, state, pose| s.state() == Ok(state) && s.pose() == Ok(pose);

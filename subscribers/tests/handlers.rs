@@ -13,7 +13,7 @@ use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotState};
 use reachcast_shared_types::serve::{Handler, Receive};
 use reachcast_subscribers::handlers::{FsmHandler, PredictorHandler, RobotDriverHandler};
 use reachcast_subscribers::robot::SimRobot;
-use reachcast_tests::trained_on_simulation;
+use reachcast_tests::{resting_step, trained_on_simulation};
 
 const MS: u64 = 1_000_000;
 
@@ -154,17 +154,7 @@ fn command(seq: u64, t_sensor_ns: u64, action: Action) -> RobotCommand {
 
 /// An FSM status at Home: the heartbeat of a resting subject.
 fn heartbeat() -> FsmStatus {
-    let step = DecisionStep {
-        fsm: reachcast_motion::fsm::FsmStep {
-            from: FsmState::Home,
-            to: FsmState::Home,
-            action: None,
-        },
-        samples: 0,
-        prediction: 0,
-        ratio: 0.0,
-    };
-    FsmStatus::new(frame(1, 0, [0.0; 28]).origin(), 0, &step)
+    FsmStatus::new(frame(1, 0, [0.0; 28]).origin(), 0, &resting_step())
 }
 
 #[test]

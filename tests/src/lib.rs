@@ -1,9 +1,14 @@
-//! Shared set-up of reachcast's end-to-end tests: a simulated subject, a model trained on its first
-//! sessions and a held-out session to run through the stages.
+//! Shared set-up of reachcast's tests: a simulated subject, a model trained on its first sessions
+//! and a held-out session to run through the stages; the shared real recordings; the process
+//! binaries; a resting FSM step.
+
+use std::path::{Path, PathBuf};
 
 use reachcast_datasets::Session;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::fsm::{FsmState, FsmStep};
 use reachcast_motion::model::Model;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
@@ -22,10 +27,39 @@ pub fn trained_on_simulation(classes: usize, reducer: ReducerKind, seed: u64) ->
     (model, held_out)
 }
 
+/// The shared real dataset `name` (`shared/data/<name>` beside the repository), or `None` with a
+/// message that the test needing it is skipped: the recordings are read from there, never copied.
+pub fn shared_data(name: &str) -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data")
+        .join(name);
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: {} is not there", dir.display());
+        None
+    }
+}
+
+/// An FSM step at Home with nothing happening: no transition, no action, no evidence — what the
+/// heartbeat of a resting subject carries.
+pub fn resting_step() -> DecisionStep {
+    DecisionStep {
+        fsm: FsmStep {
+            from: FsmState::Home,
+            to: FsmState::Home,
+            action: None,
+        },
+        samples: 0,
+        prediction: 0,
+        ratio: 0.0,
+    }
+}
+
 /// The folder of the workspace's process binaries (`sensor`, `predictor`, `fsm`, `robot-driver`,
 /// `supervisor`) for tests that start real processes, building them first if this test run has not:
 /// `cargo test` builds a package's binaries only for that package's own tests.
-pub fn process_binaries() -> std::path::PathBuf {
+pub fn process_binaries() -> PathBuf {
     const NAMES: [&str; 5] = ["sensor", "predictor", "fsm", "robot-driver", "supervisor"];
     let exe = std::env::current_exe().expect("the test knows its path");
     let mut dir = exe.parent().expect("in a folder").to_path_buf();

@@ -20,12 +20,7 @@ pub fn fsm_loop<'a, S: Service, H: Receive<Prediction>>(
 where
     Listener<S>: SynchronousMultiplexing,
 {
-    let serve = Serve::new().input(predictions);
-    if lock_step {
-        serve
-    } else {
-        serve.deadline(DECISION_TIMEOUT)
-    }
+    super::stage_loop(predictions, DECISION_TIMEOUT, lock_step)
 }
 
 /// The [`DecisionStage`] of a model: per prediction, the robot's command if the step gives one,

@@ -18,12 +18,7 @@ pub fn predictor_loop<'a, S: Service, H: Receive<SensorFrame>>(
 where
     Listener<S>: SynchronousMultiplexing,
 {
-    let serve = Serve::new().input(frames);
-    if lock_step {
-        serve
-    } else {
-        serve.deadline(PREDICTOR_TIMEOUT)
-    }
+    super::stage_loop(frames, PREDICTOR_TIMEOUT, lock_step)
 }
 
 /// The [`PredictionStage`] of a model, publishing a prediction for every frame it accepts. A
