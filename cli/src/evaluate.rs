@@ -7,8 +7,9 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::report::{
-    CURVE_PERCENTS, ClassSetReport, TABLE_PERCENTS, class_set, class_sets,
+    CURVE_PERCENTS, ClassSetReport, StepTime, TABLE_PERCENTS, class_set, class_sets,
 };
+use reachcast_latency::time_online_chain;
 use reachcast_motion::reduce::ReducerKind;
 
 use crate::data::{DataArgs, FitArgs};
@@ -55,6 +56,14 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
             args.fit.folds,
             args.fit.direction(),
             &|| bar.inc(1),
+            &|model, recordings| {
+                let s = time_online_chain(model, recordings).summary();
+                StepTime {
+                    steps: s.count,
+                    p50_us: s.p50.as_secs_f64() * 1e6,
+                    p99_us: s.p99.as_secs_f64() * 1e6,
+                }
+            },
         )?);
     }
     bar.finish_and_clear();

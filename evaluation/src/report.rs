@@ -1,12 +1,10 @@
 //! The paper's offline figures and tables, computed: accuracy along the movement for every reducer,
 //! the threshold grid, the per-subject selections and the comparison at several confidences.
 
-use std::time::Instant;
-
 use rayon::prelude::*;
-use reachcast_latency::{Latency, Summary};
+use reachcast_motion::Frame;
 use reachcast_motion::gmm::DirectionParams;
-use reachcast_motion::online::{OnlineChain, Stamp};
+use reachcast_motion::model::Model;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::grid::{CellStats, Grid, RuleParams, Scored, Selection, evaluate, mean_std, select};
@@ -147,16 +145,6 @@ pub struct StepTime {
     pub p99_us: f64,
 }
 
-impl From<Summary> for StepTime {
-    fn from(s: Summary) -> Self {
-        Self {
-            steps: s.count,
-            p50_us: s.p50.as_secs_f64() * 1e6,
-            p99_us: s.p99.as_secs_f64() * 1e6,
-        }
-    }
-}
-
 /// Share of scored movements whose accumulated prediction at `percent` % is right.
 fn accuracy_at(scored: &[Scored], percent: u32) -> f64 {
     let correct = scored
@@ -166,13 +154,20 @@ fn accuracy_at(scored: &[Scored], percent: u32) -> f64 {
     correct as f64 / scored.len().max(1) as f64
 }
 
+/// How the comparison table's processing time per step is measured: `time_steps(model, frames)`
+/// runs the online chain of `model` over each recording and times every step (the latency crate
+/// does; evaluation does not time anything itself).
+pub type StepTimer<'a> = &'a dyn Fn(&Model, &[&[Frame]]) -> StepTime;
+
 /// Evaluates one class set. `on_fold` is called after every cross-validation fold of any subject
-/// and reducer (5 reducers × subjects × folds in all).
+/// and reducer (5 reducers × subjects × folds in all); `time_steps` times the FDA model of the
+/// first subject over its recordings.
 pub fn class_set(
     set: &ClassSet,
     folds: usize,
     direction: DirectionParams,
     on_fold: &(dyn Fn() + Sync),
+    time_steps: StepTimer<'_>,
 ) -> Result<ClassSetReport, EvalError> {
     let (subjects, confidences) = (&set.subjects, &set.confidences);
     let first = subjects.first().ok_or(EvalError::NoSubject)?;
@@ -273,7 +268,9 @@ pub fn class_set(
         })
         .collect();
 
-    let step_time = time_steps(first, &options(ReducerKind::Fda))?;
+    let timed = train(first, &options(ReducerKind::Fda), &|| {})?.model;
+    let recordings: Vec<&[Frame]> = first.sessions.iter().map(|s| &s.frames[..]).collect();
+    let step_time = time_steps(&timed, &recordings);
     Ok(ClassSetReport {
         name: set.name.clone(),
         classes: first.classes.clone(),
@@ -287,27 +284,6 @@ pub fn class_set(
         correct_at,
         step_time,
     })
-}
-
-/// Trains the subject's model and times every step of the online chain (predictor + decision)
-/// over its recordings.
-fn time_steps(subject: &Subject, options: &TrainOptions) -> Result<StepTime, EvalError> {
-    let model = train(subject, options, &|| {})?.model;
-    let mut latency = Latency::new();
-    for session in &subject.sessions {
-        let mut chain = OnlineChain::new(&model);
-        for (seq, frame) in session.frames.iter().enumerate() {
-            let stamp = Stamp {
-                stream: 0,
-                seq: seq as u64,
-            };
-            let t = Instant::now();
-            let step = chain.step(stamp, frame);
-            latency.record(t.elapsed());
-            std::hint::black_box(step).ok();
-        }
-    }
-    Ok(latency.summary().into())
 }
 
 #[cfg(test)]

@@ -1,12 +1,16 @@
 //! Latency measurement of reachcast's stages.
 //!
 //! Durations are recorded in nanoseconds into HDR histograms (3 significant digits, 1 ns to 10 s),
-//! so a p99.9 over millions of steps costs a few kilobytes and no sorting.
+//! so a p99.9 over millions of steps costs a few kilobytes and no sorting. [`time_online_chain`]
+//! times the online path as the processes run it, step by step.
 
 use std::fmt;
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
+use reachcast_motion::Frame;
+use reachcast_motion::model::Model;
+use reachcast_motion::online::{OnlineChain, Stamp};
 
 /// A latency histogram of one stage or hop.
 #[derive(Debug, Clone)]
@@ -90,6 +94,26 @@ impl fmt::Display for Summary {
             us(self.max)
         )
     }
+}
+
+/// Runs the online chain of `model` over each recording (a stream of its own) and times every
+/// step: stream checks, validation, prediction, evidence, rule T and FSM.
+pub fn time_online_chain(model: &Model, recordings: &[&[Frame]]) -> Latency {
+    let mut latency = Latency::new();
+    for (stream, frames) in recordings.iter().enumerate() {
+        let mut chain = OnlineChain::new(model);
+        for (seq, frame) in frames.iter().enumerate() {
+            let stamp = Stamp {
+                stream: stream as u64,
+                seq: seq as u64,
+            };
+            let t = std::time::Instant::now();
+            let step = chain.step(stamp, frame);
+            latency.record(t.elapsed());
+            std::hint::black_box(step).ok();
+        }
+    }
+    latency
 }
 
 #[cfg(test)]
