@@ -99,6 +99,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         .filter_map(|t| t.forward.clone().map(|r| (r, t.class)))
         .collect();
     let quiet = args.quiet;
+    let mut commands: Vec<(usize, usize)> = Vec::new();
     let observed = replay(
         &held_out,
         &model_path,
@@ -111,7 +112,13 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
             Seen::Transition { seq, from, to } if !quiet => {
                 println!("{:8.2} s  {from:?} → {to:?}", seq as f64 / rate);
             }
-            Seen::Command { seq, action } if !quiet => {
+            Seen::Command { seq, action } => {
+                if let Action::GoTo { target } = action {
+                    commands.push((seq as usize, target));
+                }
+                if quiet {
+                    return;
+                }
                 let (what, verdict) = match action {
                     Action::GoHome => ("go home".to_string(), String::new()),
                     Action::GoTo { target } => (
@@ -147,14 +154,6 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         },
     )?;
 
-    let commands: Vec<(usize, usize)> = observed
-        .commands
-        .iter()
-        .filter_map(|c| match Action::try_from(c) {
-            Ok(Action::GoTo { target }) => Some((c.seq as usize, target)),
-            _ => None,
-        })
-        .collect();
     let score = CommandScore::of(&movements, &commands, held_out.classes.len());
     let trials = held_out.trials.len();
     let delays: Vec<f64> = score

@@ -217,10 +217,8 @@ fn transition_fits(from: FsmState, to: FsmState, phase: Phase) -> bool {
 /// both are scored by the same code and agree by construction.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct LiveRecord {
-    /// Per frame, whether the HMM said MOTION (false for a frame with no prediction).
-    pub motion: Vec<bool>,
-    /// Per frame, whether it got a prediction.
-    pub predicted: Vec<bool>,
+    /// Per frame, the HMM's intention; `None` for a frame that got no prediction.
+    pub intention: Vec<Option<Intention>>,
     /// FSM transitions: frame, from, to.
     pub transitions: Vec<(usize, FsmState, FsmState)>,
     /// Commands to a target: frame, target class.
@@ -231,8 +229,7 @@ impl LiveRecord {
     /// An empty record of a session of `frames` frames.
     pub fn new(frames: usize) -> Self {
         Self {
-            motion: vec![false; frames],
-            predicted: vec![false; frames],
+            intention: vec![None; frames],
             ..Self::default()
         }
     }
@@ -256,15 +253,14 @@ impl LiveRecord {
 
     /// The predictor's output for frame `frame` (ignored beyond the session's end).
     pub fn record_prediction(&mut self, frame: usize, prediction: &FramePrediction) {
-        if let (Some(m), Some(p)) = (self.motion.get_mut(frame), self.predicted.get_mut(frame)) {
-            *m = prediction.intention == Intention::Motion;
-            *p = true;
+        if let Some(intention) = self.intention.get_mut(frame) {
+            *intention = Some(prediction.intention);
         }
     }
 
     /// The decision stage's step at frame `frame` (ignored beyond the session's end).
     pub fn record_decision(&mut self, frame: usize, step: &DecisionStep) {
-        if frame >= self.motion.len() {
+        if frame >= self.intention.len() {
             return;
         }
         if step.fsm.from != step.fsm.to {
@@ -277,7 +273,7 @@ impl LiveRecord {
 
     /// Frames that got no prediction: rejected (NaN or out of range) or lost.
     pub fn unpredicted(&self) -> usize {
-        self.predicted.iter().filter(|p| !**p).count()
+        self.intention.iter().filter(|i| i.is_none()).count()
     }
 }
 
@@ -421,22 +417,23 @@ pub fn score_live(
         let rate = subject.sample_rate_hz();
         for (index, record) in records.iter().enumerate() {
             let segmentation = &subject.segmentations[index];
-            if record.motion.len() != segmentation.motion.len() {
+            if record.intention.len() != segmentation.motion.len() {
                 return Err(EvalError::RecordLength {
                     subject: subject.name.clone(),
                     session: subject.sessions[index].session,
-                    recorded: record.motion.len(),
+                    recorded: record.intention.len(),
                     segmented: segmentation.motion.len(),
                 });
             }
             let phase = phases(subject, index);
-            frames += record.motion.len();
+            frames += record.intention.len();
             unpredicted += record.unpredicted();
+            // A frame with no prediction counts as REST.
             agree += record
-                .motion
+                .intention
                 .iter()
                 .zip(&segmentation.motion)
-                .filter(|(a, b)| a == b)
+                .filter(|&(i, &m)| (*i == Some(Intention::Motion)) == m)
                 .count();
             transitions += record.transitions.len();
             wrong += record

@@ -2,18 +2,19 @@
 //! processes say.
 //!
 //! The observer subscribes to every service before the processes start (history is 0), and the
-//! sensor waits for its chain, so nothing the processes publish is missed.
+//! sensor waits for its chain, so nothing the processes publish is missed. It is a handler behind
+//! the serve loop like the processes it watches, polling the supervisor on its ticks.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
 use reachcast_shared_types::seam::{Pose, RobotState};
+use reachcast_shared_types::serve::{Ended, Flow, Handler, Receive, Serve};
 use reachcast_shared_types::transport::{Isolation, TransportError, node, receiver};
 
 use crate::launch::{LaunchConfig, LaunchError};
@@ -122,7 +123,6 @@ pub enum PipelineError {
     /// The launch failed.
     #[error(transparent)]
     Launch(#[from] LaunchError),
-
     /// The launch did not end in time.
     #[error("the session did not end within {0:?}")]
     Timeout(Duration),
@@ -158,117 +158,132 @@ fn observe(
     let statuses = receiver::<_, FsmStatus>(&node)?;
     let commands = receiver::<_, RobotCommand>(&node)?;
     let robot = receiver::<_, RobotStatus>(&node)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(TransportError::WaitSet)?;
-    let attach = |what, listener| {
-        waitset
-            .attach_notification(listener)
-            .map_err(|source| TransportError::Attach { what, source })
+    let supervisor = Supervisor::start(config, &mut |e| seen(Seen::Process(e)))?;
+    let mut observer = Observer {
+        supervisor,
+        seen,
+        observed: Observation::default(),
+        started: Instant::now(),
+        timeout,
+        finished_at: None,
+        failure: None,
     };
-    let guards = [
-        attach("the predictions' listener", predictions.listener())?,
-        attach("the FSM statuses' listener", statuses.listener())?,
-        attach("the robot commands' listener", commands.listener())?,
-        attach("the robot statuses' listener", robot.listener())?,
-    ];
-    let tick = waitset
-        .attach_interval(Duration::from_millis(20))
-        .map_err(|source| TransportError::Attach {
-            what: "the supervisor's interval",
-            source,
-        })?;
-
-    let mut supervisor = Supervisor::start(config, &mut |e| seen(Seen::Process(e)))?;
-    let mut observed = Observation::default();
-    let started = Instant::now();
-    let mut finished_at: Option<Instant> = None;
-    let mut failure: Option<PipelineError> = None;
-    let run = waitset
-        .wait_and_process(|id| {
-            let result = (|| -> Result<(), PipelineError> {
-                if id.has_event_from(&guards[0]) {
-                    predictions.drain(|p| observed.predictions.push(*p))?;
-                }
-                if id.has_event_from(&guards[1]) {
-                    statuses.drain(|s| {
-                        observed.statuses.push(*s);
-                        if let Ok(step) = DecisionStep::try_from(s)
-                            && step.fsm.from != step.fsm.to
-                        {
-                            seen(Seen::Transition {
-                                seq: s.seq,
-                                from: step.fsm.from,
-                                to: step.fsm.to,
-                            });
-                        }
-                    })?;
-                }
-                if id.has_event_from(&guards[2]) {
-                    commands.drain(|c| {
-                        observed.commands.push(*c);
-                        if let Ok(action) = Action::try_from(c) {
-                            seen(Seen::Command { seq: c.seq, action });
-                        }
-                    })?;
-                }
-                if id.has_event_from(&guards[3]) {
-                    robot.drain(|r| {
-                        observed.robot.push(*r);
-                        if let (Ok(state), Ok(pose)) = (r.state(), r.pose()) {
-                            seen(Seen::Robot { state, pose });
-                        }
-                    })?;
-                }
-                if id.has_event_from(&tick) {
-                    let mut failed = None;
-                    supervisor.poll(&mut |e| {
-                        if let Event::Exited {
-                            name,
-                            status,
-                            restart_in,
-                            finished: false,
-                        } = e
-                        {
-                            observed.exits.push(format!("{name} ({status})"));
-                            if restart_in.is_none() {
-                                failed = Some(name.clone());
-                            }
-                        }
-                        seen(Seen::Process(e));
-                    })?;
-                    if let Some(name) = failed {
-                        return Err(PipelineError::Failed(name));
-                    }
-                }
-                Ok(())
-            })();
-            if let Err(e) = result {
-                failure = Some(e);
-                return CallbackProgression::Stop;
-            }
-            if supervisor.finished() {
-                // Let the last frame's messages arrive.
-                let at = *finished_at.get_or_insert_with(Instant::now);
-                if at.elapsed() > Duration::from_millis(300) {
-                    return CallbackProgression::Stop;
-                }
-            }
-            if started.elapsed() > timeout {
-                failure = Some(PipelineError::Timeout(timeout));
-                return CallbackProgression::Stop;
-            }
-            CallbackProgression::Continue
-        })
-        .map_err(TransportError::Wait)?;
-    supervisor.stop();
-    if let Some(failure) = failure {
-        return Err(failure);
+    let ended = Serve::new()
+        .input(&predictions)
+        .input(&statuses)
+        .input(&commands)
+        .input(&robot)
+        .interval(POLL)
+        .run(&mut observer);
+    observer.supervisor.stop();
+    if ended? == Ended::Signal {
+        return Err(PipelineError::Interrupted);
     }
-    match run {
-        WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest => {
-            Err(PipelineError::Interrupted)
+    observer.failure.map_or(Ok(observer.observed), Err)
+}
+
+/// How often the observer polls the supervisor.
+const POLL: Duration = Duration::from_millis(20);
+
+/// How long the observer goes on after the launch finished, so the last frame's messages arrive.
+const LINGER: Duration = Duration::from_millis(300);
+
+/// Records what the processes publish, reports it as [`Seen`], and polls the supervisor on each
+/// tick until the launch has finished (and lingered), failed or timed out.
+struct Observer<'a, F> {
+    supervisor: Supervisor,
+    seen: &'a mut F,
+    observed: Observation,
+    started: Instant,
+    timeout: Duration,
+    finished_at: Option<Instant>,
+    failure: Option<PipelineError>,
+}
+
+impl<F> Observer<'_, F> {
+    fn fail(&mut self, failure: PipelineError) -> Flow {
+        self.failure = Some(failure);
+        Flow::Stop
+    }
+}
+
+impl<F: FnMut(Seen<'_>)> Handler for Observer<'_, F> {
+    fn tick(&mut self, _now_ns: u64) -> Result<Flow, TransportError> {
+        let (mut exits, mut failed) = (Vec::new(), None);
+        let seen = &mut *self.seen;
+        let polled = self.supervisor.poll(&mut |e| {
+            if let Event::Exited {
+                name,
+                status,
+                restart_in,
+                finished: false,
+            } = e
+            {
+                exits.push(format!("{name} ({status})"));
+                if restart_in.is_none() {
+                    failed = Some(name.clone());
+                }
+            }
+            seen(Seen::Process(e));
+        });
+        self.observed.exits.extend(exits);
+        if let Err(e) = polled {
+            return Ok(self.fail(e.into()));
         }
-        _ => Ok(observed),
+        if let Some(name) = failed {
+            return Ok(self.fail(PipelineError::Failed(name)));
+        }
+        if self.supervisor.finished()
+            && self.finished_at.get_or_insert_with(Instant::now).elapsed() > LINGER
+        {
+            return Ok(Flow::Stop);
+        }
+        if self.started.elapsed() > self.timeout {
+            return Ok(self.fail(PipelineError::Timeout(self.timeout)));
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl<F: FnMut(Seen<'_>)> Receive<Prediction> for Observer<'_, F> {
+    fn receive(&mut self, p: &Prediction, _now_ns: u64) -> Result<Flow, TransportError> {
+        self.observed.predictions.push(*p);
+        Ok(Flow::Continue)
+    }
+}
+
+impl<F: FnMut(Seen<'_>)> Receive<FsmStatus> for Observer<'_, F> {
+    fn receive(&mut self, s: &FsmStatus, _now_ns: u64) -> Result<Flow, TransportError> {
+        self.observed.statuses.push(*s);
+        if let Ok(step) = DecisionStep::try_from(s)
+            && step.fsm.from != step.fsm.to
+        {
+            (self.seen)(Seen::Transition {
+                seq: s.seq,
+                from: step.fsm.from,
+                to: step.fsm.to,
+            });
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl<F: FnMut(Seen<'_>)> Receive<RobotCommand> for Observer<'_, F> {
+    fn receive(&mut self, c: &RobotCommand, _now_ns: u64) -> Result<Flow, TransportError> {
+        self.observed.commands.push(*c);
+        if let Ok(action) = Action::try_from(c) {
+            (self.seen)(Seen::Command { seq: c.seq, action });
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl<F: FnMut(Seen<'_>)> Receive<RobotStatus> for Observer<'_, F> {
+    fn receive(&mut self, r: &RobotStatus, _now_ns: u64) -> Result<Flow, TransportError> {
+        self.observed.robot.push(*r);
+        if let (Ok(state), Ok(pose)) = (r.state(), r.pose()) {
+            (self.seen)(Seen::Robot { state, pose });
+        }
+        Ok(Flow::Continue)
     }
 }

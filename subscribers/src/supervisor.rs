@@ -74,12 +74,6 @@ impl Supervisor {
         events: &mut impl FnMut(&Event),
     ) -> Result<Self, LaunchError> {
         config.check()?;
-        if let Some(p) = config.process.iter().find(|p| !config.program(p).is_file()) {
-            return Err(LaunchError::MissingProgram {
-                name: p.name.clone(),
-                program: config.program(p).display().to_string(),
-            });
-        }
         let initial = Duration::from_millis(config.restart.initial_backoff_ms);
         let slots = config
             .process
@@ -98,7 +92,13 @@ impl Supervisor {
                     due: None,
                 })
             })
-            .collect::<Result<_, LaunchError>>()?;
+            .collect::<Result<Vec<_>, LaunchError>>()?;
+        if let Some(slot) = slots.iter().find(|s| !s.program.is_file()) {
+            return Err(LaunchError::MissingProgram {
+                name: slot.name.clone(),
+                program: slot.program.display().to_string(),
+            });
+        }
         let mut supervisor = Self {
             isolation: config.isolation(),
             policy: config.restart,
