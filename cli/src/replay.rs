@@ -6,7 +6,7 @@ use std::time::Duration;
 use reachcast_datasets::Session;
 use reachcast_datasets::format::write_session;
 use reachcast_evaluation::test::LiveRecord;
-use reachcast_shared_types::transport::Isolation;
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_subscribers::pipeline::{Observation, Seen, run, session_launch};
 
 /// Writes `session` into `dir` and replays it through the processes of the pipeline's launch with

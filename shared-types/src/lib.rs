@@ -6,8 +6,10 @@
 //! fixes the services' settings, and is the one way every process opens them.
 //! [`seam`] turns domain values into messages and back, the only place that knows how a message
 //! encodes them; [`serve`] is the loop every process runs around its handler; [`process`] how a
-//! process reports repeated warnings and its end.
+//! process reports repeated warnings and its end; [`isolation`] where a launch's files live and
+//! the launch's hold on them.
 
+pub mod isolation;
 pub mod messages;
 pub mod process;
 pub mod seam;

@@ -7,9 +7,8 @@
 //! restarts never receives an old command), and a subscriber buffer large enough for a replay that
 //! runs as fast as the chain allows.
 //!
-//! [`Isolation`]: the shared-memory prefix and the root path, passed to child processes through
-//! `REACHCAST_IOX_PREFIX` and `REACHCAST_IOX_ROOT`, so a launch, a test or a benchmark never meets
-//! another's services.
+//! Every node is created in an [`Isolation`] (a shared-memory prefix and a root path), so a launch,
+//! a test or a benchmark never meets another's services.
 
 use core::fmt::Debug;
 
@@ -25,6 +24,7 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateE
 use iceoryx2::service::service_name::ServiceNameError;
 use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
 
+use crate::isolation::{Isolation, IsolationError};
 use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
 
 /// Publishers per service.
@@ -37,11 +37,6 @@ pub const SUBSCRIBER_BUFFER: usize = 256;
 pub const MAX_NODES: usize = 32;
 /// Listeners and notifiers per event service.
 pub const MAX_EVENT_PORTS: usize = 16;
-
-/// Environment variable naming the shared-memory prefix.
-pub const PREFIX_VAR: &str = "REACHCAST_IOX_PREFIX";
-/// Environment variable naming the root path of iceoryx2's files.
-pub const ROOT_VAR: &str = "REACHCAST_IOX_ROOT";
 
 /// Which service a message type travels on.
 pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
@@ -86,24 +81,9 @@ pub const TOPICS: [&str; 5] = [
 /// error kept as the source.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
-    /// The shared-memory prefix is not a valid file name.
-    #[error("iceoryx2 prefix {prefix:?} is not a valid file name: {source}")]
-    Prefix {
-        /// The prefix.
-        prefix: String,
-        /// What iceoryx2 said.
-        #[source]
-        source: SemanticStringError,
-    },
-    /// The root path is not a valid path.
-    #[error("iceoryx2 root path {root:?} is not a valid path: {source}")]
-    Root {
-        /// The root path.
-        root: String,
-        /// What iceoryx2 said.
-        #[source]
-        source: SemanticStringError,
-    },
+    /// The isolation is not valid.
+    #[error(transparent)]
+    Isolation(#[from] IsolationError),
     /// The node name is not valid.
     #[error("node name {name:?}: {source}")]
     NodeName {
@@ -261,93 +241,11 @@ fn publisher_hint(source: &PublisherCreateError) -> &'static str {
     }
 }
 
-/// Where a launch's iceoryx2 files live: the shared-memory prefix and the root path. Two launches
-/// (or tests) with different isolations never see each other's services. A launch file's
-/// `[isolation]` table.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Isolation {
-    /// Prefix of the shared-memory segments in `/dev/shm`.
-    pub prefix: String,
-    /// Folder of iceoryx2's node, service and event files.
-    pub root: String,
-}
-
-impl Isolation {
-    /// From `REACHCAST_IOX_PREFIX` and `REACHCAST_IOX_ROOT`, defaulting to `reachcast_` and
-    /// `/tmp/reachcast/iceoryx2/`.
-    pub fn from_env() -> Self {
-        Self {
-            prefix: std::env::var(PREFIX_VAR).unwrap_or_else(|_| "reachcast_".into()),
-            root: std::env::var(ROOT_VAR).unwrap_or_else(|_| "/tmp/reachcast/iceoryx2/".into()),
-        }
-    }
-
-    /// An isolation of this process's own, for a launch, a replay or a test: prefix
-    /// `rc{tag}{pid}_`, root `{temp}/reachcast-{tag}-{pid}`.
-    pub fn private(tag: &str) -> Self {
-        let id = std::process::id();
-        Self {
-            prefix: format!("rc{tag}{id}_"),
-            root: std::env::temp_dir()
-                .join(format!("reachcast-{tag}-{id}"))
-                .display()
-                .to_string(),
-        }
-    }
-
-    /// The iceoryx2 configuration: defaults with this prefix and root path.
-    pub fn config(&self) -> Result<Config, TransportError> {
-        let mut config = Config::default();
-        config.global.prefix =
-            FileName::new(self.prefix.as_bytes()).map_err(|source| TransportError::Prefix {
-                prefix: self.prefix.clone(),
-                source,
-            })?;
-        let root = if self.root.ends_with('/') {
-            self.root.clone()
-        } else {
-            format!("{}/", self.root)
-        };
-        let path = Path::new(root.as_bytes()).map_err(|source| TransportError::Root {
-            root: root.clone(),
-            source,
-        })?;
-        config.global.set_root_path(&path);
-        Ok(config)
-    }
-
-    /// Removes every file of this isolation, in `/dev/shm` and under the root path: what a launch
-    /// does once all its processes have stopped. Returns how many shared-memory files it removed.
-    pub fn remove_files(&self) -> std::io::Result<usize> {
-        let mut removed = 0;
-        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-            for entry in entries.flatten() {
-                if entry
-                    .file_name()
-                    .to_string_lossy()
-                    .starts_with(&self.prefix)
-                {
-                    std::fs::remove_file(entry.path())?;
-                    removed += 1;
-                }
-            }
-        }
-        match std::fs::remove_dir_all(&self.root) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
-            _ => Ok(removed),
-        }
-    }
-
-    /// The environment that gives a child process this isolation.
-    pub fn env(&self) -> [(&'static str, &str); 2] {
-        [(PREFIX_VAR, &self.prefix), (ROOT_VAR, &self.root)]
-    }
-}
-
-/// A node of the pipeline named `name`.
+/// A node of the pipeline named `name`, in `isolation`, whose root folder is made private first
+/// ([`Isolation::private_root`]).
 pub fn node<S: Service>(name: &str, isolation: &Isolation) -> Result<Node<S>, TransportError> {
     let config = isolation.config()?;
+    isolation.private_root()?;
     let node_name = NodeName::new(name).map_err(|source| TransportError::NodeName {
         name: name.into(),
         source,

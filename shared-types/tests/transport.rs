@@ -7,12 +7,11 @@ use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::prelude::*;
 use reachcast_motion::fsm::Action;
 use reachcast_motion::online::Stamp;
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{Prediction, RobotCommand, SensorFrame};
 use reachcast_shared_types::seam::FrameOrigin;
 use reachcast_shared_types::serve::{Ended, Flow, Handler, Receive, Serve};
-use reachcast_shared_types::transport::{
-    Isolation, TransportError, node, now_ns, receiver, sender,
-};
+use reachcast_shared_types::transport::{TransportError, node, now_ns, receiver, sender};
 
 fn origin(stream: u64, seq: u64) -> FrameOrigin {
     FrameOrigin {
@@ -21,11 +20,13 @@ fn origin(stream: u64, seq: u64) -> FrameOrigin {
     }
 }
 
-/// Runs `test` in an isolation of its own, then checks that removing its files leaves nothing.
+/// Runs `test` in a claimed isolation of its own, then checks that releasing it leaves nothing.
 fn isolated(tag: &str, test: impl FnOnce(&Isolation)) {
-    let isolation = Isolation::private(tag);
+    let claim = Isolation::private(tag).claim().unwrap();
+    let isolation = claim.isolation().clone();
     test(&isolation);
-    assert!(isolation.remove_files().unwrap() > 0);
+    assert!(isolation.node_segment().exists());
+    assert_eq!(claim.release().unwrap(), Default::default());
     let left = std::fs::read_dir("/dev/shm").unwrap().flatten();
     assert!(!left.into_iter().any(|e| {
         e.file_name()
@@ -229,7 +230,5 @@ fn the_serve_loop_delivers_ticks_and_silences_over_ipc_and_local_services() {
         "serveipc",
         serve_a_burst_a_silence_and_a_burst::<ipc::Service>,
     );
-    let isolation = Isolation::private("servelocal");
-    serve_a_burst_a_silence_and_a_burst::<local::Service>(&isolation);
-    let _ = isolation.remove_files();
+    serve_a_burst_a_silence_and_a_burst::<local::Service>(&Isolation::private("servelocal"));
 }

@@ -10,12 +10,14 @@
 //! model = "target/reachcast-demo/model.json"
 //!
 //! [isolation]                 # optional; default: a prefix and root path of this launch's own
-//! prefix = "reachcast_"
-//! root = "/tmp/reachcast/iceoryx2"
+//! prefix = "reachcast_"       # letters, digits, '_', '-', '.'
+//! root = "/run/user/1000/reachcast" # optional; default $XDG_RUNTIME_DIR/reachcast or
+//!                             # /tmp/reachcast-<uid>; the user's own, mode 0700
 //!
 //! [restart]                   # optional
-//! initial_backoff_ms = 100    # first restart after this; doubles while a process keeps dying
-//! max_backoff_ms = 2000
+//! initial_backoff_ms = 100    # first restart after this (≥ 50); doubles while a process keeps dying
+//! max_backoff_ms = 2000       # up to this (≤ 60000)
+//! max_start_failures = 5      # the same early exit this often in a row ends the launch
 //!
 //! [[process]]
 //! name = "predictor"
@@ -30,24 +32,45 @@
 //! ```
 //!
 //! [`LaunchConfig::check`] holds the graph together before anything starts: known topics, one
-//! publisher per topic, a publisher for every subscribed topic, unique names, every `{var}` set.
+//! publisher per topic, a publisher for every subscribed topic, unique names, every `{var}` set,
+//! a valid isolation and a restart policy in its bounds. Unknown keys are refused when the file is
+//! read, so a typo never silently changes the launch.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use reachcast_shared_types::transport::{Isolation, TOPICS};
+use reachcast_shared_types::isolation::{Isolation, IsolationError};
+use reachcast_shared_types::transport::TOPICS;
 
 /// The pipeline's launch file, `config/pipeline.toml`.
 pub const PIPELINE: &str = include_str!("../../config/pipeline.toml");
 
-/// Restart back-off.
+/// The shortest first back-off a launch file may set: below it a process that cannot start would
+/// be restarted hundreds of times a second.
+pub const MIN_BACKOFF_MS: u64 = 50;
+
+/// The longest back-off a launch file may set: a process is never left down for longer.
+pub const MAX_BACKOFF_MS: u64 = 60_000;
+
+/// Restart back-off, and when to stop restarting.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RestartPolicy {
-    /// Delay of the first restart, ms.
+    /// Delay of the first restart, ms; at least [`MIN_BACKOFF_MS`].
     pub initial_backoff_ms: u64,
-    /// Largest delay, ms.
+    /// Largest delay, ms; from `initial_backoff_ms` to [`MAX_BACKOFF_MS`].
     pub max_backoff_ms: u64,
+    /// A process that exits the same way this many times in a row, each time before it ran 10 s,
+    /// is not restarted again and the launch ends: it cannot start, and retrying would only repeat
+    /// its error. At least 1.
+    #[serde(default = "RestartPolicy::default_start_failures")]
+    pub max_start_failures: u32,
+}
+
+impl RestartPolicy {
+    fn default_start_failures() -> u32 {
+        5
+    }
 }
 
 impl Default for RestartPolicy {
@@ -55,6 +78,7 @@ impl Default for RestartPolicy {
         Self {
             initial_backoff_ms: 100,
             max_backoff_ms: 2000,
+            max_start_failures: Self::default_start_failures(),
         }
     }
 }
@@ -184,6 +208,33 @@ pub enum LaunchError {
         /// The variable.
         var: String,
     },
+    /// The isolation is not valid, or cannot be claimed.
+    #[error(transparent)]
+    Isolation(#[from] IsolationError),
+    /// A restart policy out of its bounds.
+    #[error(
+        "[restart] initial_backoff_ms = {initial}, max_backoff_ms = {max}, max_start_failures = {failures}: use {MIN_BACKOFF_MS} ≤ initial ≤ max ≤ {MAX_BACKOFF_MS} and at least 1 failure"
+    )]
+    Backoff {
+        /// The first back-off, ms.
+        initial: u64,
+        /// The largest, ms.
+        max: u64,
+        /// The start failures.
+        failures: u32,
+    },
+    /// A process kept failing the same way at its start: the launch ends.
+    #[error(
+        "{name} exited {times} times in a row within 10 s of its start ({status}); it is not restarted again: its own message above says why"
+    )]
+    GaveUp {
+        /// The process.
+        name: String,
+        /// How it exited, each time.
+        status: String,
+        /// How many times.
+        times: u32,
+    },
     /// A program is not there: nothing was started.
     #[error(
         "{name}: {program} does not exist; build the processes first: cargo build --release --workspace (or ./launch.sh)"
@@ -287,6 +338,21 @@ impl LaunchConfig {
     pub fn check(&self) -> Result<(), LaunchError> {
         if self.process.is_empty() {
             return Err(LaunchError::NoProcess);
+        }
+        if let Some(isolation) = &self.isolation {
+            isolation.validate()?;
+        }
+        let r = self.restart;
+        if !(MIN_BACKOFF_MS <= r.initial_backoff_ms
+            && r.initial_backoff_ms <= r.max_backoff_ms
+            && r.max_backoff_ms <= MAX_BACKOFF_MS
+            && r.max_start_failures >= 1)
+        {
+            return Err(LaunchError::Backoff {
+                initial: r.initial_backoff_ms,
+                max: r.max_backoff_ms,
+                failures: r.max_start_failures,
+            });
         }
         let mut publisher: BTreeMap<&str, &str> = BTreeMap::new();
         for (i, p) in self.process.iter().enumerate() {

@@ -12,10 +12,11 @@ use iceoryx2::prelude::*;
 use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::predictor::FramePrediction;
+use reachcast_shared_types::isolation::{Claim, Isolation, IsolationError};
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
 use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_shared_types::serve::{Ended, Flow, Handler, Receive, Serve};
-use reachcast_shared_types::transport::{Isolation, TransportError, node, receiver};
+use reachcast_shared_types::transport::{TransportError, node, receiver};
 
 use crate::launch::{LaunchConfig, LaunchError};
 use crate::supervisor::{Event, Supervisor};
@@ -123,6 +124,9 @@ pub enum PipelineError {
     /// The launch failed.
     #[error(transparent)]
     Launch(#[from] LaunchError),
+    /// The launch's isolation cannot be claimed, or released.
+    #[error(transparent)]
+    Isolation(#[from] IsolationError),
     /// The launch did not end in time.
     #[error("the session did not end within {0:?}")]
     Timeout(Duration),
@@ -135,30 +139,31 @@ pub enum PipelineError {
 }
 
 /// Launches `config`, observes until the sensor is done (or `timeout`), stops everything and
-/// removes the launch's files.
+/// removes what the launch made.
 pub fn run(
     config: &LaunchConfig,
     timeout: Duration,
     mut seen: impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
-    let isolation = config.isolation();
-    let observed = observe(&isolation, config, timeout, &mut seen);
-    let _ = isolation.remove_files();
+    config.check()?;
+    let claim = config.isolation().claim()?;
+    let observed = observe(&claim, config, timeout, &mut seen);
+    claim.release()?;
     observed
 }
 
 fn observe(
-    isolation: &Isolation,
+    claim: &Claim,
     config: &LaunchConfig,
     timeout: Duration,
     seen: &mut impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
-    let node = node::<ipc::Service>("observer", isolation)?;
+    let node = node::<ipc::Service>("observer", claim.isolation())?;
     let predictions = receiver::<_, Prediction>(&node)?;
     let statuses = receiver::<_, FsmStatus>(&node)?;
     let commands = receiver::<_, RobotCommand>(&node)?;
     let robot = receiver::<_, RobotStatus>(&node)?;
-    let supervisor = Supervisor::start(config, &mut |e| seen(Seen::Process(e)))?;
+    let supervisor = Supervisor::start(config, claim, &mut |e| seen(Seen::Process(e)))?;
     let mut observer = Observer {
         supervisor,
         seen,

@@ -3,8 +3,16 @@
 //!
 //! Processes start in the file's order, each with the launch's isolation in its environment. One
 //! that exits is restarted after the policy's back-off, which doubles while it keeps dying and starts
-//! over once it has run for 10 s; a `finish` process that exits successfully ends the launch. Stop
-//! sends SIGTERM to every process, then SIGKILL to those still alive after 2 s.
+//! over once it has run for 10 s; one that exits the same way `max_start_failures` times in a row,
+//! each time within 10 s of its start, ends the launch ([`LaunchError::GaveUp`]) instead of being
+//! restarted for ever. A `finish` process that exits successfully ends the launch. Stop sends
+//! SIGTERM to every process, then SIGKILL to those still alive after 2 s.
+//!
+//! Children die with the supervisor: each asks the kernel, before it runs its program, for SIGTERM
+//! when the supervisor's thread that started it ends (`PR_SET_PDEATHSIG`), so even a SIGKILLed
+//! supervisor leaves no process behind. The launch's owner holds the isolation's [`Claim`] around
+//! the supervisor: it refuses a second launch of the same isolation, and its release removes what
+//! the launch made.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus};
@@ -13,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use reachcast_shared_types::transport::Isolation;
+use reachcast_shared_types::isolation::{Claim, Isolation};
 
 use crate::launch::{LaunchConfig, LaunchError, RestartPolicy};
 
@@ -53,6 +61,8 @@ struct Slot {
     backoff: Duration,
     started: Instant,
     due: Option<Instant>,
+    /// Early exits in a row with the same status, and that status.
+    failures: (u32, String),
 }
 
 /// A running launch.
@@ -68,9 +78,10 @@ const STABLE: Duration = Duration::from_secs(10);
 
 impl Supervisor {
     /// Checks the launch's graph and that every program exists, then starts every process, in
-    /// order; on any error nothing is left running.
+    /// order, in the claimed isolation; on any error nothing is left running.
     pub fn start(
         config: &LaunchConfig,
+        claim: &Claim,
         events: &mut impl FnMut(&Event),
     ) -> Result<Self, LaunchError> {
         config.check()?;
@@ -90,6 +101,7 @@ impl Supervisor {
                     backoff: initial,
                     started: Instant::now(),
                     due: None,
+                    failures: (0, String::new()),
                 })
             })
             .collect::<Result<Vec<_>, LaunchError>>()?;
@@ -100,7 +112,7 @@ impl Supervisor {
             });
         }
         let mut supervisor = Self {
-            isolation: config.isolation(),
+            isolation: claim.isolation().clone(),
             policy: config.restart,
             slots,
             finished: false,
@@ -139,6 +151,7 @@ impl Supervisor {
         for (k, v) in self.isolation.env() {
             command.env(k, v);
         }
+        die_with_parent(&mut command);
         let child = command.spawn().map_err(|source| LaunchError::Spawn {
             name: slot.name.clone(),
             program: slot.program.display().to_string(),
@@ -155,7 +168,8 @@ impl Supervisor {
         Ok(())
     }
 
-    /// Reaps exited processes, schedules and performs restarts.
+    /// Reaps exited processes, schedules and performs restarts; fails when a process keeps failing
+    /// at its start.
     pub fn poll(&mut self, events: &mut impl FnMut(&Event)) -> Result<(), LaunchError> {
         let now = Instant::now();
         for i in 0..self.slots.len() {
@@ -166,17 +180,31 @@ impl Supervisor {
                 slot.child = None;
                 let finished = slot.finish && status.success();
                 self.finished |= finished;
-                let restart = slot.restart && !finished;
+                let status = describe(status);
                 if slot.started.elapsed() > STABLE {
                     slot.backoff = Duration::from_millis(self.policy.initial_backoff_ms);
+                    slot.failures = (0, String::new());
+                } else if slot.failures.1 == status {
+                    slot.failures.0 += 1;
+                } else {
+                    slot.failures = (1, status.clone());
                 }
+                let gave_up = slot.failures.0 >= self.policy.max_start_failures;
+                let restart = slot.restart && !finished && !gave_up;
                 let restart_in = restart.then_some(slot.backoff);
                 events(&Event::Exited {
                     name: slot.name.clone(),
-                    status: describe(status),
+                    status: status.clone(),
                     restart_in,
                     finished,
                 });
+                if gave_up && slot.restart {
+                    return Err(LaunchError::GaveUp {
+                        name: slot.name.clone(),
+                        status,
+                        times: slot.failures.0,
+                    });
+                }
                 if let Some(delay) = restart_in {
                     slot.due = Some(now + delay);
                     slot.backoff =
@@ -207,13 +235,12 @@ impl Supervisor {
             std::thread::sleep(Duration::from_millis(20));
         };
         self.stop();
-        let _ = self.isolation.remove_files();
         result
     }
 
     /// SIGTERM to every process and SIGKILL to those still alive after 2 s. The launch's iceoryx2
-    /// files stay until whoever owns the launch removes them ([`Isolation::remove_files`]): an
-    /// observer in this process may still hold ports.
+    /// files stay until the launch's owner releases its [`Claim`]: an observer in this process may
+    /// still hold ports.
     pub fn stop(&mut self) {
         for child in self.slots.iter_mut().filter_map(|s| s.child.as_mut()) {
             if let Ok(pid) = i32::try_from(child.id()) {
@@ -245,6 +272,25 @@ impl Drop for Supervisor {
     }
 }
 
+/// Has the child ask for SIGTERM when the thread that starts it ends (the supervisor's, however it
+/// ends), and exit at once if that thread is already gone.
+fn die_with_parent(command: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    let parent = nix::unistd::getpid();
+    // SAFETY: the closure runs in the forked child before exec; it only makes the async-signal-safe
+    // system calls prctl and getppid, and allocates nothing.
+    #[allow(unsafe_code)]
+    unsafe {
+        command.pre_exec(move || {
+            nix::sys::prctl::set_pdeathsig(Signal::SIGTERM)?;
+            if nix::unistd::getppid() != parent {
+                return Err(std::io::Error::from_raw_os_error(nix::libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
+}
+
 fn describe(status: ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
@@ -263,9 +309,10 @@ mod tests {
     #[test]
     fn a_broken_graph_or_a_missing_program_starts_nothing() {
         let mut events = Vec::new();
+        let claim = Isolation::private("supervisorunit").claim().unwrap();
         let mut broken = LaunchConfig::pipeline();
         broken.process.retain(|p| p.name != "predictor");
-        let error = Supervisor::start(&broken, &mut |e| events.push(e.clone()))
+        let error = Supervisor::start(&broken, &claim, &mut |e| events.push(e.clone()))
             .err()
             .expect("refused");
         assert!(matches!(error, LaunchError::NoPublisher { .. }), "{error}");
@@ -274,7 +321,7 @@ mod tests {
         for p in &mut missing.process {
             p.program = Some(format!("/nonexistent/{}", p.name).into());
         }
-        let error = Supervisor::start(&missing, &mut |e| events.push(e.clone()))
+        let error = Supervisor::start(&missing, &claim, &mut |e| events.push(e.clone()))
             .err()
             .expect("refused");
         assert_eq!(
@@ -283,5 +330,6 @@ mod tests {
              cargo build --release --workspace (or ./launch.sh)"
         );
         assert!(events.is_empty(), "started: {events:?}");
+        assert_eq!(claim.release().unwrap(), Default::default());
     }
 }

@@ -14,11 +14,12 @@ use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::online::Stamp;
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::reduce::ReducerKind;
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{
     FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame,
 };
 use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotState};
-use reachcast_shared_types::transport::{Isolation, Receiver, node, now_ns, receiver, sender};
+use reachcast_shared_types::transport::{Receiver, node, now_ns, receiver, sender};
 use reachcast_subscribers::launch::LaunchConfig;
 use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
@@ -57,7 +58,8 @@ fn wait_for<T: reachcast_shared_types::transport::Topic>(
 
 #[test]
 fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the_fsm() {
-    let iso = Isolation::private("faultkill");
+    let claim = Isolation::private("faultkill").claim().unwrap();
+    let iso = claim.isolation().clone();
     let model = model(
         Path::new(&iso.root)
             .parent()
@@ -88,8 +90,10 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
     let observer = node::<ipc::Service>("observer", &iso).unwrap();
     let statuses = receiver::<_, FsmStatus>(&observer).unwrap();
     let mut events: Vec<(Instant, Event)> = Vec::new();
-    let mut supervisor =
-        Supervisor::start(&config, &mut |e| events.push((Instant::now(), e.clone()))).unwrap();
+    let mut supervisor = Supervisor::start(&config, &claim, &mut |e| {
+        events.push((Instant::now(), e.clone()))
+    })
+    .unwrap();
     let mut seen = Vec::new();
     assert!(
         wait_for(&statuses, &mut seen, Duration::from_secs(20), |s| s.len()
@@ -139,7 +143,7 @@ fn a_killed_process_is_back_within_a_second_and_a_restarted_predictor_rearms_the
     }
     supervisor.stop();
     drop((statuses, observer));
-    iso.remove_files().unwrap();
+    assert!(claim.release().unwrap().left.is_empty());
 }
 
 /// Waits up to 10 s for a spawned process to subscribe.
@@ -170,7 +174,8 @@ fn spawn(name: &str, model: &Path, iso: &Isolation) -> Child {
 
 #[test]
 fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
-    let iso = Isolation::private("faultrobot");
+    let claim = Isolation::private("faultrobot").claim().unwrap();
+    let iso = claim.isolation().clone();
     let dir = std::env::temp_dir().join(format!(
         "reachcast-faults-model-robot-{}",
         std::process::id()
@@ -251,13 +256,14 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
     driver.kill().unwrap();
     driver.wait().unwrap();
     drop((commands, heartbeats, status, test));
-    iso.remove_files().unwrap();
+    assert!(claim.release().unwrap().left.is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
-    let iso = Isolation::private("faultinput");
+    let claim = Isolation::private("faultinput").claim().unwrap();
+    let iso = claim.isolation().clone();
     let dir = std::env::temp_dir().join(format!(
         "reachcast-faults-model-input-{}",
         std::process::id()
@@ -320,65 +326,6 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
     predictor.kill().unwrap();
     predictor.wait().unwrap();
     drop((frames, predictions, test));
-    iso.remove_files().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn ctrl_c_stops_the_launch_and_leaves_no_shared_memory() {
-    let iso = Isolation::private("faultsigint");
-    let dir = std::env::temp_dir().join(format!(
-        "reachcast-faults-model-sigint-{}",
-        std::process::id()
-    ));
-    let model = model(&dir);
-    let sensor = [
-        "--source",
-        "sim",
-        "--seed",
-        "3",
-        "--classes",
-        "4",
-        "--repetitions",
-        "5",
-    ]
-    .map(String::from)
-    .to_vec();
-    // The pipeline's launch file with this test's model, sensor and isolation, and the workspace's
-    // binaries named by path: the supervisor reads it as a user's file.
-    let mut config = session_launch(&model, sensor, false, &iso).unwrap();
-    for p in &mut config.process {
-        p.program = Some(bin().join(&p.name));
-    }
-    let file = dir.join("launch.toml");
-    std::fs::write(&file, config.to_toml()).unwrap();
-    let mut supervisor = Command::new(bin().join("supervisor"))
-        .arg(&file)
-        .spawn()
-        .unwrap();
-    // Running: the services' files exist.
-    let start = Instant::now();
-    let ours = || {
-        std::fs::read_dir("/dev/shm")
-            .map(|d| {
-                d.flatten()
-                    .filter(|e| e.file_name().to_string_lossy().starts_with(&iso.prefix))
-                    .count()
-            })
-            .unwrap_or(0)
-    };
-    while ours() < 5 {
-        assert!(
-            start.elapsed() < Duration::from_secs(15),
-            "the launch never came up"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    std::thread::sleep(Duration::from_millis(500));
-    kill(Pid::from_raw(supervisor.id() as i32), Signal::SIGINT).unwrap();
-    let status = supervisor.wait().unwrap();
-    assert!(status.success(), "{status:?}");
-    assert_eq!(ours(), 0, "shared-memory files left behind");
-    assert!(!Path::new(&iso.root).exists(), "{} left behind", iso.root);
+    assert!(claim.release().unwrap().left.is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -14,11 +14,12 @@ use reachcast_motion::fsm::Action;
 use reachcast_motion::model::Model;
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_publishers::{Pacing, SensorHandler, sensor_loop, wait_for_chain};
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
 use reachcast_shared_types::seam::RobotState;
 use reachcast_shared_types::serve::{Flow, Handler, Publish, Receive};
 use reachcast_shared_types::transport::{
-    Isolation, Sender, Topic, TransportError, Waited, node, receiver, sender,
+    Sender, Topic, TransportError, Waited, node, receiver, sender,
 };
 use reachcast_subscribers::handlers::{
     FsmHandler, PredictorHandler, RobotDriverHandler, fsm_loop, predictor_loop, robot_driver_loop,
@@ -224,9 +225,9 @@ where
 
 #[test]
 fn threads_over_ipc_services_give_the_in_process_record() {
-    let isolation = Isolation::private("threadsipc");
-    holds_the_chain_over::<ipc::Service>(&isolation);
-    isolation.remove_files().unwrap();
+    let claim = Isolation::private("threadsipc").claim().unwrap();
+    holds_the_chain_over::<ipc::Service>(claim.isolation());
+    assert_eq!(claim.release().unwrap(), Default::default());
 }
 
 #[test]

@@ -8,9 +8,10 @@ use iceoryx2::prelude::*;
 use reachcast_publishers::{
     CHAIN_TIMEOUT, FrameSource, Pacing, SensorHandler, sensor_loop, wait_for_chain,
 };
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
 use reachcast_shared_types::serve::Ended;
-use reachcast_shared_types::transport::{Isolation, Waited, node, now_ns, receiver, sender};
+use reachcast_shared_types::transport::{Waited, node, now_ns, receiver, sender};
 
 /// Publishes the frames of one session as `SensorFrame`s.
 #[derive(Debug, Parser)]

@@ -3,7 +3,8 @@
 use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_shared_types::transport::{Isolation, node, receiver, sender};
+use reachcast_shared_types::isolation::Isolation;
+use reachcast_shared_types::transport::{node, receiver, sender};
 use reachcast_subscribers::handlers::{FsmHandler, fsm_loop};
 
 /// Runs evidence accumulation, the stopping rule and the five-state machine of a trained model.

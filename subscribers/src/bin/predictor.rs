@@ -3,7 +3,8 @@
 use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
-use reachcast_shared_types::transport::{Isolation, node, now_ns, receiver, sender};
+use reachcast_shared_types::isolation::Isolation;
+use reachcast_shared_types::transport::{node, now_ns, receiver, sender};
 use reachcast_subscribers::handlers::{PredictorHandler, predictor_loop};
 
 /// Runs the predictor stage of a trained model on the frames of the sensor process.

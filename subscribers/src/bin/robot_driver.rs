@@ -5,8 +5,9 @@ use std::time::Duration;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, RobotCommand};
-use reachcast_shared_types::transport::{Isolation, node, receiver, sender};
+use reachcast_shared_types::transport::{node, receiver, sender};
 use reachcast_subscribers::handlers::{RobotDriverHandler, robot_driver_loop};
 use reachcast_subscribers::robot::SimRobot;
 

@@ -1,4 +1,4 @@
-//! `supervisor`: runs one launch file until Ctrl-C.
+//! `supervisor`: runs one launch file until SIGINT (Ctrl-C), SIGTERM or SIGHUP.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -7,7 +7,8 @@ use clap::Parser;
 use reachcast_subscribers::launch::LaunchConfig;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
-/// Starts the processes of a launch file, restarts any that dies, stops all on Ctrl-C.
+/// Starts the processes of a launch file, restarts any that dies, and stops all on SIGINT (Ctrl-C),
+/// SIGTERM or SIGHUP, then removes what the launch made.
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Args {
@@ -21,10 +22,19 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
-    let config = LaunchConfig::load(&args.config)?;
+    // Before anything starts, so a signal during the start still stops everything.
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))?;
+    let config = LaunchConfig::load(&args.config)?;
+    config.check()?;
+    let claim = config.isolation().claim()?;
+    if claim.cleaned_nodes() > 0 {
+        eprintln!(
+            "supervisor: removed the resources of {} dead process(es) of an earlier launch",
+            claim.cleaned_nodes()
+        );
+    }
     let mut report = |e: &Event| match e {
         Event::Started {
             name,
@@ -44,12 +54,24 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             None => eprintln!("supervisor: {name} exited ({status})"),
         },
     };
-    let supervisor = Supervisor::start(&config, &mut report)?;
+    let supervisor = Supervisor::start(&config, &claim, &mut report)?;
+    let isolation = supervisor.isolation();
     eprintln!(
-        "supervisor: iceoryx2 prefix {}",
-        supervisor.isolation().prefix
+        "supervisor: iceoryx2 prefix {}, root {}",
+        isolation.prefix, isolation.root
     );
-    supervisor.run(&stop, &mut report)?;
+    let ran = supervisor.run(&stop, &mut report);
+    let released = claim.release()?;
+    for file in &released.left {
+        eprintln!("supervisor: left {}: not this launch's own", file.display());
+    }
+    if !released.alive.is_empty() {
+        eprintln!(
+            "supervisor: kept the shared memory: {} still use it",
+            released.alive.join(", ")
+        );
+    }
+    ran?;
     eprintln!("supervisor: all processes stopped, shared memory removed");
     Ok(())
 }
