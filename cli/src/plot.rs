@@ -148,8 +148,11 @@ fn draw(
         BitMapBackend::new(&args.out, (1600, 180 * panels.len() as u32 + 60)).into_drawing_area();
     root.fill(&WHITE)?;
     let (header, body) = root.split_vertically(60);
+    // A session file's movement class was checked against its class names when it was read, and
+    // the two-Myo loader gives each task its own name; `get` keeps any other session from panicking.
     let classes = if let Some(c) = session.movement_class {
-        format!("every movement: {}", session.classes[c])
+        let name = session.classes.get(c).map_or("?", String::as_str);
+        format!("every movement: {name}")
     } else {
         format!("{} trials", session.trials.len())
     };

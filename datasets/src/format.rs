@@ -20,7 +20,7 @@ use std::path::Path;
 
 use reachcast_motion::{CHANNEL_NAMES, CHANNELS, Frame};
 
-use crate::session::{Session, Trial};
+use crate::session::{Session, SessionError, Trial};
 
 /// The value of the header's `format`.
 pub const SESSION_FORMAT: &str = "reachcast-session";
@@ -85,6 +85,15 @@ pub enum FormatError {
         line: u64,
         /// What is wrong, with the column.
         reason: String,
+    },
+    /// The header's protocol contradicts its class names or its frame count.
+    #[error("{path}:1: {source}; fix the header or re-export the recording")]
+    Protocol {
+        /// The file.
+        path: String,
+        /// The field and what is wrong with it.
+        #[source]
+        source: SessionError,
     },
     /// Fewer or more rows than the header says: a truncated or appended file.
     #[error("{path}: the header announces {expected} frames, the file has {found} (truncated?)")]
@@ -182,23 +191,32 @@ pub fn read_session_from(mut input: impl BufRead, name: &str) -> Result<Session,
             header.sample_rate_hz
         )));
     }
-    let frames = read_table(input, name, header.sample_rate_hz)?;
-    if frames.len() != header.frames {
-        return Err(FormatError::FrameCount {
-            path: name.into(),
-            expected: header.frames,
-            found: frames.len(),
-        });
-    }
-    Ok(Session {
+    let mut session = Session {
         subject: header.subject,
         session: header.session,
         sample_rate_hz: header.sample_rate_hz,
         classes: header.classes,
         movement_class: header.movement_class,
-        frames,
+        frames: Vec::new(),
         trials: header.trials,
-    })
+    };
+    // Checked against the announced frame count before the table is read; the count is then held
+    // to the rows, so the spans lie inside the frames.
+    session
+        .validate_protocol(header.frames)
+        .map_err(|source| FormatError::Protocol {
+            path: name.into(),
+            source,
+        })?;
+    session.frames = read_table(input, name, header.sample_rate_hz)?;
+    if session.frames.len() != header.frames {
+        return Err(FormatError::FrameCount {
+            path: name.into(),
+            expected: header.frames,
+            found: session.frames.len(),
+        });
+    }
+    Ok(session)
 }
 
 fn read_table(input: impl Read, name: &str, rate: f64) -> Result<Vec<Frame>, FormatError> {
@@ -373,5 +391,111 @@ mod tests {
             Err(FormatError::Header { .. })
         ));
         assert!(matches!(read(""), Err(FormatError::Header { .. })));
+    }
+
+    /// The file's text with its header's JSON edited.
+    fn with_header(session: &Session, edit: impl FnOnce(&mut serde_json::Value)) -> String {
+        let text = text_of(session);
+        let (first, rest) = text.split_once('\n').unwrap();
+        let mut header: serde_json::Value = serde_json::from_str(&first[2..]).unwrap();
+        edit(&mut header);
+        format!("# {header}\n{rest}")
+    }
+
+    fn protocol_error(text: &str) -> (SessionError, String) {
+        match read(text) {
+            Err(FormatError::Protocol { source, path }) => {
+                let message = FormatError::Protocol {
+                    source: source.clone(),
+                    path,
+                }
+                .to_string();
+                (source, message)
+            }
+            other => panic!("expected a protocol error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_header_whose_classes_are_out_of_range_is_refused_naming_the_trial() {
+        let sut = small();
+        let (err, message) =
+            protocol_error(&with_header(&sut, |h| h["trials"][2]["class"] = 4.into()));
+        assert_eq!(
+            err,
+            SessionError::TrialClass {
+                trial: 2,
+                class: 4,
+                classes: 4
+            }
+        );
+        assert!(
+            message.starts_with("test.session.csv:1: trials[2].class: class 4 of 4"),
+            "{message}"
+        );
+        let (err, message) = protocol_error(&with_header(&sut, |h| h["movement_class"] = 9.into()));
+        assert_eq!(
+            err,
+            SessionError::MovementClass {
+                class: 9,
+                classes: 4
+            }
+        );
+        assert!(message.contains("movement_class"), "{message}");
+    }
+
+    #[test]
+    fn a_header_with_a_reversed_or_out_of_session_span_is_refused_naming_the_field() {
+        let sut = small();
+        let forward = sut.trials[1].forward.clone().unwrap();
+        let (err, message) = protocol_error(&with_header(&sut, |h| {
+            h["trials"][1]["forward"] =
+                serde_json::json!({"start": forward.end, "end": forward.start})
+        }));
+        assert_eq!(
+            err,
+            SessionError::Reversed {
+                trial: 1,
+                field: "forward",
+                start: forward.end,
+                end: forward.start
+            }
+        );
+        assert!(message.contains("trials[1].forward"), "{message}");
+        let frames = sut.frames.len();
+        let last = sut.trials.len() - 1;
+        let (err, message) = protocol_error(&with_header(&sut, |h| {
+            h["trials"][last]["backward"] =
+                serde_json::json!({"start": frames - 10, "end": frames + 5})
+        }));
+        assert_eq!(
+            err,
+            SessionError::OutsideSession {
+                trial: last,
+                field: "backward",
+                start: frames - 10,
+                end: frames + 5,
+                frames
+            }
+        );
+        assert!(
+            message.contains(&format!("trials[{last}].backward")),
+            "{message}"
+        );
+        // The way back of trial 0 before its way out ends.
+        let (err, _) = protocol_error(&with_header(&sut, |h| {
+            h["trials"][0]["backward"] = h["trials"][0]["forward"].clone()
+        }));
+        assert!(
+            matches!(
+                err,
+                SessionError::OutOfOrder {
+                    trial: 0,
+                    field: "backward",
+                    ..
+                }
+            ),
+            "{err}"
+        );
     }
 }

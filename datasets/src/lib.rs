@@ -15,4 +15,6 @@ pub mod session;
 pub mod simulate;
 
 pub use folder::{Dataset, OpenError, RecordingFormat, open};
-pub use session::{ClassListMismatch, Session, Trial, check_class_lists, class_names};
+pub use session::{
+    ClassListMismatch, Session, SessionError, Trial, check_class_lists, class_names,
+};

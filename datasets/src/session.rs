@@ -34,9 +34,131 @@ pub struct Session {
     pub trials: Vec<Trial>,
 }
 
+/// A protocol field of a session that contradicts the rest of it. Every consumer indexes the class
+/// names with the classes and the frames with the spans, so a session is refused as a whole.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SessionError {
+    /// `movement_class` is not an index into the class names.
+    #[error("movement_class: class {class} of {classes} class names")]
+    MovementClass {
+        /// The class.
+        class: usize,
+        /// Class names.
+        classes: usize,
+    },
+    /// A trial's class is not an index into the class names.
+    #[error("trials[{trial}].class: class {class} of {classes} class names")]
+    TrialClass {
+        /// The trial.
+        trial: usize,
+        /// Its class.
+        class: usize,
+        /// Class names.
+        classes: usize,
+    },
+    /// A span that ends before it starts.
+    #[error("trials[{trial}].{field}: {start}..{end} is reversed")]
+    Reversed {
+        /// The trial.
+        trial: usize,
+        /// `forward` or `backward`.
+        field: &'static str,
+        /// First frame.
+        start: usize,
+        /// One past the last frame.
+        end: usize,
+    },
+    /// A span that reaches past the last frame.
+    #[error("trials[{trial}].{field}: {start}..{end} ends after the session's {frames} frames")]
+    OutsideSession {
+        /// The trial.
+        trial: usize,
+        /// `forward` or `backward`.
+        field: &'static str,
+        /// First frame.
+        start: usize,
+        /// One past the last frame.
+        end: usize,
+        /// Frames in the session.
+        frames: usize,
+    },
+    /// A trial's movements out of order: the way back starts before the way out ends, or the trial
+    /// starts before the previous one ends.
+    #[error(
+        "trials[{trial}].{field}: starts at frame {start}, before frame {previous_end} where the movement before it ends"
+    )]
+    OutOfOrder {
+        /// The trial.
+        trial: usize,
+        /// `forward` or `backward`.
+        field: &'static str,
+        /// Its first frame.
+        start: usize,
+        /// Where the movement before it ends.
+        previous_end: usize,
+    },
+}
+
 impl Session {
+    /// Checks the protocol against the class names and `frames` frames: `movement_class` and every
+    /// trial's class are indices into the class names; every span is in order, inside the session,
+    /// the way back after the way out and each trial after the one before. Readers of the session
+    /// file call it on the header; consumers may then index with these fields.
+    pub fn validate_protocol(&self, frames: usize) -> Result<(), SessionError> {
+        let classes = self.classes.len();
+        if let Some(class) = self.movement_class.filter(|&c| c >= classes) {
+            return Err(SessionError::MovementClass { class, classes });
+        }
+        let mut previous_end = 0;
+        for (trial, t) in self.trials.iter().enumerate() {
+            if t.class >= classes {
+                return Err(SessionError::TrialClass {
+                    trial,
+                    class: t.class,
+                    classes,
+                });
+            }
+            for (field, span) in [("forward", &t.forward), ("backward", &t.backward)] {
+                let Some(span) = span else { continue };
+                let (start, end) = (span.start, span.end);
+                if start > end {
+                    return Err(SessionError::Reversed {
+                        trial,
+                        field,
+                        start,
+                        end,
+                    });
+                }
+                if end > frames {
+                    return Err(SessionError::OutsideSession {
+                        trial,
+                        field,
+                        start,
+                        end,
+                        frames,
+                    });
+                }
+                if start < previous_end {
+                    return Err(SessionError::OutOfOrder {
+                        trial,
+                        field,
+                        start,
+                        previous_end,
+                    });
+                }
+                previous_end = end;
+            }
+        }
+        Ok(())
+    }
+
+    /// [`validate_protocol`](Self::validate_protocol) against the session's own frames.
+    pub fn validate(&self) -> Result<(), SessionError> {
+        self.validate_protocol(self.frames.len())
+    }
+
     /// Per frame, the class of the forward movement it lies in (`None` elsewhere), from the known
-    /// trial times.
+    /// trial times (spans of a [validated](Self::validate) session lie inside it).
     pub fn forward_labels(&self) -> Vec<Option<usize>> {
         let mut labels = vec![None; self.frames.len()];
         for trial in &self.trials {

@@ -8,13 +8,15 @@
 
 use nalgebra::DMatrix;
 use reachcast_datasets::{ClassListMismatch, Session, check_class_lists};
-use reachcast_motion::dsp::{ButterworthError, FilterBand, Section, butterworth};
+use reachcast_motion::dsp::{FilterBand, Section};
 use reachcast_motion::evidence::{DecisionRule, RuleError};
 use reachcast_motion::features::{FrameError, gyro_speed, validate_frame};
 use reachcast_motion::fsm::{FsmParams, FsmParamsError};
 use reachcast_motion::gmm::{DirectionModel, DirectionParams, DirectionValidParams, GmmError};
 use reachcast_motion::hmm::{HmmError, HmmParams, HmmValidParams};
-use reachcast_motion::model::{IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model, ModelError};
+use reachcast_motion::model::{
+    IntentionFilterError, IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model, ModelError,
+};
 use reachcast_motion::predictor::SpeedFilter;
 use reachcast_motion::reduce::{ReduceError, Reducer, ReducerParams, ReducerValidParams};
 use reachcast_motion::{CHANNELS, Frame};
@@ -50,15 +52,18 @@ pub struct TrainingParams {
     pub fsm: FsmParams,
 }
 
+/// The band of the causal intention filter: the paper's 0.01-3 Hz.
+pub const INTENTION_BAND: FilterBand = FilterBand::BandPass {
+    low: 0.01,
+    high: 3.0,
+};
+
 impl TrainingParams {
     /// The paper's settings with the given reducer, rule and FSM counts.
     pub fn new(reducer: ReducerParams, rule: DecisionRule, fsm: FsmParams) -> Self {
         Self {
             sample_rate_hz: 100.0,
-            intention_band: FilterBand::BandPass {
-                low: 0.01,
-                high: 3.0,
-            },
+            intention_band: INTENTION_BAND,
             intention_order: 4,
             hmm: HmmParams::new(2),
             reducer,
@@ -80,13 +85,13 @@ impl TrainingParams {
         )
     }
 
-    /// Checks every part, and designs the intention filter (so a band the sample rate cannot carry
-    /// is refused here, before any data is read).
+    /// Checks every part, and designs the intention filter (so an order, or a band the sample rate
+    /// cannot carry, that gives no usable filter is refused here, before any data is read).
     pub fn check(&self) -> Result<TrainingValidParams, TrainingParamsError> {
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
             return Err(TrainingParamsError::SampleRate(self.sample_rate_hz));
         }
-        let sections = butterworth(
+        let sections = IntentionModel::design(
             self.intention_order,
             self.intention_band,
             self.sample_rate_hz,
@@ -117,9 +122,10 @@ pub enum TrainingParamsError {
     /// The frame rate is not a rate.
     #[error("sample rate {0} Hz must be positive and finite")]
     SampleRate(f64),
-    /// The intention filter cannot be designed: order 0, or a band edge beyond Nyquist.
-    #[error("intention filter: {0}")]
-    IntentionFilter(#[from] ButterworthError),
+    /// The intention filter cannot be designed or used: an order out of range, a band edge beyond
+    /// Nyquist, or an unstable design.
+    #[error("{0}")]
+    IntentionFilter(#[from] IntentionFilterError),
     /// The intention HMM must have the two states REST and MOTION.
     #[error("the intention HMM has 2 states (REST and MOTION), not {0}")]
     IntentionStates(usize),
@@ -365,6 +371,7 @@ pub fn fit_labelled(
 mod tests {
     use super::*;
     use reachcast_datasets::simulate::{SimParams, simulate_subject};
+    use reachcast_motion::dsp::ButterworthError;
     use reachcast_motion::reduce::ReducerKind;
 
     fn demo() -> TrainingParams {
@@ -397,7 +404,7 @@ mod tests {
         });
         assert_eq!(
             err,
-            TrainingParamsError::IntentionFilter(ButterworthError::ZeroOrder)
+            TrainingParamsError::IntentionFilter(IntentionFilterError::Order(0))
         );
     }
 
@@ -412,10 +419,12 @@ mod tests {
         });
         assert_eq!(
             err,
-            TrainingParamsError::IntentionFilter(ButterworthError::BadEdge {
-                edge: 60.0,
-                nyquist: 50.0
-            })
+            TrainingParamsError::IntentionFilter(IntentionFilterError::Band(
+                ButterworthError::BadEdge {
+                    edge: 60.0,
+                    nyquist: 50.0
+                }
+            ))
         );
     }
 

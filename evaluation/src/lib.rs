@@ -20,7 +20,8 @@ pub mod train;
 
 pub use movements::{Movement, Subject};
 
-use reachcast_datasets::ClassListMismatch;
+use reachcast_datasets::{ClassListMismatch, SessionError};
+use reachcast_motion::model::RateMismatch;
 use reachcast_motion::segmentation::SegmentationError;
 
 use crate::fit::TrainingError;
@@ -42,6 +43,42 @@ pub enum EvalError {
     /// Sessions of one subject with different class lists.
     #[error("{0}")]
     Classes(#[from] ClassListMismatch),
+    /// A session whose protocol contradicts its class names or frames.
+    #[error("{subject} session {session}: {source}; fix the recording's protocol")]
+    Protocol {
+        /// The subject.
+        subject: String,
+        /// The session.
+        session: u32,
+        /// The field and what is wrong with it.
+        #[source]
+        source: SessionError,
+    },
+    /// Sessions of one subject at different frame rates.
+    #[error(
+        "{subject}: session {session} is at {rate_hz} Hz, session {first_session} at {first_rate_hz} Hz; use recordings of one rate together"
+    )]
+    MixedRates {
+        /// The subject.
+        subject: String,
+        /// The odd session.
+        session: u32,
+        /// Its rate.
+        rate_hz: f64,
+        /// The first session.
+        first_session: u32,
+        /// Its rate.
+        first_rate_hz: f64,
+    },
+    /// A model used on recordings of another rate.
+    #[error("subject {subject}: {source}")]
+    Rate {
+        /// The subject.
+        subject: String,
+        /// The two rates.
+        #[source]
+        source: RateMismatch,
+    },
     /// The segmentation found no movement to train on.
     #[error(
         "subject {subject}: no movement found; check the segmentation with `reachcast plot-session`"

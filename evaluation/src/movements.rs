@@ -144,6 +144,26 @@ impl Subject {
             .classes
             .clone();
         check_class_lists(&sessions)?;
+        // The protocol indexes the class names and the frames: refused here, every later use
+        // (labels, scoring, plots) relies on it. Session files were checked when read; sessions
+        // from elsewhere (the simulator, the two-Myo loader, a caller's own) are checked here too.
+        let first = &sessions[0];
+        for s in &sessions {
+            s.validate().map_err(|source| EvalError::Protocol {
+                subject: s.subject.clone(),
+                session: s.session,
+                source,
+            })?;
+            if s.sample_rate_hz != first.sample_rate_hz {
+                return Err(EvalError::MixedRates {
+                    subject: name.clone(),
+                    session: s.session,
+                    rate_hz: s.sample_rate_hz,
+                    first_session: first.session,
+                    first_rate_hz: first.sample_rate_hz,
+                });
+            }
+        }
         // Offline, a frame no armband can produce is refused here, before the segmentation and the
         // evidence curves take it in; online the same frame is dropped and leaves a gap.
         for s in &sessions {
@@ -253,7 +273,7 @@ impl Subject {
         (mean(false), mean(true))
     }
 
-    /// Frame rate, Hz.
+    /// Frame rate, Hz, of every session ([`Subject::new`] refuses mixed rates).
     pub fn sample_rate_hz(&self) -> f64 {
         self.sessions[0].sample_rate_hz
     }

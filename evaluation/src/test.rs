@@ -73,7 +73,22 @@ pub struct LiveReport {
     pub per_class: BTreeMap<String, ClassScore>,
 }
 
-/// Maps the data's class indices to the model's, by name.
+/// Refuses recordings of another rate than the model's: every place a model meets recordings
+/// (`test-model`, `evaluate`, `replay-eval`) scores through here.
+fn check_rates(model: &Model, subjects: &[Subject]) -> Result<(), EvalError> {
+    for subject in subjects {
+        model
+            .check_rate(subject.sample_rate_hz())
+            .map_err(|source| EvalError::Rate {
+                subject: subject.name.clone(),
+                source,
+            })?;
+    }
+    Ok(())
+}
+
+/// Maps the data's class indices to the model's, by name: one entry per class name of the subject,
+/// so any movement's class (an index into those names, as [`Subject::new`] checked) indexes it.
 fn class_map(model: &Model, subject: &Subject) -> Result<Vec<usize>, EvalError> {
     subject
         .classes
@@ -116,6 +131,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
     if !EvidenceCurve::reads(&model.rule) {
         return Err(EvalError::LikelihoodMassRule);
     }
+    check_rates(model, subjects)?;
     let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
     let mut at_pct = [0usize; PERCENTS.len()];
@@ -297,6 +313,7 @@ pub fn record_live(model: &Model, session: &reachcast_datasets::Session) -> Live
 
 /// The live block, running the stages in this process.
 pub fn live(model: &Model, subjects: &[Subject]) -> Result<LiveReport, EvalError> {
+    check_rates(model, subjects)?;
     let records: Vec<Vec<LiveRecord>> = subjects
         .iter()
         .map(|s| {
@@ -407,6 +424,7 @@ pub fn score_live(
     subjects: &[Subject],
     records: &[Vec<LiveRecord>],
 ) -> Result<LiveReport, EvalError> {
+    check_rates(model, subjects)?;
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
     let (mut decisions, mut correct, mut outside, mut missed) = (0, 0, 0, 0);
     let (mut agree, mut frames, mut transitions, mut wrong) = (0usize, 0usize, 0usize, 0usize);

@@ -4,12 +4,14 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use reachcast_motion::CHANNELS;
 use reachcast_motion::gmm::{DirectionParams, DirectionValidParams, GmmError};
-use reachcast_motion::model::Model;
+use reachcast_motion::model::{IntentionFilterError, IntentionModel, Model};
 use reachcast_motion::predictor::DirectionClassifier;
 use reachcast_motion::reduce::{ReduceError, ReducerParams, ReducerValidParams};
 
 use crate::curves::EvidenceCurve;
-use crate::fit::{TrainingParams, fit_direction, fit_labelled};
+use crate::fit::{
+    INTENTION_BAND, TrainingError, TrainingParams, TrainingParamsError, fit_direction, fit_labelled,
+};
 use crate::grid::{CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection};
 use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
 use crate::{EvalError, Subject, folds};
@@ -46,9 +48,7 @@ impl TrainOptions {
 
     /// Checks every part before any data is read or fitted.
     pub fn check(&self) -> Result<TrainValidOptions, TrainOptionsError> {
-        if self.intention_order == 0 {
-            return Err(TrainOptionsError::IntentionOrder);
-        }
+        IntentionModel::check_order(self.intention_order)?;
         Ok(TrainValidOptions {
             reducer: self.reducer.check()?,
             direction: self.direction.check()?,
@@ -74,9 +74,9 @@ pub enum TrainOptionsError {
     /// How X and Y are set.
     #[error("FSM timing: {0}")]
     FsmTiming(#[from] FsmTimingError),
-    /// A filter of order 0 does not exist.
-    #[error("the intention filter's order must be at least 1 (the paper's is 4)")]
-    IntentionOrder,
+    /// An intention filter order out of range.
+    #[error("{0}")]
+    IntentionOrder(#[from] IntentionFilterError),
 }
 
 /// Checked [`TrainOptions`].
@@ -191,6 +191,14 @@ impl TrainValidOptions {
                 subject: subject.name.clone(),
             });
         }
+        // The intention filter at the recordings' rate, before the folds: the cross-validation scores
+        // motion direction alone and would not show a filter the predictor cannot use.
+        IntentionModel::design(
+            self.intention_order,
+            INTENTION_BAND,
+            subject.sample_rate_hz(),
+        )
+        .map_err(|e| TrainingError::Params(TrainingParamsError::IntentionFilter(e)))?;
         let scored = cross_validate(subject, self, on_fold)?;
         let chosen = self.rule.fit(&scored, subject.sample_rate_hz());
         let mut params = TrainingParams::new(
@@ -241,12 +249,30 @@ mod tests {
     }
 
     #[test]
-    fn a_zero_intention_order_is_refused() {
+    fn an_intention_order_of_0_or_above_the_maximum_is_refused_before_any_data() {
         let zero = TrainOptions {
             intention_order: 0,
             ..options()
         };
-        assert_eq!(zero.check(), Err(TrainOptionsError::IntentionOrder));
+        assert_eq!(
+            zero.check(),
+            Err(TrainOptionsError::IntentionOrder(
+                IntentionFilterError::Order(0)
+            ))
+        );
+        let fifty = TrainOptions {
+            intention_order: 50,
+            ..options()
+        };
+        let err = fifty.check().unwrap_err();
+        assert_eq!(
+            err,
+            TrainOptionsError::IntentionOrder(IntentionFilterError::Order(50))
+        );
+        assert!(
+            err.to_string().contains("order 50") && err.to_string().contains("--intention-order"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -13,7 +13,8 @@
 //!
 //! Rule T: decide when `C_r > th_r ∨ C_s > th_s`.
 
-use crate::gmm::MAX_CLASSES;
+use crate::gmm::{MAX_CLASSES, check_class_count};
+use crate::limits::{MAX_LEVEL, within};
 
 /// What the sum criterion adds up.
 #[derive(
@@ -38,12 +39,15 @@ pub struct EvidenceAccumulator {
 }
 
 impl EvidenceAccumulator {
-    /// An empty accumulator for `classes` classes (2 ≤ classes ≤ [`MAX_CLASSES`]).
+    /// An empty accumulator for `classes` classes, a count that [`check_class_count`] accepts (as
+    /// that of every validated model does).
+    ///
+    /// # Panics
+    /// On any other count: the evidence of at most [`MAX_CLASSES`] classes is held in place.
     pub fn new(classes: usize) -> Self {
-        assert!(
-            (2..=MAX_CLASSES).contains(&classes),
-            "2 to {MAX_CLASSES} classes"
-        );
+        if let Err(e) = check_class_count(classes) {
+            panic!("{e}");
+        }
         Self {
             classes,
             alpha: [0.0; MAX_CLASSES],
@@ -148,10 +152,13 @@ impl EvidenceAccumulator {
 pub enum RuleError {
     /// `th_r` is not a number in 0-1: `C_r` lies in 0-1, so the ratio criterion would always or
     /// never hold.
-    #[error("ratio threshold {0} is outside 0-1")]
+    #[error("ratio_threshold = {0:?}: the ratio threshold must lie in 0-1")]
     RatioThreshold(f64),
-    /// `th_s` is not a positive number: the sum criterion would hold from the first sample.
-    #[error("sum threshold {0} must be positive")]
+    /// `th_s` is not a positive number (the sum criterion would hold from the first sample), or, as a
+    /// sample count, more than [`MAX_LEVEL`] samples (hours: the criterion would never hold).
+    #[error(
+        "sum_threshold = {0:?}: the sum threshold must be positive and finite (at most {MAX_LEVEL:e} samples)"
+    )]
     SumThreshold(f64),
 }
 
@@ -182,7 +189,11 @@ impl DecisionRule {
         if !(self.ratio_threshold.is_finite() && (0.0..=1.0).contains(&self.ratio_threshold)) {
             return Err(RuleError::RatioThreshold(self.ratio_threshold));
         }
-        if !(self.sum_threshold.is_finite() && self.sum_threshold > 0.0) {
+        let plausible = match self.sum_criterion {
+            SumCriterion::SampleCount => within(self.sum_threshold, MAX_LEVEL),
+            SumCriterion::LikelihoodMass => self.sum_threshold.is_finite(),
+        };
+        if !(plausible && self.sum_threshold > 0.0) {
             return Err(RuleError::SumThreshold(self.sum_threshold));
         }
         Ok(())

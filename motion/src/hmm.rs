@@ -15,6 +15,10 @@ use std::f64::consts::PI;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::limits::{
+    MAX_LEVEL, MAX_VARIANCE, PROBABILITY_SUM_TOLERANCE, is_probability_vector, within,
+};
+
 /// Unchecked training parameters of an [`Hmm`]; see [`HmmParams::fit`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HmmParams {
@@ -140,12 +144,40 @@ pub enum HmmError {
         /// The state count (from the start distribution).
         states: usize,
     },
-    /// `start` or a transition row is not a probability vector.
-    #[error("start and transition rows must be non-negative and sum to 1")]
-    NotStochastic,
-    /// A mean is not finite or a variance not positive.
-    #[error("means must be finite and variances positive")]
-    BadEmissions,
+    /// The start distribution is not a probability vector.
+    #[error(
+        "start: probabilities must lie in [0, 1] and sum to 1 within {PROBABILITY_SUM_TOLERANCE:e} (they sum to {sum:?})"
+    )]
+    Start {
+        /// What they sum to.
+        sum: f64,
+    },
+    /// A transition row is not a probability vector.
+    #[error(
+        "transition row {row}: probabilities must lie in [0, 1] and sum to 1 within {PROBABILITY_SUM_TOLERANCE:e} (they sum to {sum:?})"
+    )]
+    Transition {
+        /// The `from` state.
+        row: usize,
+        /// What the row sums to.
+        sum: f64,
+    },
+    /// An emission mean that is not finite or beyond [`MAX_LEVEL`].
+    #[error("means[{state}]: {value:?} is not a finite value within ±{MAX_LEVEL:e}")]
+    Mean {
+        /// The state.
+        state: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// An emission variance that is not in (0, [`MAX_VARIANCE`]].
+    #[error("variances[{state}]: {value:?} is not a positive variance up to {MAX_VARIANCE:e}")]
+    Variance {
+        /// The state.
+        state: usize,
+        /// The offending value.
+        value: f64,
+    },
 }
 
 /// A fitted HMM with scalar Gaussian emissions.
@@ -157,8 +189,6 @@ pub struct Hmm {
     means: Vec<f64>,
     variances: Vec<f64>,
 }
-
-const STOCHASTIC_TOL: f64 = 1e-9;
 
 impl Hmm {
     /// An HMM from its parameters; rows of `transition` are the `from` states.
@@ -183,8 +213,8 @@ impl Hmm {
         Ok(hmm)
     }
 
-    /// Checks shapes and that `start` and each transition row are probability vectors; used on
-    /// models read from disk too.
+    /// Checks shapes, that `start` and each transition row are probability vectors, and that the
+    /// emissions are plausible (see [`crate::limits`]); used on models read from disk too.
     pub fn validate(&self) -> Result<(), HmmError> {
         let n = self.start.len();
         if n < 2 {
@@ -193,17 +223,37 @@ impl Hmm {
         if self.transition.len() != n * n || self.means.len() != n || self.variances.len() != n {
             return Err(HmmError::Shapes { states: n });
         }
-        let stochastic = |p: &[f64]| {
-            p.iter().all(|v| v.is_finite() && *v >= 0.0)
-                && (p.iter().sum::<f64>() - 1.0).abs() < STOCHASTIC_TOL
-        };
-        if !stochastic(&self.start) || !self.transition.chunks(n).all(stochastic) {
-            return Err(HmmError::NotStochastic);
+        if !is_probability_vector(&self.start) {
+            return Err(HmmError::Start {
+                sum: self.start.iter().sum(),
+            });
         }
-        if !self.means.iter().all(|m| m.is_finite())
-            || !self.variances.iter().all(|v| v.is_finite() && *v > 0.0)
+        if let Some((row, p)) = self
+            .transition
+            .chunks(n)
+            .enumerate()
+            .find(|(_, p)| !is_probability_vector(p))
         {
-            return Err(HmmError::BadEmissions);
+            return Err(HmmError::Transition {
+                row,
+                sum: p.iter().sum(),
+            });
+        }
+        if let Some((state, &value)) = self
+            .means
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !within(**m, MAX_LEVEL))
+        {
+            return Err(HmmError::Mean { state, value });
+        }
+        if let Some((state, &value)) = self
+            .variances
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(**v > 0.0 && within(**v, MAX_VARIANCE)))
+        {
+            return Err(HmmError::Variance { state, value });
         }
         Ok(())
     }
@@ -762,13 +812,43 @@ mod tests {
             ),
             Err(HmmError::Shapes { states: 2 })
         );
-        assert_eq!(
+        assert!(matches!(
             new(vec![0.5, 0.6], vec![vec![1.0, 0.0]; 2], vec![1.0; 2]),
-            Err(HmmError::NotStochastic)
+            Err(HmmError::Start { sum }) if (sum - 1.1).abs() < 1e-12
+        ));
+        let err = new(
+            vec![0.5, 0.5],
+            vec![vec![1.0, 0.0], vec![1.2, -0.2]],
+            vec![1.0; 2],
+        )
+        .unwrap_err();
+        assert!(matches!(err, HmmError::Transition { row: 1, .. }), "{err}");
+        assert!(err.to_string().starts_with("transition row 1:"), "{err}");
+        assert_eq!(
+            new(vec![0.5, 0.5], vec![vec![1.0, 0.0]; 2], vec![1.0, 0.0]),
+            Err(HmmError::Variance {
+                state: 1,
+                value: 0.0
+            })
         );
         assert_eq!(
-            new(vec![0.5, 0.5], vec![vec![1.0, 0.0]; 2], vec![0.0; 2]),
-            Err(HmmError::BadEmissions)
+            new(vec![0.5, 0.5], vec![vec![1.0, 0.0]; 2], vec![1e300, 1.0]),
+            Err(HmmError::Variance {
+                state: 0,
+                value: 1e300
+            })
+        );
+        assert_eq!(
+            Hmm::new(
+                vec![0.5, 0.5],
+                vec![vec![1.0, 0.0]; 2],
+                vec![0.0, 1e308],
+                vec![1.0; 2]
+            ),
+            Err(HmmError::Mean {
+                state: 1,
+                value: 1e308
+            })
         );
     }
 }

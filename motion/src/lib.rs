@@ -16,6 +16,7 @@ pub mod features;
 pub mod fsm;
 pub mod gmm;
 pub mod hmm;
+pub mod limits;
 pub mod linalg;
 pub mod model;
 pub mod online;

@@ -8,11 +8,14 @@ use std::path::Path;
 
 use crate::CHANNELS;
 
-use crate::dsp::{FilterBand, Section};
+use crate::dsp::{
+    ButterworthError, FilterBand, Section, UnstableSection, butterworth, check_stable,
+};
 use crate::evidence::{DecisionRule, RuleError};
 use crate::fsm::{FsmParams, FsmParamsError};
-use crate::gmm::{DirectionModel, GmmError, MAX_CLASSES};
+use crate::gmm::{ClassCountError, DirectionModel, GmmError, check_class_count};
 use crate::hmm::{Hmm, HmmError};
+use crate::limits::{MAX_LEVEL, MAX_SAMPLE_RATE_HZ, within};
 use crate::reduce::{ReduceError, Reducer};
 
 /// The value of the `format` field.
@@ -34,6 +37,110 @@ pub struct IntentionModel {
     pub mean_speed: f64,
     /// State 0 REST, state 1 MOTION.
     pub hmm: Hmm,
+}
+
+/// The highest prototype order of the intention filter; the paper uses 4.
+///
+/// Each order adds delay. Through the 0.01-3 Hz band-pass at 100 Hz, a 1 s bump of gyro speed (a
+/// movement) raises the filtered speed by 0.5 rad/s 0.31 s after it starts at order 4, 0.45 s at 8,
+/// 0.73 s at 16 and 1.88 s at 50, when the movement has long ended: the HMM then sees motion only
+/// after the movements, no command falls in one, and the cross-validation (which scores motion
+/// direction from the segmented onsets) cannot see it. The poles of all these designs stay inside
+/// the unit circle (0.99998 at order 50), so [`check_stable`] alone would not refuse them.
+pub const MAX_INTENTION_ORDER: usize = 8;
+
+/// Why an intention filter could not be designed.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum IntentionFilterError {
+    /// An order above [`MAX_INTENTION_ORDER`] (or 0).
+    #[error(
+        "intention filter order {0} is outside 1-{MAX_INTENTION_ORDER}; lower the order (`--intention-order`, the paper's is 4)"
+    )]
+    Order(usize),
+    /// The band does not fit the sample rate.
+    #[error("intention filter band: {0}")]
+    Band(#[from] ButterworthError),
+    /// The design is unstable in floating point.
+    #[error(
+        "an order-{order} intention filter is unstable at this band and rate ({source}); lower the order (`--intention-order`, the paper's is 4)"
+    )]
+    Unstable {
+        /// The prototype order asked for.
+        order: usize,
+        /// The section that is unstable.
+        #[source]
+        source: UnstableSection,
+    },
+}
+
+impl IntentionModel {
+    /// Checks the filter (its band and order at `sample_rate_hz`, the section count they give,
+    /// every section stable), the DC-blocking start and the two-state HMM with REST below MOTION.
+    fn fits(&self, sample_rate_hz: f64) -> Result<(), Misfit> {
+        if self.sections.is_empty() {
+            return Err(Misfit::NoIntentionFilter);
+        }
+        let expected = Self::section_count(self.order, self.band);
+        if expected != self.sections.len() {
+            return Err(Misfit::IntentionSections {
+                order: self.order,
+                expected,
+                found: self.sections.len(),
+            });
+        }
+        // The order is now bounded by the file's own sections: designing it costs what reading did.
+        butterworth(self.order, self.band, sample_rate_hz)?;
+        check_stable(&self.sections)?;
+        if !(within(self.mean_speed, MAX_LEVEL) && self.mean_speed >= 0.0) {
+            return Err(Misfit::MeanSpeed(self.mean_speed));
+        }
+        if self.hmm.states() != 2 {
+            return Err(Misfit::IntentionStates(self.hmm.states()));
+        }
+        self.hmm.validate()?;
+        let means = self.hmm.means();
+        if means[0] >= means[1] {
+            return Err(Misfit::RestAboveMotion {
+                rest: means[0],
+                motion: means[1],
+            });
+        }
+        Ok(())
+    }
+
+    /// Designs the causal intention band-pass, `order` (1 to [`MAX_INTENTION_ORDER`]) over `band` at
+    /// `sample_rate_hz`, and checks that it is stable ([`check_stable`], the same check a model file
+    /// gets): training calls it before any cross-validation, so a filter the predictor cannot use
+    /// fails at once rather than after a cross-validation that scores the direction model alone.
+    pub fn design(
+        order: usize,
+        band: FilterBand,
+        sample_rate_hz: f64,
+    ) -> Result<Vec<Section>, IntentionFilterError> {
+        Self::check_order(order)?;
+        let sections = butterworth(order, band, sample_rate_hz)?;
+        check_stable(&sections)
+            .map_err(|source| IntentionFilterError::Unstable { order, source })?;
+        Ok(sections)
+    }
+
+    /// Checks that `order` is 1 to [`MAX_INTENTION_ORDER`], before any data is read.
+    pub fn check_order(order: usize) -> Result<(), IntentionFilterError> {
+        if (1..=MAX_INTENTION_ORDER).contains(&order) {
+            Ok(())
+        } else {
+            Err(IntentionFilterError::Order(order))
+        }
+    }
+
+    /// The number of sections of an order-`order` design of `band`: a band-pass has `2·order` poles,
+    /// two per section; a low- or high-pass has `order`, the odd one in a first-order section.
+    fn section_count(order: usize, band: FilterBand) -> usize {
+        match band {
+            FilterBand::BandPass { .. } => order,
+            FilterBand::LowPass { .. } | FilterBand::HighPass { .. } => order.div_ceil(2),
+        }
+    }
 }
 
 /// A trained reachcast model.
@@ -95,20 +202,29 @@ pub enum ModelError {
     DoesNotFit(#[from] Misfit),
 }
 
-/// What in a model does not fit this build or the model's other parts.
+/// What in a model does not fit this build or the model's other parts. Each message starts with the
+/// field, as the file names it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Misfit {
     /// Frames of another channel layout.
-    #[error("trained on {0} channels, frames here have {CHANNELS}")]
+    #[error("channels: trained on {0} channels, frames here have {CHANNELS}")]
     Channels(usize),
     /// The frame rate is not a rate.
-    #[error("sample rate {0} Hz is not positive and finite")]
+    #[error("sample_rate_hz: {0:?} Hz is not a frame rate in (0, {MAX_SAMPLE_RATE_HZ}]")]
     SampleRate(f64),
     /// Fewer than two classes, or more than the fixed-size posteriors hold.
-    #[error("{0} classes; 2 to {MAX_CLASSES} are supported")]
-    ClassCount(usize),
+    #[error("classes: {0}")]
+    ClassCount(#[from] ClassCountError),
+    /// A class name that is empty or repeats an earlier one: commands would be ambiguous.
+    #[error("classes[{index}]: {name:?} is empty or repeats an earlier class name")]
+    ClassName {
+        /// Its index.
+        index: usize,
+        /// The name.
+        name: String,
+    },
     /// Class names and class GMMs differ in number.
-    #[error("{names} class names but {gmms} class GMMs")]
+    #[error("direction.classes: {names} class names but {gmms} class GMMs")]
     ClassGmms {
         /// Class names.
         names: usize,
@@ -116,7 +232,7 @@ pub enum Misfit {
         gmms: usize,
     },
     /// The GMMs take another feature count than the reducer gives.
-    #[error("the reducer outputs {reducer} features but the GMMs take {gmms}")]
+    #[error("direction: the GMMs take {gmms} features but the reducer outputs {reducer}")]
     Features {
         /// Features the reducer outputs.
         reducer: usize,
@@ -124,29 +240,70 @@ pub enum Misfit {
         gmms: usize,
     },
     /// The intention filter is empty.
-    #[error("the intention filter has no section")]
+    #[error("intention.sections: the filter has no section")]
     NoIntentionFilter,
+    /// The intention filter's band or order cannot be designed at the model's rate.
+    #[error("intention.band: {0}")]
+    IntentionBand(#[from] ButterworthError),
+    /// The sections are not as many as the order and band give.
+    #[error(
+        "intention.sections: {found} sections, but an order-{order} design of intention.band has {expected}"
+    )]
+    IntentionSections {
+        /// The prototype order.
+        order: usize,
+        /// Sections the design has.
+        expected: usize,
+        /// Sections in the file.
+        found: usize,
+    },
+    /// A section of the intention filter is unstable or not finite.
+    #[error("intention.{0}")]
+    IntentionFilter(#[from] UnstableSection),
     /// The DC-blocking start of the intention filter is not a speed.
-    #[error("mean gyro speed {0} rad/s is not finite and ≥ 0")]
+    #[error("intention.mean_speed: {0:?} rad/s is not a finite speed in [0, {MAX_LEVEL:e}]")]
     MeanSpeed(f64),
     /// The intention HMM is not the two-state REST/MOTION model.
-    #[error("the intention HMM has {0} states, 2 are needed")]
+    #[error("intention.hmm: {0} states, 2 (REST and MOTION) are needed")]
     IntentionStates(usize),
+    /// The REST state is not the quieter one: the predictor would read rest as motion.
+    #[error(
+        "intention.hmm.means: REST (state 0) at {rest:?} is not below MOTION (state 1) at {motion:?}"
+    )]
+    RestAboveMotion {
+        /// Mean of state 0.
+        rest: f64,
+        /// Mean of state 1.
+        motion: f64,
+    },
     /// The intention HMM is malformed.
-    #[error("intention HMM: {0}")]
+    #[error("intention.hmm: {0}")]
     Hmm(#[from] HmmError),
     /// The reducer is malformed.
     #[error("reducer: {0}")]
     Reducer(#[from] ReduceError),
     /// The class GMMs are malformed.
-    #[error("direction GMMs: {0}")]
+    #[error("direction: {0}")]
     Direction(#[from] GmmError),
     /// The stopping rule's thresholds are out of range.
-    #[error("stopping rule: {0}")]
+    #[error("rule.{0}")]
     Rule(#[from] RuleError),
     /// The FSM counts are out of range.
-    #[error("FSM: {0}")]
+    #[error("fsm: {0}")]
     Fsm(#[from] FsmParamsError),
+}
+
+/// A model used on frames of another rate than it was trained at: its filter band, its HMM and its
+/// time thresholds would all be off by the ratio.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "the model was trained at {model_hz} Hz but the frames are at {data_hz} Hz; use recordings at the model's rate or train a model at theirs"
+)]
+pub struct RateMismatch {
+    /// The model's `sample_rate_hz`.
+    pub model_hz: f64,
+    /// The frames' rate.
+    pub data_hz: f64,
 }
 
 impl Model {
@@ -166,17 +323,23 @@ impl Model {
     }
 
     /// Checks that the parts fit this build and each other, in the order that keeps every later
-    /// check meaningful (the class count before the GMMs are indexed).
+    /// check meaningful (the class count before the GMMs are indexed, the section count before the
+    /// filter is designed).
     fn fits(&self) -> Result<(), Misfit> {
         if self.channels != CHANNELS {
             return Err(Misfit::Channels(self.channels));
         }
-        if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
+        if !(self.sample_rate_hz > 0.0 && self.sample_rate_hz <= MAX_SAMPLE_RATE_HZ) {
             return Err(Misfit::SampleRate(self.sample_rate_hz));
         }
-        let classes = self.classes.len();
-        if !(2..=MAX_CLASSES).contains(&classes) {
-            return Err(Misfit::ClassCount(classes));
+        let classes = check_class_count(self.classes.len())?;
+        for (index, name) in self.classes.iter().enumerate() {
+            if name.is_empty() || self.classes[..index].contains(name) {
+                return Err(Misfit::ClassName {
+                    index,
+                    name: name.clone(),
+                });
+            }
         }
         if self.direction.classes() != classes {
             return Err(Misfit::ClassGmms {
@@ -185,27 +348,28 @@ impl Model {
             });
         }
         self.direction.validate()?;
+        self.reducer.validate()?;
         if self.reducer.dim() != self.direction.dim() {
             return Err(Misfit::Features {
                 reducer: self.reducer.dim(),
                 gmms: self.direction.dim(),
             });
         }
-        let intention = &self.intention;
-        if intention.sections.is_empty() {
-            return Err(Misfit::NoIntentionFilter);
-        }
-        if !(intention.mean_speed.is_finite() && intention.mean_speed >= 0.0) {
-            return Err(Misfit::MeanSpeed(intention.mean_speed));
-        }
-        if intention.hmm.states() != 2 {
-            return Err(Misfit::IntentionStates(intention.hmm.states()));
-        }
-        intention.hmm.validate()?;
-        self.reducer.validate()?;
+        self.intention.fits(self.sample_rate_hz)?;
         self.rule.validate()?;
         self.fsm.validate()?;
         Ok(())
+    }
+
+    /// Refuses frames of another rate than the model's; called wherever a model meets recordings.
+    /// Rates are compared to a part in 10⁹, so the same rate written with other digits still fits.
+    pub fn check_rate(&self, data_hz: f64) -> Result<(), RateMismatch> {
+        let model_hz = self.sample_rate_hz;
+        if (model_hz - data_hz).abs() <= 1e-9 * model_hz {
+            Ok(())
+        } else {
+            Err(RateMismatch { model_hz, data_hz })
+        }
     }
 
     /// Parses and validates a model. The format and version are checked before the rest is parsed, so
@@ -332,13 +496,13 @@ mod tests {
             v["classes"] = serde_json::json!([]);
             v["direction"]["classes"] = serde_json::json!([]);
         }));
-        assert_eq!(err, Misfit::ClassCount(0));
+        assert_eq!(err, Misfit::ClassCount(ClassCountError(0)));
         let err = misfit(edited(|v| {
             let gmm = v["direction"]["classes"][0].clone();
             v["classes"] = (0..17).map(|i| format!("D{i}")).collect();
             v["direction"]["classes"] = vec![gmm; 17].into();
         }));
-        assert_eq!(err, Misfit::ClassCount(17));
+        assert_eq!(err, Misfit::ClassCount(ClassCountError(17)));
     }
 
     #[test]
@@ -371,5 +535,246 @@ mod tests {
         assert!(err.to_string().contains("FSM counts must be at least 1"));
         let err = misfit(edited(|v| v["rule"]["ratio_threshold"] = 1.5.into()));
         assert_eq!(err, Misfit::Rule(RuleError::RatioThreshold(1.5)));
+    }
+
+    /// The misfit of a model edited in memory (for values JSON cannot carry, such as NaN).
+    fn misfit_of(edit: impl FnOnce(&mut Model)) -> Misfit {
+        let mut m = model();
+        edit(&mut m);
+        match m.validate() {
+            Err(ModelError::DoesNotFit(misfit)) => misfit,
+            other => panic!("expected a misfit, got {other:?}"),
+        }
+    }
+
+    /// The whole message of a refused file.
+    fn message(result: Result<Model, ModelError>) -> String {
+        result.unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_model_with_an_unstable_intention_filter_is_refused_naming_the_section() {
+        // Poles of z² − 2z + 1.0018: a complex pair of magnitude √1.0018.
+        let unstable = |v: &mut serde_json::Value| {
+            v["intention"]["sections"][0]["a"] = serde_json::json!([1.0, -2.0, 1.0018])
+        };
+        assert_eq!(
+            misfit(edited(unstable)),
+            Misfit::IntentionFilter(UnstableSection::Pole {
+                section: 0,
+                magnitude: 1.0018f64.sqrt()
+            })
+        );
+        let text = message(edited(unstable));
+        assert!(
+            text.contains("intention.sections[0]: pole magnitude 1.0008")
+                && text.contains("the filter is unstable")
+                && text.contains("retrain it with `reachcast train`"),
+            "{text}"
+        );
+        assert_eq!(
+            misfit_of(
+                |m| m.intention.sections[0] = Section::new([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0])
+            ),
+            Misfit::IntentionFilter(UnstableSection::NotFinite { section: 0 })
+        );
+    }
+
+    #[test]
+    fn intention_sections_that_the_order_and_band_do_not_give_are_refused() {
+        let err = misfit(edited(|v| {
+            let section = v["intention"]["sections"][0].clone();
+            v["intention"]["sections"] = vec![section; 3].into();
+        }));
+        assert_eq!(
+            err,
+            Misfit::IntentionSections {
+                order: 2,
+                expected: 1,
+                found: 3
+            }
+        );
+        // A band the model's rate cannot carry.
+        let err = misfit(edited(|v| {
+            v["intention"]["band"]["low-pass"]["cutoff"] = 80.0.into()
+        }));
+        assert!(
+            matches!(err, Misfit::IntentionBand(ButterworthError::BadEdge { .. })),
+            "{err}"
+        );
+        assert!(err.to_string().starts_with("intention.band:"), "{err}");
+    }
+
+    #[test]
+    fn a_model_of_another_rate_than_the_data_is_refused() {
+        let sut = model();
+        assert_eq!(sut.check_rate(100.0), Ok(()));
+        let err = sut.check_rate(50.0).unwrap_err();
+        assert_eq!(
+            err,
+            RateMismatch {
+                model_hz: 100.0,
+                data_hz: 50.0
+            }
+        );
+        assert!(
+            err.to_string()
+                .contains("trained at 100 Hz but the frames are at 50 Hz")
+        );
+        for rate in [0.0, -100.0, 1e308] {
+            assert_eq!(
+                misfit(edited(|v| v["sample_rate_hz"] = rate.into())),
+                Misfit::SampleRate(rate)
+            );
+        }
+    }
+
+    #[test]
+    fn absurd_magnitudes_are_refused_naming_the_field() {
+        let cases: [(&dyn Fn(&mut serde_json::Value), &str); 5] = [
+            (
+                &|v| v["intention"]["mean_speed"] = 1e308.into(),
+                "intention.mean_speed: 1e308",
+            ),
+            (
+                &|v| v["intention"]["hmm"]["means"][1] = 1e308.into(),
+                "intention.hmm: means[1]: 1e308",
+            ),
+            (
+                &|v| v["intention"]["hmm"]["variances"][0] = 1e308.into(),
+                "intention.hmm: variances[0]: 1e308",
+            ),
+            (
+                &|v| v["rule"]["sum_threshold"] = 1e308.into(),
+                "rule.sum_threshold = 1e308",
+            ),
+            (
+                &|v| v["direction"]["classes"][1]["means"][0][0] = 1e308.into(),
+                "direction: class 1: means[0]: 1e308",
+            ),
+        ];
+        for (edit, field) in cases {
+            let text = message(edited(edit));
+            assert!(text.contains(field), "{field}: {text}");
+        }
+        assert_eq!(
+            misfit(edited(|v| v["intention"]["mean_speed"] = 1e308.into())),
+            Misfit::MeanSpeed(1e308)
+        );
+        assert!(matches!(
+            misfit(edited(|v| v["direction"]["classes"][1]["means"][0][0] = 1e308.into())),
+            Misfit::Direction(GmmError::Class { class: 1, source })
+                if *source == GmmError::Mean { component: 0, value: 1e308 }
+        ));
+    }
+
+    #[test]
+    fn nan_values_are_refused_naming_the_field() {
+        assert!(matches!(
+            misfit_of(|m| m.intention.mean_speed = f64::NAN),
+            Misfit::MeanSpeed(v) if v.is_nan()
+        ));
+        assert!(matches!(
+            misfit_of(|m| m.rule.ratio_threshold = f64::NAN),
+            Misfit::Rule(RuleError::RatioThreshold(v)) if v.is_nan()
+        ));
+        assert!(matches!(
+            misfit_of(|m| m.sample_rate_hz = f64::NAN),
+            Misfit::SampleRate(v) if v.is_nan()
+        ));
+    }
+
+    #[test]
+    fn gmm_weights_that_do_not_sum_to_1_are_refused_naming_the_class() {
+        // nalgebra writes a vector as [data, rows, columns].
+        let err = misfit(edited(|v| {
+            v["direction"]["classes"][1]["weights"][0][0] = 0.5.into();
+        }));
+        match &err {
+            Misfit::Direction(GmmError::Class { class: 1, source }) => {
+                assert!(
+                    matches!(**source, GmmError::Weights { sum } if sum != 1.0),
+                    "{source}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(
+            err.to_string().starts_with("direction: class 1: weights:"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_reducer_channel_outside_the_frame_is_refused() {
+        let err = misfit(edited(|v| {
+            v["reducer"]["blocks"][0]["channels"][0] = 40.into()
+        }));
+        assert_eq!(
+            err,
+            Misfit::Reducer(ReduceError::BlockChannel {
+                block: 0,
+                channel: 40
+            })
+        );
+        assert!(
+            err.to_string()
+                .starts_with("reducer: blocks[0].channels: channel 40"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_rest_state_above_the_motion_state_is_refused() {
+        let err = misfit(edited(|v| {
+            v["intention"]["hmm"]["means"] = serde_json::json!([1.0, 0.0])
+        }));
+        assert_eq!(
+            err,
+            Misfit::RestAboveMotion {
+                rest: 1.0,
+                motion: 0.0
+            }
+        );
+    }
+
+    #[test]
+    fn empty_or_repeated_class_names_are_refused() {
+        assert_eq!(
+            misfit(edited(|v| v["classes"] = serde_json::json!(["N", "N"]))),
+            Misfit::ClassName {
+                index: 1,
+                name: "N".into()
+            }
+        );
+        assert_eq!(
+            misfit(edited(|v| v["classes"] = serde_json::json!(["", "S"]))),
+            Misfit::ClassName {
+                index: 0,
+                name: String::new()
+            }
+        );
+    }
+
+    #[test]
+    fn the_intention_order_is_bounded_and_its_design_checked_for_stability() {
+        let band = FilterBand::BandPass {
+            low: 0.01,
+            high: 3.0,
+        };
+        assert_eq!(
+            IntentionModel::design(4, band, 100.0).unwrap(),
+            butterworth(4, band, 100.0).unwrap()
+        );
+        for order in [0, MAX_INTENTION_ORDER + 1, 50] {
+            assert_eq!(
+                IntentionModel::design(order, band, 100.0),
+                Err(IntentionFilterError::Order(order))
+            );
+        }
+        assert!(matches!(
+            IntentionModel::design(4, band, 5.0),
+            Err(IntentionFilterError::Band(ButterworthError::BadEdge { .. }))
+        ));
     }
 }

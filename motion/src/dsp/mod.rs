@@ -7,6 +7,7 @@
 //!
 //! - [`butterworth`] designs low-, high- and band-pass filters of any order, as scipy's
 //!   `butter(..., output='sos')` does (same pole/zero pairing and section order).
+//! - [`check_stable`] holds every pole strictly inside the unit circle.
 //! - [`SosFilter`] runs a cascade causally, one sample at a time, without allocating: the online path.
 //! - [`sosfiltfilt`] runs it forward and backward with scipy's default odd padding: the offline,
 //!   zero-phase path used for ground-truth segmentation.
@@ -18,4 +19,6 @@ mod sos;
 
 pub use butterworth::{ButterworthError, FilterBand, butterworth};
 pub use moving_average::moving_average;
-pub use sos::{Section, SosFilter, SosFilterError, sosfilt, sosfiltfilt};
+pub use sos::{
+    Section, SosFilter, SosFilterError, UnstableSection, check_stable, sosfilt, sosfiltfilt,
+};

@@ -31,6 +31,19 @@ impl Section {
         self.b = self.b.map(|v| v * k);
     }
 
+    /// The largest magnitude of the section's poles, the roots of `z² + a₁z + a₂`: `√a₂` for a
+    /// complex pair (their product is `a₂`), `(|a₁| + √(a₁² − 4a₂)) / 2` for real ones. NaN when a
+    /// coefficient is not finite.
+    pub fn pole_magnitude(&self) -> f64 {
+        let [_, a1, a2] = self.a;
+        let discriminant = a1 * a1 - 4.0 * a2;
+        if discriminant < 0.0 {
+            a2.sqrt()
+        } else {
+            (a1.abs() + discriminant.sqrt()) / 2.0
+        }
+    }
+
     /// Gain at DC, `H(1)`.
     pub fn dc_gain(&self) -> f64 {
         self.b.iter().sum::<f64>() / self.a.iter().sum::<f64>()
@@ -72,6 +85,42 @@ pub enum SosFilterError {
         /// Samples of odd padding on each side.
         padlen: usize,
     },
+}
+
+/// A section whose poles are not strictly inside the unit circle: its output grows without bound
+/// (or, on the circle, never forgets a disturbance), whatever the input.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum UnstableSection {
+    /// A pole on or outside the unit circle.
+    #[error("sections[{section}]: pole magnitude {magnitude:?} ≥ 1, the filter is unstable")]
+    Pole {
+        /// Index of the section in the cascade.
+        section: usize,
+        /// Its largest pole magnitude.
+        magnitude: f64,
+    },
+    /// A coefficient that is NaN or infinite.
+    #[error("sections[{section}]: a coefficient is not finite")]
+    NotFinite {
+        /// Index of the section in the cascade.
+        section: usize,
+    },
+}
+
+/// Checks that every section of a cascade is stable: finite coefficients and every pole strictly
+/// inside the unit circle. The one stability check, for designed filters and for filters read from
+/// a file alike.
+pub fn check_stable(sections: &[Section]) -> Result<(), UnstableSection> {
+    for (section, s) in sections.iter().enumerate() {
+        if !s.b.iter().chain(&s.a).all(|v| v.is_finite()) {
+            return Err(UnstableSection::NotFinite { section });
+        }
+        let magnitude = s.pole_magnitude();
+        if magnitude >= 1.0 {
+            return Err(UnstableSection::Pole { section, magnitude });
+        }
+    }
+    Ok(())
 }
 
 /// A cascade with its delay lines, filtering one sample per [`step`](Self::step) without allocating.
@@ -173,6 +222,7 @@ pub fn sosfiltfilt(sections: &[Section], x: &[f64]) -> Result<Vec<f64>, SosFilte
 mod tests {
     use super::*;
     use crate::dsp::{FilterBand, butterworth};
+    use std::f64::consts::PI;
 
     #[test]
     fn steady_start_removes_the_dc_transient() {
@@ -197,6 +247,45 @@ mod tests {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(worst < 1e-3, "{worst}");
+    }
+
+    #[test]
+    fn pole_magnitudes_are_those_of_the_denominator_roots() {
+        // Complex pair 0.9·e^{±iπ/4}: z² − 2·0.9·cos(π/4)·z + 0.81.
+        let pair = Section::new([1.0, 0.0, 0.0], [1.0, -1.8 * (PI / 4.0).cos(), 0.81]);
+        assert!((pair.pole_magnitude() - 0.9).abs() < 1e-12);
+        // Real poles 0.5 and −1.25: z² + 0.75z − 0.625.
+        let real = Section::new([1.0, 0.0, 0.0], [1.0, 0.75, -0.625]);
+        assert!((real.pole_magnitude() - 1.25).abs() < 1e-12);
+        // First order, pole 0.3.
+        let first = Section::new([1.0, 0.0, 0.0], [1.0, -0.3, 0.0]);
+        assert!((first.pole_magnitude() - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_cascade_with_a_pole_on_or_outside_the_unit_circle_is_unstable() {
+        let stable = butterworth(4, FilterBand::LowPass { cutoff: 5.0 }, 100.0).unwrap();
+        assert_eq!(check_stable(&stable), Ok(()));
+        let mut sections = stable.clone();
+        sections[1] = Section::new([1.0, 0.0, 0.0], [1.0, 0.75, -0.625]);
+        assert_eq!(
+            check_stable(&sections),
+            Err(UnstableSection::Pole {
+                section: 1,
+                magnitude: sections[1].pole_magnitude()
+            })
+        );
+        // An integrator: a pole exactly on the circle.
+        sections[1] = Section::new([1.0, 0.0, 0.0], [1.0, -1.0, 0.0]);
+        assert!(matches!(
+            check_stable(&sections),
+            Err(UnstableSection::Pole { section: 1, magnitude }) if magnitude == 1.0
+        ));
+        sections[1] = Section::new([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0]);
+        assert_eq!(
+            check_stable(&sections),
+            Err(UnstableSection::NotFinite { section: 1 })
+        );
     }
 
     #[test]

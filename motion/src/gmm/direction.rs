@@ -8,6 +8,21 @@ use super::{GaussianMixture, GmmError, GmmParams, GmmValidParams};
 /// arrays (no allocation per step) and fixed-size messages can carry them.
 pub const MAX_CLASSES: usize = 16;
 
+/// A class count outside 2..=[`MAX_CLASSES`]: one class leaves nothing to decide, more than
+/// [`MAX_CLASSES`] do not fit the per-frame posteriors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{0} classes; 2 to {MAX_CLASSES} are supported")]
+pub struct ClassCountError(pub usize);
+
+/// The one check of a class count, for the model file, the fit and the evidence accumulator alike.
+pub fn check_class_count(classes: usize) -> Result<usize, ClassCountError> {
+    if (2..=MAX_CLASSES).contains(&classes) {
+        Ok(classes)
+    } else {
+        Err(ClassCountError(classes))
+    }
+}
+
 /// Unchecked parameters of a [`DirectionModel`] fit; see [`DirectionParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DirectionParams {
@@ -75,11 +90,7 @@ impl DirectionValidParams {
         classes: usize,
     ) -> Result<DirectionModel, GmmError> {
         let params = &self.0;
-        if !(2..=MAX_CLASSES).contains(&classes) {
-            return Err(GmmError::BadParameter(
-                "a direction model has 2 to 16 classes",
-            ));
-        }
+        check_class_count(classes)?;
         if labels.len() != features.nrows() {
             return Err(GmmError::BadParameter(
                 "one label per feature row is needed",
@@ -131,12 +142,17 @@ impl DirectionModel {
         Ok(model)
     }
 
-    /// Checks the class count (2 to [`MAX_CLASSES`]) and that every mixture takes the same features;
-    /// used on models read from disk too.
+    /// Checks the class count ([`check_class_count`]), every mixture's parameters
+    /// ([`GaussianMixture::validate`], naming the class) and that all take the same features; used on
+    /// models read from disk too. Once it holds, nothing here indexes past a class or a feature.
     pub fn validate(&self) -> Result<(), GmmError> {
         let classes = &self.classes;
-        if !(2..=MAX_CLASSES).contains(&classes.len()) {
-            return Err(GmmError::ClassCount(classes.len()));
+        check_class_count(classes.len())?;
+        for (class, gmm) in classes.iter().enumerate() {
+            gmm.validate().map_err(|source| GmmError::Class {
+                class,
+                source: Box::new(source),
+            })?;
         }
         if classes.iter().any(|g| g.dim() != classes[0].dim()) {
             return Err(GmmError::MixedDimensions);
@@ -304,9 +320,7 @@ mod tests {
         let params = DirectionParams::default();
         assert_eq!(
             params.fit(&x, &labels, 1),
-            Err(GmmError::BadParameter(
-                "a direction model has 2 to 16 classes"
-            ))
+            Err(GmmError::ClassCount(ClassCountError(1)))
         );
         assert_eq!(
             params.fit(&x, &labels[1..], 2),
@@ -328,11 +342,11 @@ mod tests {
         };
         assert_eq!(
             DirectionModel::new(vec![gmm(2)]),
-            Err(GmmError::ClassCount(1))
+            Err(GmmError::ClassCount(ClassCountError(1)))
         );
         assert_eq!(
             DirectionModel::new(vec![gmm(2); MAX_CLASSES + 1]),
-            Err(GmmError::ClassCount(MAX_CLASSES + 1))
+            Err(GmmError::ClassCount(ClassCountError(MAX_CLASSES + 1)))
         );
         assert_eq!(
             DirectionModel::new(vec![gmm(2), gmm(3)]),

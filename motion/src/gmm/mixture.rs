@@ -6,6 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::GmmError;
 use super::kmeans::kmeans;
+use crate::limits::{MAX_LEVEL, MAX_VARIANCE, is_probability_vector, within};
 
 /// Unchecked parameters of a [`GaussianMixture`] fit; see [`GmmParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -128,7 +129,7 @@ struct Component {
 
 /// A fitted mixture `p(x) = Σ_k π_k N(x; μ_k, Σ_k)`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(try_from = "MixtureFile", into = "MixtureFile")]
+#[serde(from = "MixtureFile", into = "MixtureFile")]
 pub struct GaussianMixture {
     weights: DVector<f64>,
     means: DMatrix<f64>,
@@ -136,7 +137,8 @@ pub struct GaussianMixture {
     components: Vec<Component>,
 }
 
-/// What is stored on disk: the parameters only; the scoring form is rebuilt (and checked) on load.
+/// What is stored on disk: the parameters only; the scoring form is rebuilt on load, and
+/// [`GaussianMixture::validate`] says what is wrong with parameters from which it cannot be.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct MixtureFile {
     weights: DVector<f64>,
@@ -144,11 +146,18 @@ struct MixtureFile {
     covariances: Vec<DMatrix<f64>>,
 }
 
-impl TryFrom<MixtureFile> for GaussianMixture {
-    type Error = GmmError;
-
-    fn try_from(f: MixtureFile) -> Result<Self, GmmError> {
-        GaussianMixture::new(f.weights, f.means, f.covariances)
+impl From<MixtureFile> for GaussianMixture {
+    /// Parameters read from a file are kept as read, so that the model's validation can name the
+    /// class they belong to; if they do not describe a mixture, it has no scoring form (every
+    /// density is 0) until [`validate`](GaussianMixture::validate) refuses it.
+    fn from(f: MixtureFile) -> Self {
+        let components = scoring_form(&f.weights, &f.means, &f.covariances).unwrap_or_default();
+        Self {
+            weights: f.weights,
+            means: f.means,
+            covariances: f.covariances,
+            components,
+        }
     }
 }
 
@@ -162,74 +171,116 @@ impl From<GaussianMixture> for MixtureFile {
     }
 }
 
+/// Checks the parameters of a mixture and precomputes what scoring a sample needs.
+///
+/// Weights form a probability vector with every weight positive; means are finite and within
+/// [`MAX_LEVEL`] (features are standardised or projected, of order 1-100); covariances are
+/// symmetric `d × d` matrices of finite entries within [`MAX_VARIANCE`], positive definite.
+fn scoring_form(
+    weights: &DVector<f64>,
+    means: &DMatrix<f64>,
+    covariances: &[DMatrix<f64>],
+) -> Result<Vec<Component>, GmmError> {
+    let (k, d) = means.shape();
+    if k == 0 || d == 0 || weights.len() != k || covariances.len() != k {
+        return Err(GmmError::Shapes {
+            weights: weights.len(),
+            components: k,
+            features: d,
+            covariances: covariances.len(),
+        });
+    }
+    if k > MAX_COMPONENTS || d > crate::reduce::MAX_DIM {
+        return Err(GmmError::TooLarge {
+            components: k,
+            features: d,
+        });
+    }
+    if weights.iter().any(|w| *w <= 0.0) || !is_probability_vector(weights.as_slice()) {
+        return Err(GmmError::Weights { sum: weights.sum() });
+    }
+    for c in 0..k {
+        if let Some(&value) = means.row(c).iter().find(|m| !within(**m, MAX_LEVEL)) {
+            return Err(GmmError::Mean {
+                component: c,
+                value,
+            });
+        }
+    }
+    let mut components = Vec::with_capacity(k);
+    for (c, cov) in covariances.iter().enumerate() {
+        if cov.shape() != (d, d) {
+            return Err(GmmError::Covariance {
+                component: c,
+                features: d,
+            });
+        }
+        if let Some(&value) = cov.iter().find(|v| !within(**v, MAX_VARIANCE)) {
+            return Err(GmmError::CovarianceEntry {
+                component: c,
+                value,
+            });
+        }
+        // The Cholesky factorisation reads one triangle only: an asymmetric matrix would be taken
+        // for another one.
+        let scale = cov.amax();
+        if (0..d).any(|i| (0..i).any(|j| (cov[(i, j)] - cov[(j, i)]).abs() > 1e-9 * scale)) {
+            return Err(GmmError::Asymmetric { component: c });
+        }
+        let chol = cov
+            .clone()
+            .cholesky()
+            .ok_or(GmmError::NotPositiveDefinite { component: c })?;
+        // U = L⁻ᵀ, so Σ⁻¹ = L⁻ᵀL⁻¹ = UUᵀ.
+        let l_inv = chol
+            .l()
+            .solve_lower_triangular(&DMatrix::identity(d, d))
+            .ok_or(GmmError::NotPositiveDefinite { component: c })?;
+        let u = l_inv.transpose();
+        let log_det: f64 = (0..d).map(|j| u[(j, j)].ln()).sum();
+        if !log_det.is_finite() {
+            return Err(GmmError::NotPositiveDefinite { component: c });
+        }
+        let mut precision_cholesky = vec![0.0; d * d];
+        for i in 0..d {
+            for j in i..d {
+                precision_cholesky[i * d + j] = u[(i, j)];
+            }
+        }
+        components.push(Component {
+            log_weight: weights[c].ln(),
+            mean: means.row(c).iter().copied().collect(),
+            precision_cholesky,
+            log_norm: log_det - 0.5 * d as f64 * (2.0 * PI).ln(),
+        });
+    }
+    Ok(components)
+}
+
 impl GaussianMixture {
-    /// A mixture from weights (summing to 1), means (`K × d`, one per row) and covariances.
+    /// A mixture from weights (summing to 1), means (`K × d`, one per row) and covariances; see
+    /// [`validate`](Self::validate) for what they must be.
     pub fn new(
         weights: DVector<f64>,
         means: DMatrix<f64>,
         covariances: Vec<DMatrix<f64>>,
     ) -> Result<Self, GmmError> {
-        let (k, d) = means.shape();
-        if k == 0 || d == 0 || weights.len() != k || covariances.len() != k {
-            return Err(GmmError::Shapes {
-                weights: weights.len(),
-                components: k,
-                features: d,
-                covariances: covariances.len(),
-            });
-        }
-        if k > MAX_COMPONENTS || d > crate::reduce::MAX_DIM {
-            return Err(GmmError::TooLarge {
-                components: k,
-                features: d,
-            });
-        }
-        if weights.iter().any(|w| !(w.is_finite() && *w > 0.0))
-            || (weights.sum() - 1.0).abs() > 1e-9
-        {
-            return Err(GmmError::Weights);
-        }
-        if means.iter().any(|m| !m.is_finite()) {
-            return Err(GmmError::Means);
-        }
-        let mut components = Vec::with_capacity(k);
-        for (c, cov) in covariances.iter().enumerate() {
-            if cov.shape() != (d, d) || cov.iter().any(|v| !v.is_finite()) {
-                return Err(GmmError::Covariance {
-                    component: c,
-                    features: d,
-                });
-            }
-            let chol = cov
-                .clone()
-                .cholesky()
-                .ok_or(GmmError::NotPositiveDefinite { component: c })?;
-            // U = L⁻ᵀ, so Σ⁻¹ = L⁻ᵀL⁻¹ = UUᵀ.
-            let l_inv = chol
-                .l()
-                .solve_lower_triangular(&DMatrix::identity(d, d))
-                .ok_or(GmmError::NotPositiveDefinite { component: c })?;
-            let u = l_inv.transpose();
-            let log_det: f64 = (0..d).map(|j| u[(j, j)].ln()).sum();
-            let mut precision_cholesky = vec![0.0; d * d];
-            for i in 0..d {
-                for j in i..d {
-                    precision_cholesky[i * d + j] = u[(i, j)];
-                }
-            }
-            components.push(Component {
-                log_weight: weights[c].ln(),
-                mean: means.row(c).iter().copied().collect(),
-                precision_cholesky,
-                log_norm: log_det - 0.5 * d as f64 * (2.0 * PI).ln(),
-            });
-        }
+        let components = scoring_form(&weights, &means, &covariances)?;
         Ok(Self {
             weights,
             means,
             covariances,
             components,
         })
+    }
+
+    /// Checks that the parameters describe a mixture: shapes of one component count and feature
+    /// dimension, at most [`MAX_COMPONENTS`] components of at most
+    /// [`MAX_DIM`](crate::reduce::MAX_DIM) features, positive weights summing to 1, finite and
+    /// plausible means, symmetric positive-definite covariances of plausible entries (see
+    /// [`crate::limits`]). Used on models read from disk.
+    pub fn validate(&self) -> Result<(), GmmError> {
+        scoring_form(&self.weights, &self.means, &self.covariances).map(|_| ())
     }
 
     /// Number of components K.
@@ -520,10 +571,45 @@ mod tests {
             })
         );
         let uneven = DVector::from_vec(vec![0.5, 0.6]);
-        assert_eq!(new(&uneven, &means, &covariances), Err(GmmError::Weights));
+        assert!(matches!(
+            new(&uneven, &means, &covariances),
+            Err(GmmError::Weights { sum }) if (sum - 1.1).abs() < 1e-12
+        ));
+        let negative = DVector::from_vec(vec![1.5, -0.5]);
+        assert_eq!(
+            new(&negative, &means, &covariances),
+            Err(GmmError::Weights { sum: 1.0 })
+        );
         let mut nan = means.clone();
         nan[(1, 0)] = f64::NAN;
-        assert_eq!(new(&weights, &nan, &covariances), Err(GmmError::Means));
+        assert!(matches!(
+            new(&weights, &nan, &covariances),
+            Err(GmmError::Mean { component: 1, value }) if value.is_nan()
+        ));
+        let mut far = means.clone();
+        far[(0, 1)] = 1e308;
+        assert_eq!(
+            new(&weights, &far, &covariances),
+            Err(GmmError::Mean {
+                component: 0,
+                value: 1e308
+            })
+        );
+        let mut huge = covariances.clone();
+        huge[1][(0, 0)] = 1e300;
+        assert_eq!(
+            new(&weights, &means, &huge),
+            Err(GmmError::CovarianceEntry {
+                component: 1,
+                value: 1e300
+            })
+        );
+        let mut skew = covariances.clone();
+        skew[0][(1, 0)] = 0.5;
+        assert_eq!(
+            new(&weights, &means, &skew),
+            Err(GmmError::Asymmetric { component: 0 })
+        );
         let mut wrong = covariances.clone();
         wrong[1] = DMatrix::identity(3, 3);
         assert_eq!(

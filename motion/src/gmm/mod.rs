@@ -5,9 +5,13 @@ mod direction;
 pub mod kmeans;
 mod mixture;
 
-pub use direction::{DirectionModel, DirectionParams, DirectionValidParams, MAX_CLASSES};
+pub use direction::{
+    ClassCountError, DirectionModel, DirectionParams, DirectionValidParams, MAX_CLASSES,
+    check_class_count,
+};
 pub use mixture::{GaussianMixture, GmmParams, GmmValidParams, MAX_COMPONENTS};
 
+use crate::limits::{MAX_LEVEL, MAX_VARIANCE, PROBABILITY_SUM_TOLERANCE};
 use crate::reduce::MAX_DIM;
 
 /// Why a mixture could not be fitted or built.
@@ -35,7 +39,7 @@ pub enum GmmError {
         sample: usize,
     },
     /// A covariance lost positive definiteness.
-    #[error("covariance of component {component} is not positive definite; raise reg_covar")]
+    #[error("covariances[{component}] is not positive definite; raise reg_covar")]
     NotPositiveDefinite {
         /// Component index.
         component: usize,
@@ -64,23 +68,47 @@ pub enum GmmError {
         /// Features.
         features: usize,
     },
-    /// The weights are not a probability vector.
-    #[error("weights must be positive and sum to 1")]
-    Weights,
-    /// A mean is not finite.
-    #[error("means must be finite")]
-    Means,
-    /// A covariance of another shape, or with a value that is not finite.
-    #[error("covariance {component} is not a finite {features}×{features} matrix")]
+    /// The weights are not a probability vector of positive weights.
+    #[error(
+        "weights: each must be positive and all must sum to 1 within {PROBABILITY_SUM_TOLERANCE:e} (they sum to {sum:?})"
+    )]
+    Weights {
+        /// What they sum to.
+        sum: f64,
+    },
+    /// A mean that is not finite or beyond [`MAX_LEVEL`].
+    #[error("means[{component}]: {value:?} is not a finite feature value within ±{MAX_LEVEL:e}")]
+    Mean {
+        /// Component index.
+        component: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A covariance of another shape.
+    #[error("covariances[{component}] is not a {features}×{features} matrix")]
     Covariance {
         /// Component index.
         component: usize,
         /// Feature dimension.
         features: usize,
     },
+    /// A covariance entry that is not finite or beyond [`MAX_VARIANCE`].
+    #[error("covariances[{component}]: entry {value:?} is not finite within ±{MAX_VARIANCE:e}")]
+    CovarianceEntry {
+        /// Component index.
+        component: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A covariance that is not symmetric.
+    #[error("covariances[{component}] is not symmetric")]
+    Asymmetric {
+        /// Component index.
+        component: usize,
+    },
     /// A direction model of fewer than 2 or more than [`MAX_CLASSES`] classes.
-    #[error("{0} classes; 2 to {MAX_CLASSES} are supported")]
-    ClassCount(usize),
+    #[error("{0}")]
+    ClassCount(#[from] ClassCountError),
     /// Class mixtures over different features.
     #[error("class mixtures differ in feature dimension")]
     MixedDimensions,

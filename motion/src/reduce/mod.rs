@@ -22,6 +22,7 @@ pub use pca::{Pca, PcaComponents};
 use crate::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
 use nalgebra::{DMatrix, DVector};
 
+use crate::limits::{MAX_LEVEL, MAX_WEIGHT, within};
 use crate::linalg::{LinalgError, mean_and_covariance};
 
 /// The most output features a reducer produces (all channels, unreduced).
@@ -151,16 +152,44 @@ pub enum ReduceError {
         channels: usize,
     },
     /// A fitted reducer without any block.
-    #[error("the reducer has no block")]
+    #[error("blocks: the reducer has no block")]
     NoBlock,
-    /// A block selects a channel outside the frame, or none.
-    #[error("a reducer block selects a channel outside the frame")]
-    BlockChannels,
+    /// A block that selects no channel.
+    #[error("blocks[{block}].channels: the block selects no channel")]
+    EmptyBlock {
+        /// The block.
+        block: usize,
+    },
+    /// A block selects a channel outside the frame, or one channel twice.
+    #[error(
+        "blocks[{block}].channels: channel {channel} is outside the frame's {CHANNELS} or selected twice"
+    )]
+    BlockChannel {
+        /// The block.
+        block: usize,
+        /// The channel index.
+        channel: usize,
+    },
     /// A block's map does not take the channels it selects.
-    #[error("a reducer block's map does not take its {channels} channels")]
+    #[error("blocks[{block}].map does not take the block's {channels} channels")]
     BlockShape {
+        /// The block.
+        block: usize,
         /// Channels the block selects.
         channels: usize,
+    },
+    /// A value of a block's map that is not finite or beyond its plausible bound (see
+    /// [`crate::limits`]).
+    #[error("blocks[{block}].map.{field}: {value:?} is not finite within ±{bound:e}")]
+    BlockValue {
+        /// The block.
+        block: usize,
+        /// The field of the map (`offset`, `weights`, `components`, …).
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// Its bound.
+        bound: f64,
     },
     /// More output features than the per-frame buffers hold.
     #[error("the reducer outputs {features} features, at most {MAX_DIM} are supported")]
@@ -423,20 +452,51 @@ impl Block {
         }
     }
 
-    fn validate(&self) -> Result<(), ReduceError> {
+    /// Checks the block at index `block` of its reducer: distinct channels of the frame, a map of
+    /// their count and plausible values (see [`crate::limits`]). `apply` indexes nothing else.
+    fn validate(&self, block: usize) -> Result<(), ReduceError> {
         let n = self.channels.len();
-        if self.channels.iter().any(|&c| c >= CHANNELS) || n == 0 {
-            return Err(ReduceError::BlockChannels);
+        if n == 0 {
+            return Err(ReduceError::EmptyBlock { block });
         }
-        let ok = match &self.map {
+        for (i, &channel) in self.channels.iter().enumerate() {
+            if channel >= CHANNELS || self.channels[..i].contains(&channel) {
+                return Err(ReduceError::BlockChannel { block, channel });
+            }
+        }
+        let shape_fits = match &self.map {
             Map::Linear { offset, weights } => offset.len() == n && weights.nrows() == n,
-            Map::Nmf(nmf) => nmf.components().ncols() == n,
+            Map::Nmf(nmf) => nmf.takes(n),
         };
-        if ok {
-            Ok(())
-        } else {
-            Err(ReduceError::BlockShape { channels: n })
+        if !shape_fits {
+            return Err(ReduceError::BlockShape { block, channels: n });
         }
+        let values: Vec<(&'static str, &[f64], f64)> = match &self.map {
+            Map::Linear { offset, weights } => vec![
+                ("offset", offset.as_slice(), MAX_LEVEL),
+                ("weights", weights.as_slice(), MAX_WEIGHT),
+            ],
+            Map::Nmf(nmf) => vec![
+                ("components", nmf.components().as_slice(), MAX_LEVEL),
+                ("gram", nmf.gram().as_slice(), MAX_WEIGHT),
+                (
+                    "pseudo_inverse",
+                    nmf.pseudo_inverse().as_slice(),
+                    MAX_WEIGHT,
+                ),
+            ],
+        };
+        for (field, values, bound) in values {
+            if let Some(&value) = values.iter().find(|v| !within(**v, bound)) {
+                return Err(ReduceError::BlockValue {
+                    block,
+                    field,
+                    value,
+                    bound,
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -458,12 +518,15 @@ impl Reducer {
         self.blocks.iter().map(Block::dim).sum()
     }
 
-    /// Checks internal shapes (for models read from disk).
+    /// Checks every block (channels, shapes, plausible values) and the output count (for models read
+    /// from disk).
     pub fn validate(&self) -> Result<(), ReduceError> {
         if self.blocks.is_empty() {
             return Err(ReduceError::NoBlock);
         }
-        self.blocks.iter().try_for_each(Block::validate)?;
+        for (index, block) in self.blocks.iter().enumerate() {
+            block.validate(index)?;
+        }
         if self.dim() > MAX_DIM {
             return Err(ReduceError::TooManyFeatures {
                 features: self.dim(),
@@ -680,12 +743,45 @@ mod tests {
         assert_eq!(empty.validate(), Err(ReduceError::NoBlock));
         let mut outside = fitted.clone();
         outside.blocks[0].channels[0] = CHANNELS;
-        assert_eq!(outside.validate(), Err(ReduceError::BlockChannels));
+        assert_eq!(
+            outside.validate(),
+            Err(ReduceError::BlockChannel {
+                block: 0,
+                channel: CHANNELS
+            })
+        );
+        let mut twice = fitted.clone();
+        twice.blocks[0].channels[3] = twice.blocks[0].channels[2];
+        assert!(matches!(
+            twice.validate(),
+            Err(ReduceError::BlockChannel { block: 0, .. })
+        ));
         let mut short = fitted.clone();
         short.blocks[0].channels.pop();
         assert_eq!(
             short.validate(),
-            Err(ReduceError::BlockShape { channels: 27 })
+            Err(ReduceError::BlockShape {
+                block: 0,
+                channels: 27
+            })
+        );
+        let mut absurd = fitted.clone();
+        if let Map::Linear { weights, .. } = &mut absurd.blocks[0].map {
+            weights[(4, 0)] = 1e308;
+        }
+        let err = absurd.validate().unwrap_err();
+        assert_eq!(
+            err,
+            ReduceError::BlockValue {
+                block: 0,
+                field: "weights",
+                value: 1e308,
+                bound: MAX_WEIGHT
+            }
+        );
+        assert!(
+            err.to_string().starts_with("blocks[0].map.weights: 1e308"),
+            "{err}"
         );
         let mut wide = fitted;
         let block = wide.blocks[0].clone();

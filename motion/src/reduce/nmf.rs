@@ -229,6 +229,27 @@ impl Nmf {
         &self.components
     }
 
+    /// `H Hᵀ`, rank × rank.
+    pub fn gram(&self) -> &DMatrix<f64> {
+        &self.gram
+    }
+
+    /// `Hᵀ (H Hᵀ)⁻¹`, channels × rank.
+    pub fn pseudo_inverse(&self) -> &DMatrix<f64> {
+        &self.pseudo_inverse
+    }
+
+    /// Whether this factorisation's matrices fit each other and `channels` input channels, with at
+    /// least one synergy and at most [`MAX_DIM`](super::MAX_DIM): the shapes
+    /// [`activations`](Self::activations) indexes.
+    pub fn takes(&self, channels: usize) -> bool {
+        let r = self.rank();
+        (1..=super::MAX_DIM).contains(&r)
+            && self.components.ncols() == channels
+            && self.gram.shape() == (r, r)
+            && self.pseudo_inverse.shape() == (channels, r)
+    }
+
     /// Number of synergies.
     pub fn rank(&self) -> usize {
         self.components.nrows()
