@@ -346,3 +346,78 @@ fn replay_eval_through_the_processes_gives_test_models_live_block() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn test_model_refuses_a_malformed_model_naming_the_field_without_a_panic() {
+    let dir = scratch("malformed-model");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (model, session) =
+        reachcast_tests::trained_on_simulation(4, reachcast_motion::reduce::ReducerKind::Fda, 3);
+    let data = dir.join("data");
+    std::fs::create_dir_all(&data).unwrap();
+    reachcast_datasets::format::write_session(&session, data.join("s1-session0.session.csv"))
+        .unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 3] = [
+        (
+            "zero-classes",
+            |v| {
+                v["classes"] = serde_json::json!([]);
+                v["direction"]["classes"] = serde_json::json!([]);
+            },
+            "classes: 0 classes; 2 to 16 are supported",
+        ),
+        (
+            "unstable-filter",
+            |v| v["intention"]["sections"][0]["a"] = serde_json::json!([1.0, -2.0, 1.0018]),
+            "intention.sections[0]: pole magnitude 1.0008",
+        ),
+        (
+            "other-rate",
+            |v| v["sample_rate_hz"] = 50.0.into(),
+            "trained at 50 Hz but the frames are at 100 Hz",
+        ),
+    ];
+    for (name, edit, expected) in cases {
+        let mut json: serde_json::Value = serde_json::from_str(&model.to_json()).unwrap();
+        edit(&mut json);
+        let path = dir.join(format!("{name}.model.json"));
+        std::fs::write(&path, json.to_string()).unwrap();
+        let run = reachcast(&[
+            "test-model",
+            "--model",
+            path.to_str().unwrap(),
+            "--data",
+            data.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{name}: test-model succeeded");
+        assert!(stderr.contains(expected), "{name}: {stderr}");
+        assert!(
+            !stderr.contains("panicked") && !stderr.contains("backtrace"),
+            "{name}: {stderr}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn train_refuses_an_intention_order_whose_filter_cannot_be_used_before_reading_data() {
+    let run = reachcast(&[
+        "train",
+        "--data",
+        "/nonexistent",
+        "--intention-order",
+        "50",
+        "--out",
+        "/tmp/never.json",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(
+        stderr.contains("intention filter order 50 is outside 1-8")
+            && stderr.contains("--intention-order"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

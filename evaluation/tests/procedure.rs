@@ -168,3 +168,33 @@ fn a_recording_with_an_impossible_frame_is_refused_naming_it() {
         "{error}"
     );
 }
+
+#[test]
+fn a_session_whose_protocol_or_rate_contradicts_the_others_is_refused_before_segmentation() {
+    let mut all = sessions(4, 2, 1, 6);
+    all[1].trials[2].class = 7;
+    let err = Subject::new("s1".into(), all, &SegmentationParams::default()).unwrap_err();
+    assert!(
+        matches!(
+            &err,
+            EvalError::Protocol {
+                session: 1,
+                source: reachcast_datasets::SessionError::TrialClass {
+                    trial: 2,
+                    class: 7,
+                    classes: 4
+                },
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("trials[2].class"), "{err}");
+    let mut all = sessions(4, 2, 1, 6);
+    all[1].sample_rate_hz = 50.0;
+    let err = Subject::new("s1".into(), all, &SegmentationParams::default()).unwrap_err();
+    assert!(
+        matches!(&err, EvalError::MixedRates { session: 1, rate_hz, first_rate_hz, .. } if *rate_hz == 50.0 && *first_rate_hz == 100.0),
+        "{err}"
+    );
+}

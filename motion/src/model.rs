@@ -631,25 +631,26 @@ mod tests {
 
     #[test]
     fn absurd_magnitudes_are_refused_naming_the_field() {
-        let cases: [(&dyn Fn(&mut serde_json::Value), &str); 5] = [
+        type Edit = fn(&mut serde_json::Value);
+        let cases: [(Edit, &str); 5] = [
             (
-                &|v| v["intention"]["mean_speed"] = 1e308.into(),
+                |v| v["intention"]["mean_speed"] = 1e308.into(),
                 "intention.mean_speed: 1e308",
             ),
             (
-                &|v| v["intention"]["hmm"]["means"][1] = 1e308.into(),
+                |v| v["intention"]["hmm"]["means"][1] = 1e308.into(),
                 "intention.hmm: means[1]: 1e308",
             ),
             (
-                &|v| v["intention"]["hmm"]["variances"][0] = 1e308.into(),
+                |v| v["intention"]["hmm"]["variances"][0] = 1e308.into(),
                 "intention.hmm: variances[0]: 1e308",
             ),
             (
-                &|v| v["rule"]["sum_threshold"] = 1e308.into(),
+                |v| v["rule"]["sum_threshold"] = 1e308.into(),
                 "rule.sum_threshold = 1e308",
             ),
             (
-                &|v| v["direction"]["classes"][1]["means"][0][0] = 1e308.into(),
+                |v| v["direction"]["classes"][1]["means"][0][0] = 1e308.into(),
                 "direction: class 1: means[0]: 1e308",
             ),
         ];
