@@ -15,7 +15,7 @@ use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_subscribers::pipeline::Seen;
 use reachcast_subscribers::supervisor::Event;
 
-use crate::replay::replay;
+use crate::replay::{FaultArgs, replay};
 
 /// Options of `reachcast demo`.
 #[derive(Debug, Args)]
@@ -41,6 +41,8 @@ pub struct DemoArgs {
     /// Print only the summary, not every transition.
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    faults: FaultArgs,
 }
 
 /// Runs the demo.
@@ -100,7 +102,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let quiet = args.quiet;
     let mut commands: Vec<(usize, usize)> = Vec::new();
-    let observed = replay(
+    let replayed = replay(
         &held_out,
         &model_path,
         &args.out,
@@ -109,6 +111,11 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
             Seen::Process(Event::Exited { name, status, .. }) if !quiet => {
                 println!("            [{name} exited: {status}]")
             }
+            Seen::Process(Event::Started {
+                name,
+                restarts: 1..,
+                ..
+            }) if !quiet => println!("            [{name} restarted]"),
             Seen::Transition { seq, from, to } if !quiet => {
                 println!("{:8.2} s  {from:?} → {to:?}", seq as f64 / rate);
             }
@@ -171,6 +178,8 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         score.missed
     );
     println!("  time from movement onset to command: {mean:.0} ± {sd:.0} ms");
+    println!("  {}", replayed.faults);
+    let observed = &replayed.observed;
     let summary = |pairs: &mut dyn Iterator<Item = (u64, u64)>| {
         let mut latency = Latency::new();
         for (from, to) in pairs {
@@ -216,5 +225,6 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
                 .map(|c| (c.t_sensor_ns, c.t_received_ns))
         )
     );
+    args.faults.check(&replayed.faults)?;
     Ok(())
 }

@@ -1,13 +1,40 @@
-//! Replaying sessions through the four processes, and turning what they said into the live record.
+//! Replaying sessions through the four processes, and turning what they said into the live record
+//! and the run's faults.
 
 use std::path::Path;
 use std::time::Duration;
 
+use clap::Args;
 use reachcast_datasets::Session;
 use reachcast_datasets::format::write_session;
 use reachcast_evaluation::test::LiveRecord;
 use reachcast_shared_types::transport::Isolation;
-use reachcast_subscribers::pipeline::{Observation, Seen, run, session_launch};
+use reachcast_subscribers::pipeline::{
+    Faults, Observation, PipelineError, Seen, Sent, Until, run, session_launch,
+};
+
+/// One session through the processes.
+#[derive(Debug)]
+pub struct Replayed {
+    /// What the processes published.
+    pub observed: Observation,
+    /// What went wrong on the way.
+    pub faults: Faults,
+}
+
+/// A process that is not restarted (the sensor) died mid-session: the session cannot be scored.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{subject} session {session}: {name} died ({status}) before the session ended; frames 0..{sent} of {frames} were sent"
+)]
+pub struct DiedMidSession {
+    subject: String,
+    session: u32,
+    name: String,
+    status: String,
+    sent: u64,
+    frames: usize,
+}
 
 /// Writes `session` into `dir` and replays it through the processes of the pipeline's launch with
 /// `model`.
@@ -17,7 +44,7 @@ pub fn replay(
     dir: &Path,
     paced: bool,
     seen: impl FnMut(Seen<'_>),
-) -> Result<Observation, Box<dyn std::error::Error>> {
+) -> Result<Replayed, Box<dyn std::error::Error>> {
     std::fs::create_dir_all(dir)?;
     let file = dir.join(format!(
         "{}-session{}.session.csv",
@@ -34,7 +61,26 @@ pub fn replay(
     // Paced, a session takes its own duration; as fast as possible, a few seconds.
     let timeout =
         Duration::from_secs_f64(session.duration_s() * if paced { 1.5 } else { 0.5 } + 60.0);
-    Ok(run(&config, timeout, seen)?)
+    match run(&config, Until::Finished { timeout }, seen) {
+        Ok(observed) => {
+            let faults = Faults::of(&observed, Sent::Session(session.frames.len() as u64));
+            Ok(Replayed { observed, faults })
+        }
+        Err(PipelineError::Died {
+            name,
+            status,
+            frames_seen,
+        }) => Err(DiedMidSession {
+            subject: session.subject.clone(),
+            session: session.session,
+            name,
+            status,
+            sent: frames_seen,
+            frames: session.frames.len(),
+        }
+        .into()),
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// The live record of a replay: what the pipeline's messages say, frame by frame, read through the
@@ -45,4 +91,34 @@ pub fn record(observation: &Observation, frames: usize) -> LiveRecord {
         observation.decoded_predictions(),
         observation.decoded_steps(),
     )
+}
+
+/// Whether a run that was not clean is scored, or fails.
+#[derive(Debug, Args)]
+pub struct FaultArgs {
+    /// Score a run during which a process restarted or frames were lost, and exit 0 (its faults
+    /// are reported, with `clean: false`); without it such a run exits non-zero. The death of the
+    /// sensor always ends the run with an error: the rest of the session was never sent.
+    #[arg(long)]
+    tolerate_faults: bool,
+}
+
+/// A run that was not clean, and not tolerated.
+#[derive(Debug, thiserror::Error)]
+#[error("the run was not clean — {faults}; pass --tolerate-faults to score it anyway")]
+pub struct NotClean {
+    faults: Faults,
+}
+
+impl FaultArgs {
+    /// Refuses `faults` unless they are clean or tolerated.
+    pub fn check(&self, faults: &Faults) -> Result<(), NotClean> {
+        if faults.clean || self.tolerate_faults {
+            Ok(())
+        } else {
+            Err(NotClean {
+                faults: faults.clone(),
+            })
+        }
+    }
 }

@@ -5,7 +5,9 @@ use reachcast_evaluation::test::score_live;
 use reachcast_motion::model::Model;
 
 use crate::data::DataArgs;
-use crate::replay::{record, replay};
+use reachcast_subscribers::pipeline::Faults;
+
+use crate::replay::{FaultArgs, record, replay};
 
 /// Options of `reachcast replay-eval`.
 #[derive(Debug, Args)]
@@ -18,9 +20,12 @@ pub struct ReplayEvalArgs {
     /// Replay at the recordings' rate instead of as fast as the chain takes the frames.
     #[arg(long)]
     paced: bool,
-    /// Print one JSON object with a `live` block (the keys of `test-model --json`'s).
+    /// Print one JSON object with a `live` block (the keys of `test-model --json`'s) and a `faults`
+    /// block (restarts per process, exits, frames sent and lost, stale commands, `clean`).
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    faults: FaultArgs,
 }
 
 /// Runs `replay-eval`.
@@ -30,6 +35,7 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
     let subjects = args.data.subjects()?;
     let scratch = std::env::temp_dir().join(format!("reachcast-replay-{}", std::process::id()));
     let mut records = Vec::new();
+    let mut faults = Faults::default();
     for subject in &subjects {
         let mut per_session = Vec::new();
         for session in &subject.sessions {
@@ -41,24 +47,19 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
                     session.frames.len()
                 );
             }
-            let observed = replay(session, &args.model, &scratch, args.paced, |_| {})?;
-            if !observed.exits.is_empty() {
-                return Err(format!(
-                    "{} session {}: {} exited during the replay, so its scores would not be the session's alone; replay again",
-                    session.subject,
-                    session.session,
-                    observed.exits.join(", ")
-                )
-                .into());
+            let replayed = replay(session, &args.model, &scratch, args.paced, |_| {})?;
+            if !args.json && !replayed.faults.clean {
+                eprintln!("  {}", replayed.faults);
             }
-            per_session.push(record(&observed, session.frames.len()));
+            faults.add(&replayed.faults);
+            per_session.push(record(&replayed.observed, session.frames.len()));
         }
         records.push(per_session);
     }
     let _ = std::fs::remove_dir_all(&scratch);
     let live = score_live(&model, &subjects, &records)?;
     if args.json {
-        println!("{}", serde_json::json!({ "live": live }));
+        println!("{}", serde_json::json!({ "live": live, "faults": faults }));
     } else {
         println!(
             "live (processes): {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset; HMM agreement {:.1} %; {:.1} % of {} FSM transitions wrong",
@@ -70,6 +71,8 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
             100.0 * live.wrong_transitions,
             live.transitions
         );
+        println!("{faults}");
     }
+    args.faults.check(&faults)?;
     Ok(())
 }

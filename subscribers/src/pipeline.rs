@@ -3,8 +3,15 @@
 //!
 //! The observer subscribes to every service before the processes start (history is 0), and the
 //! sensor waits for its chain, so nothing the processes publish is missed. It is a handler behind
-//! the serve loop like the processes it watches, polling the supervisor on its ticks.
+//! the serve loop like the processes it watches, polling the supervisor on its ticks. What went
+//! wrong during a run — restarts, lost frames, commands from stale evidence — is counted from what
+//! it recorded ([`faults`]).
 
+pub mod faults;
+
+pub use faults::{Faults, Sent};
+
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -61,6 +68,8 @@ pub struct Observation {
     /// Every exit that did not end the launch, as `name (how)`: a process that crashed and was
     /// restarted lost its stream, so the run is not what the session alone would give.
     pub exits: Vec<String>,
+    /// Per process of the launch, how many times it was restarted.
+    pub restarts: BTreeMap<String, u32>,
 }
 
 impl Observation {
@@ -80,6 +89,14 @@ impl Observation {
                 .ok()
                 .map(|step| (s.seq as usize, step))
         })
+    }
+
+    /// 1 + the highest frame number a prediction or FSM status carries (0 if none does): the
+    /// sensor numbers its frames from 0 in order, so at least these frames were sent.
+    pub fn frames_seen(&self) -> u64 {
+        let predicted = self.predictions.iter().map(|p| p.seq);
+        let decided = self.statuses.iter().map(|s| s.seq);
+        predicted.chain(decided).max().map_or(0, |seq| seq + 1)
     }
 }
 
@@ -129,28 +146,50 @@ pub enum PipelineError {
     /// SIGINT or SIGTERM ended the run before the session did.
     #[error("interrupted before the session ended")]
     Interrupted,
-    /// A process that is not restarted failed, so the launch cannot end.
-    #[error("{0} failed and is not restarted; its own message above says why")]
-    Failed(String),
+    /// A process that is not restarted died before the launch finished, so it cannot end.
+    #[error(
+        "{name} died ({status}) and is not restarted, so the launch cannot end; frames 0..{frames_seen} were sent"
+    )]
+    Died {
+        /// The process.
+        name: String,
+        /// How it ended.
+        status: String,
+        /// [`Observation::frames_seen`] when it died.
+        frames_seen: u64,
+    },
 }
 
-/// Launches `config`, observes until the sensor is done (or `timeout`), stops everything and
-/// removes the launch's files.
+/// Launches `config`, observes until `until`, stops everything and removes the launch's files.
 pub fn run(
     config: &LaunchConfig,
-    timeout: Duration,
+    until: Until,
     mut seen: impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
     let isolation = config.isolation();
-    let observed = observe(&isolation, config, timeout, &mut seen);
+    let observed = observe(&isolation, config, until, &mut seen);
     let _ = isolation.remove_files();
     observed
+}
+
+/// When a run ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Until {
+    /// When the sensor is done (a `finish` process exited successfully), after the last frame's
+    /// messages had time to arrive; [`PipelineError::Timeout`] if it is not done by `timeout`.
+    Finished {
+        /// The longest the session may take.
+        timeout: Duration,
+    },
+    /// After this long, whatever the processes do: a launch whose sensor is restarted and never
+    /// finishes (a soak).
+    Elapsed(Duration),
 }
 
 fn observe(
     isolation: &Isolation,
     config: &LaunchConfig,
-    timeout: Duration,
+    until: Until,
     seen: &mut impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
     let node = node::<ipc::Service>("observer", isolation)?;
@@ -159,12 +198,16 @@ fn observe(
     let commands = receiver::<_, RobotCommand>(&node)?;
     let robot = receiver::<_, RobotStatus>(&node)?;
     let supervisor = Supervisor::start(config, &mut |e| seen(Seen::Process(e)))?;
+    let observed = Observation {
+        restarts: config.process.iter().map(|p| (p.name.clone(), 0)).collect(),
+        ..Observation::default()
+    };
     let mut observer = Observer {
         supervisor,
         seen,
-        observed: Observation::default(),
+        observed,
         started: Instant::now(),
-        timeout,
+        until,
         finished_at: None,
         failure: None,
     };
@@ -189,13 +232,13 @@ const POLL: Duration = Duration::from_millis(20);
 const LINGER: Duration = Duration::from_millis(300);
 
 /// Records what the processes publish, reports it as [`Seen`], and polls the supervisor on each
-/// tick until the launch has finished (and lingered), failed or timed out.
+/// tick until the launch has finished (and lingered), failed, or its time is up.
 struct Observer<'a, F> {
     supervisor: Supervisor,
     seen: &'a mut F,
     observed: Observation,
     started: Instant,
-    timeout: Duration,
+    until: Until,
     finished_at: Option<Instant>,
     failure: Option<PipelineError>,
 }
@@ -209,39 +252,54 @@ impl<F> Observer<'_, F> {
 
 impl<F: FnMut(Seen<'_>)> Handler for Observer<'_, F> {
     fn tick(&mut self, _now_ns: u64) -> Result<Flow, TransportError> {
-        let (mut exits, mut failed) = (Vec::new(), None);
-        let seen = &mut *self.seen;
+        let mut died = None;
+        let (seen, observed) = (&mut *self.seen, &mut self.observed);
         let polled = self.supervisor.poll(&mut |e| {
-            if let Event::Exited {
-                name,
-                status,
-                restart_in,
-                finished: false,
-            } = e
-            {
-                exits.push(format!("{name} ({status})"));
-                if restart_in.is_none() {
-                    failed = Some(name.clone());
+            match e {
+                Event::Started { name, restarts, .. } => {
+                    observed.restarts.insert(name.clone(), *restarts);
                 }
+                Event::Exited {
+                    name,
+                    status,
+                    restart_in,
+                    finished: false,
+                } => {
+                    observed.exits.push(format!("{name} ({status})"));
+                    if restart_in.is_none() {
+                        died = Some((name.clone(), status.clone()));
+                    }
+                }
+                Event::Exited { .. } => {}
             }
             seen(Seen::Process(e));
         });
-        self.observed.exits.extend(exits);
         if let Err(e) = polled {
             return Ok(self.fail(e.into()));
         }
-        if let Some(name) = failed {
-            return Ok(self.fail(PipelineError::Failed(name)));
+        if let Some((name, status)) = died {
+            let frames_seen = self.observed.frames_seen();
+            return Ok(self.fail(PipelineError::Died {
+                name,
+                status,
+                frames_seen,
+            }));
         }
-        if self.supervisor.finished()
-            && self.finished_at.get_or_insert_with(Instant::now).elapsed() > LINGER
-        {
-            return Ok(Flow::Stop);
+        let elapsed = self.started.elapsed();
+        match self.until {
+            Until::Elapsed(duration) if elapsed > duration => Ok(Flow::Stop),
+            Until::Elapsed(_) => Ok(Flow::Continue),
+            Until::Finished { .. }
+                if self.supervisor.finished()
+                    && self.finished_at.get_or_insert_with(Instant::now).elapsed() > LINGER =>
+            {
+                Ok(Flow::Stop)
+            }
+            Until::Finished { timeout } if elapsed > timeout => {
+                Ok(self.fail(PipelineError::Timeout(timeout)))
+            }
+            Until::Finished { .. } => Ok(Flow::Continue),
         }
-        if self.started.elapsed() > self.timeout {
-            return Ok(self.fail(PipelineError::Timeout(self.timeout)));
-        }
-        Ok(Flow::Continue)
     }
 }
 

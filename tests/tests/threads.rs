@@ -181,7 +181,7 @@ where
         statuses,
         commands,
         robot: robot.join().unwrap(),
-        exits: Vec::new(),
+        ..Observation::default()
     }
 }
 
