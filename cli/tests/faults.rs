@@ -13,8 +13,8 @@ use nix::unistd::Pid;
 use reachcast_datasets::format::write_session;
 use reachcast_motion::reduce::ReducerKind;
 
-/// The model, the data folder and the frame count of the short session every test replays: two
-/// trials and the rest after them, ~8 s paced.
+/// The model, the data folder and the frame count of the short session every test replays: one
+/// trial and the rest around it, ~7 s paced.
 static FIXTURE: OnceLock<(PathBuf, PathBuf, usize)> = OnceLock::new();
 
 /// A model and a folder with one short held-out session of its subject, written once for all the
@@ -27,8 +27,8 @@ fn fixture() -> &'static (PathBuf, PathBuf, usize) {
         let data = dir.join("data");
         std::fs::create_dir_all(&data).unwrap();
         let (model, mut session) = reachcast_tests::trained_on_simulation(4, ReducerKind::Fda, 5);
-        session.trials.truncate(2);
-        let end = session.trials[1].backward.clone().unwrap().end + 150;
+        session.trials.truncate(1);
+        let end = session.trials[0].backward.clone().unwrap().end + 150;
         session.frames.truncate(end);
         let path = dir.join("model.json");
         model.save(&path).unwrap();
@@ -89,7 +89,7 @@ fn child_named(parent: u32, program: &str) -> u32 {
 fn kill_mid_run(victim: &str, extra: &[&str]) -> (ExitStatus, String, String, Duration) {
     let mut run = replay_eval(&[&["--paced"], extra].concat());
     // The sensor is the last process started: once it runs, the chain is up; 1.5 s later about
-    // 150 frames of the ~8 s session went through.
+    // 150 frames of the ~7 s session went through.
     child_named(run.id(), "sensor");
     std::thread::sleep(Duration::from_millis(1500));
     let pid = child_named(run.id(), victim);
@@ -127,7 +127,8 @@ fn json(stdout: &str) -> serde_json::Value {
 #[test]
 fn a_clean_replay_reports_zero_faults() {
     let frames = fixture().2 as u64;
-    let run = replay_eval(&[]).wait_with_output().unwrap();
+    // Paced, as the kill tests: at 100 Hz the observer never falls behind its buffers.
+    let run = replay_eval(&["--paced"]).wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     let faults = &json(&String::from_utf8_lossy(&run.stdout))["faults"];

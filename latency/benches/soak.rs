@@ -15,7 +15,10 @@
 //! many were right (every stream replays the session from frame 0, so a command's `seq` is the
 //! session frame whose movement it is judged against), restarts, frames sent and lost, commands
 //! from stale evidence (goal: zero), and the resident memory of each process. The definitions of
-//! lost frames and stale commands are those of `reachcast_subscribers::pipeline::faults`.
+//! lost frames and stale commands are those of `reachcast_subscribers::pipeline::faults`. A command
+//! outside every movement is put down to the latest restart before its frame when that restart was
+//! less than [`AFTERMATH`] earlier: a restarted predictor or fsm sends the FSM Home mid-movement,
+//! and the return movement can then read as a new one.
 //!
 //! RSS is `VmRSS` of `/proc/<pid>/status`, sampled twice a second: "start" is the first sample taken
 //! once an instance has run for [`WARM`] (so loading is over), "end" the last sample of the instance
@@ -39,7 +42,7 @@ use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
 use reachcast_evaluation::test::{Verdict, judge};
 use reachcast_motion::fsm::Action;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
-use reachcast_shared_types::transport::Isolation;
+use reachcast_shared_types::transport::{Isolation, now_ns};
 use reachcast_subscribers::launch::LaunchConfig;
 use reachcast_subscribers::pipeline::{Faults, Seen, Sent, Until, run};
 use reachcast_subscribers::supervisor::Event;
@@ -71,6 +74,9 @@ const WARM: Duration = Duration::from_secs(2);
 /// How often RSS is sampled and the next kill is checked for.
 const SAMPLE: Duration = Duration::from_millis(500);
 
+/// A command outside every movement this soon after a restart is put down to that restart.
+const AFTERMATH: Duration = Duration::from_secs(5);
+
 /// Seconds of simulated session per repetition of the 4 directions (a trial is ~5.5 s).
 const SECONDS_PER_REPETITION: f64 = 20.0;
 
@@ -83,6 +89,8 @@ struct Tracked {
     start_kb: Option<u64>,
     end_kb: Option<u64>,
     killed: u32,
+    /// When each restart happened, CLOCK_MONOTONIC ns (the clock of the messages' `t_sensor_ns`).
+    restarted_ns: Vec<u64>,
 }
 
 type Processes = Arc<Mutex<BTreeMap<String, Tracked>>>;
@@ -178,7 +186,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .filter_map(|t| t.forward.clone().map(|r| (r, t.class)))
         .collect();
+    let processes = processes
+        .lock()
+        .map_err(|_| "the process table is poisoned")?;
     let (mut goto, mut home, mut right, mut wrong, mut outside) = (0, 0, 0, 0, 0);
+    let mut after_restart: BTreeMap<&str, usize> = BTreeMap::new();
     for command in &observed.commands {
         match Action::try_from(command) {
             Ok(Action::GoTo { target }) => {
@@ -186,7 +198,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 match judge(&movements, command.seq as usize, target) {
                     Verdict::Right { .. } => right += 1,
                     Verdict::Wrong { .. } => wrong += 1,
-                    Verdict::Outside => outside += 1,
+                    Verdict::Outside => {
+                        outside += 1;
+                        if let Some(name) = restarted_before(&processes, command.t_sensor_ns) {
+                            *after_restart.entry(name).or_default() += 1;
+                        }
+                    }
                 }
             }
             Ok(Action::GoHome) => home += 1,
@@ -215,13 +232,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         faults.frames_lost,
         100.0 * faults.frames_lost as f64 / faults.frames_sent.max(1) as f64
     );
+    let attributed: Vec<String> = after_restart
+        .iter()
+        .map(|(name, n)| format!("{n} after a {name} restart"))
+        .collect();
+    println!(
+        "  outside a movement  {outside}: {} within {} s of a restart ({})",
+        after_restart.values().sum::<usize>(),
+        AFTERMATH.as_secs(),
+        attributed.join(", ")
+    );
     println!("  stale commands      {}", faults.stale_commands);
     println!(
         "\n  {:<13} {:>6} {:>8} {:>16} {:>16} {:>10}",
         "process", "killed", "restarts", "RSS first start", "RSS last start", "RSS end"
     );
     let kb = |v: Option<u64>| v.map_or("-".to_string(), |kb| format!("{kb} kB"));
-    let processes = processes.lock().map_err(|_| "the RSS table is poisoned")?;
     for (name, restarts) in &faults.restarts {
         let p = processes.get(name).cloned().unwrap_or_default();
         println!(
@@ -252,6 +278,7 @@ fn track(processes: &Processes, event: &Event, started: Instant) {
             p.start_kb = None;
             p.end_kb = None;
             if *restarts > 0 {
+                p.restarted_ns.push(now_ns());
                 println!(
                     "{:7.1} s  {name} restarted (pid {pid})",
                     started.elapsed().as_secs_f64()
@@ -264,6 +291,19 @@ fn track(processes: &Processes, event: &Event, started: Instant) {
             }
         }
     }
+}
+
+/// The process whose restart came last before `t_ns`, if less than [`AFTERMATH`] before.
+fn restarted_before(processes: &BTreeMap<String, Tracked>, t_ns: u64) -> Option<&str> {
+    processes
+        .iter()
+        .filter_map(|(name, p)| {
+            let last = p.restarted_ns.iter().filter(|&&r| r <= t_ns).max()?;
+            Some((*last, name.as_str()))
+        })
+        .max()
+        .filter(|(last, _)| t_ns - last < AFTERMATH.as_nanos() as u64)
+        .map(|(_, name)| name)
 }
 
 /// Until `stop`: samples every running process's RSS each [`SAMPLE`], and every `kill_every`
