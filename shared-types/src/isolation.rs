@@ -187,13 +187,13 @@ impl Isolation {
     }
 
     /// An isolation of this process's own, for a launch, a replay or a test: prefix
-    /// `rc{tag}{pid}_`, root `{temp}/reachcast-{tag}-{pid}`.
+    /// `rc{tag}{pid}_`, root `{temp}/reachcast-iox-{tag}-{pid}`.
     pub fn private(tag: &str) -> Self {
         let id = std::process::id();
         Self {
             prefix: format!("rc{tag}{id}_"),
             root: std::env::temp_dir()
-                .join(format!("reachcast-{tag}-{id}"))
+                .join(format!("reachcast-iox-{tag}-{id}"))
                 .display()
                 .to_string(),
         }

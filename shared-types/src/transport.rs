@@ -31,8 +31,9 @@ use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFr
 pub const MAX_PUBLISHERS: usize = 1;
 /// Subscribers per service.
 pub const MAX_SUBSCRIBERS: usize = 8;
-/// Samples a subscriber holds before the oldest is overwritten.
-pub const SUBSCRIBER_BUFFER: usize = 256;
+/// Samples a subscriber holds before the oldest is overwritten: in a lock-step replay the chain
+/// runs at ~3 kHz, and an observer descheduled for up to ~0.3 s must not lose what it watches.
+pub const SUBSCRIBER_BUFFER: usize = 1024;
 /// Nodes per service.
 pub const MAX_NODES: usize = 32;
 /// Listeners and notifiers per event service.

@@ -29,7 +29,8 @@ use crate::launch::{LaunchConfig, LaunchError};
 use crate::supervisor::{Event, Supervisor};
 
 /// The pipeline ([`LaunchConfig::pipeline`]) with `model`, in `isolation`, and a sensor with
-/// `source_args` that ends the launch when its session is over (it is not restarted). In
+/// `source_args` (and the model, whose rate its source must have) that ends the launch when its
+/// session is over (it is not restarted). In
 /// `lock_step` the sensor goes as fast as the chain takes its frames, and the predictor and fsm run
 /// without timeouts of silence: a run then gives exactly what the stages give in one process,
 /// however the machine schedules it.
@@ -49,7 +50,10 @@ pub fn session_launch(
         }
     }
     let sensor = config.process_mut("sensor")?;
-    sensor.args = source_args;
+    sensor.args = ["--model".into(), "{model}".into()]
+        .into_iter()
+        .chain(source_args)
+        .collect();
     sensor.restart = false;
     sensor.finish = true;
     Ok(config)

@@ -1,5 +1,5 @@
 //! Faults, for real: processes killed with SIGKILL under the supervisor, a silent FSM, stale and
-//! unknown commands, a model that does not fit, NaN frames. Every test has an iceoryx2 prefix and
+//! unknown commands, a model that does not fit (or not the source's rate), NaN frames. Every test has an iceoryx2 prefix and
 //! root path of its own.
 
 use std::path::{Path, PathBuf};
@@ -285,6 +285,24 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(
         stderr.contains("model does not fit") && stderr.contains("27 channels"),
+        "{stderr}"
+    );
+
+    // A source at another rate than the model's: the sensor refuses it before it publishes.
+    let mut other_rate: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    other_rate["sample_rate_hz"] = 50.0.into();
+    let other_rate_path = dir.join("fifty-hz.json");
+    std::fs::write(&other_rate_path, other_rate.to_string()).unwrap();
+    let refused = Command::new(bin().join("sensor"))
+        .args(["--model", other_rate_path.to_str().unwrap(), "--source", "sim"])
+        .envs(iso.env())
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("trained at 50 Hz but the frames are at 100 Hz"),
         "{stderr}"
     );
 

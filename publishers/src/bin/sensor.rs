@@ -35,6 +35,11 @@ struct Args {
     /// Which session (simulator) or task (myo-csv), 0-based.
     #[arg(long, default_value_t = 0)]
     index: usize,
+    /// The model the chain runs: a source whose frame rate differs from the model's is refused
+    /// before anything is published (frames on the wire carry no rate, so the predictor cannot
+    /// tell).
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// Publish as fast as the chain takes the frames (lock-step on the FSM's status) instead of at
     /// the recording's rate.
     #[arg(long)]
@@ -70,6 +75,9 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         Kind::MyoCsv => FrameSource::MyoCsv(path()?, args.index),
     };
     let session = source.load()?;
+    if let Some(model) = &args.model {
+        reachcast_motion::model::Model::load(model)?.check_rate(session.sample_rate_hz)?;
+    }
     let period = Duration::try_from_secs_f64(1.0 / session.sample_rate_hz).map_err(|_| {
         format!(
             "a frame rate of {} Hz has no period",
