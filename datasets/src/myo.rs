@@ -11,6 +11,7 @@
 //! that all four cover. Consecutive stamps up to 100 ms apart are interpolated across; a longer gap,
 //! or time going backwards, is an error naming the file and line.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use reachcast_motion::{Armband, CHANNELS};
@@ -187,14 +188,19 @@ pub fn find_tasks(dir: &Path) -> Result<Vec<MyoTask>, MyoError> {
         .collect()
 }
 
-/// A stream of stamped samples.
-struct Stream<const N: usize> {
-    t: Vec<f64>,
-    values: Vec<[f64; N]>,
+/// One file's stream of stamped samples, as read, before pairs are spread and streams resampled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stream<const N: usize> {
+    /// Stamps, s since the Unix epoch; never decreasing, consecutive ones at most [`MAX_GAP_S`]
+    /// apart.
+    pub t: Vec<f64>,
+    /// One row's values per stamp.
+    pub values: Vec<[f64; N]>,
 }
 
 /// Seconds since the Unix epoch from `YYYY/MM/DD/HH:MM:SS.ffffff` (UTC-agnostic: only differences
-/// matter).
+/// matter). Every field must be in its calendar range; the year has at most four digits, which
+/// also keeps the day arithmetic far from overflowing.
 fn parse_stamp(text: &str) -> Option<f64> {
     let (date, time) = text.trim().rsplit_once('/')?;
     let mut d = date.split('/').map(|p| p.parse::<i64>().ok());
@@ -205,10 +211,11 @@ fn parse_stamp(text: &str) -> Option<f64> {
         hms.next()?.parse::<i64>().ok()?,
         hms.next()?.parse::<f64>().ok()?,
     );
-    if !(1..=12).contains(&m)
+    if !(0..=9999).contains(&y)
+        || !(1..=12).contains(&m)
         || !(1..=31).contains(&day)
-        || h > 23
-        || min > 59
+        || !(0..=23).contains(&h)
+        || !(0..=59).contains(&min)
         || !(0.0..61.0).contains(&sec)
     {
         return None;
@@ -224,23 +231,33 @@ fn parse_stamp(text: &str) -> Option<f64> {
     Some((days * 86_400 + h * 3600 + min * 60) as f64 + sec)
 }
 
+/// Opens one of a task's files for [`parse_imu`] or [`parse_emg`].
+fn read_file<T>(
+    path: &Path,
+    parse: impl FnOnce(std::fs::File, &str) -> Result<T, MyoError>,
+) -> Result<T, MyoError> {
+    let name = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| MyoError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    parse(file, &name)
+}
+
 /// Reads a CSV stream: finds `columns` by name, checks the stamps of the `time` column, and hands
 /// each row's fields (in `columns` order) to `parse`, which returns the values or the index of the
 /// offending column with what is wrong.
 fn read_stream<const N: usize>(
-    path: &Path,
+    input: impl Read,
+    name: &str,
     columns: &[&str],
     mut parse: impl FnMut(&[&str]) -> Result<[f64; N], (usize, FieldError)>,
 ) -> Result<Stream<N>, MyoError> {
-    let name = path.display().to_string();
-    let mut reader = csv::Reader::from_path(path).map_err(|e| MyoError::Io {
-        path: name.clone(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
+    let mut reader = csv::Reader::from_reader(input);
     let headers = reader
         .headers()
         .map_err(|e| MyoError::Row {
-            path: name.clone(),
+            path: name.into(),
             line: 1,
             reason: e.to_string(),
         })?
@@ -250,7 +267,7 @@ fn read_stream<const N: usize>(
             .iter()
             .position(|h| h == column)
             .ok_or_else(|| MyoError::MissingColumn {
-                path: name.clone(),
+                path: name.into(),
                 column: column.into(),
             })
     };
@@ -265,7 +282,7 @@ fn read_stream<const N: usize>(
     };
     for record in reader.records() {
         let record = record.map_err(|e| MyoError::Row {
-            path: name.clone(),
+            path: name.into(),
             line: e.position().map_or(0, |p| p.line()),
             reason: match e.kind() {
                 csv::ErrorKind::UnequalLengths {
@@ -278,7 +295,7 @@ fn read_stream<const N: usize>(
         })?;
         let line = record.position().map_or(0, |p| p.line());
         let field_error = |column: &str, source| MyoError::Field {
-            path: name.clone(),
+            path: name.into(),
             line,
             column: column.into(),
             source,
@@ -286,7 +303,7 @@ fn read_stream<const N: usize>(
         let t = parse_stamp(&record[time])
             .ok_or_else(|| field_error("time", FieldError::Stamp(record[time].to_string())))?;
         let timing = |reason: String| MyoError::Timing {
-            path: name.clone(),
+            path: name.into(),
             line,
             reason,
         };
@@ -327,9 +344,11 @@ const IMU_COLUMNS: [&str; 6] = [
     ".linear_acceleration.z",
 ];
 
-/// Gyro (rad/s, converted from deg/s) and acceleration (g) of one armband.
-fn read_imu(path: &Path) -> Result<Stream<6>, MyoError> {
-    read_stream(path, &IMU_COLUMNS, |fields| {
+/// Parses one `*_myo-imu.csv` file's text (`name` says which in errors): the gyro (rad/s,
+/// converted from deg/s) and acceleration (g) of one armband. [`load_task`] reads each IMU file
+/// through this; it is public so that a file's text can be checked on its own.
+pub fn parse_imu(input: impl Read, name: &str) -> Result<Stream<6>, MyoError> {
+    read_stream(input, name, &IMU_COLUMNS, |fields| {
         let mut v = [0.0; 6];
         for (i, (out, text)) in v.iter_mut().zip(fields).enumerate() {
             let x = number(text).map_err(|error| (i, error))?;
@@ -339,9 +358,11 @@ fn read_imu(path: &Path) -> Result<Stream<6>, MyoError> {
     })
 }
 
-/// The raw sEMG samples of one armband, 8 per row, as a tuple `"(a, b, …)"` of int8 values.
-fn read_emg(path: &Path) -> Result<Stream<8>, MyoError> {
-    read_stream(path, &[".data"], |fields| {
+/// Parses one `*_myo-emg.csv` file's text (`name` says which in errors): the raw sEMG samples of
+/// one armband, 8 per row, as a tuple `"(a, b, …)"` of int8 values. [`load_task`] reads each EMG
+/// file through this; it is public so that a file's text can be checked on its own.
+pub fn parse_emg(input: impl Read, name: &str) -> Result<Stream<8>, MyoError> {
+    read_stream(input, name, &[".data"], |fields| {
         let text = fields[0].trim();
         let wrong = |error| (0, error);
         let inner = text
@@ -414,7 +435,7 @@ pub fn stream_rates(task: &MyoTask) -> Result<[[f64; 2]; 2], MyoError> {
     };
     let mut rates = [[0.0; 2]; 2];
     for (band, [imu, emg]) in task.files.iter().enumerate() {
-        let (imu, emg) = (read_imu(imu)?, read_emg(emg)?);
+        let (imu, emg) = (read_file(imu, parse_imu)?, read_file(emg, parse_emg)?);
         if imu.t.len() < 2 || emg.t.len() < 2 {
             return Err(MyoError::NoOverlap {
                 task: task.task,
@@ -443,8 +464,8 @@ pub fn load_task(
     let mut imu = Vec::with_capacity(2);
     let mut emg = Vec::with_capacity(2);
     for [imu_path, emg_path] in &task.files {
-        imu.push(read_imu(imu_path)?);
-        let mut raw = read_emg(emg_path)?;
+        imu.push(read_file(imu_path, parse_imu)?);
+        let mut raw = read_file(emg_path, parse_emg)?;
         spread_pairs(&mut raw.t);
         let mut envelopes: [Envelope; 8] = std::array::from_fn(|_| Envelope::new(EMG_RATE_HZ));
         for v in &mut raw.values {
@@ -517,6 +538,27 @@ mod tests {
         assert!((b - a - 0.75).abs() < 1e-6);
         assert!(parse_stamp("2022/13/28/23:59:59.5").is_none());
         assert!(parse_stamp("yesterday").is_none());
+    }
+
+    #[test]
+    fn a_stamp_outside_the_calendar_is_refused_naming_the_line() {
+        assert!(parse_stamp("0000/01/01/00:00:00.0").is_some());
+        assert!(parse_stamp("10000/01/01/00:00:00.0").is_none());
+        assert!(parse_stamp("-1/01/01/00:00:00.0").is_none());
+        assert!(parse_stamp("2022/11/28/-1:00:00.0").is_none());
+        assert!(parse_stamp("2022/11/28/00:-1:00.0").is_none());
+        // A year that overflowed the day count (found by the myo_csv fuzz target).
+        let text = "time,.data\n0005874670205051659150/11/14/22:13:20.100000,\"(1, 2, -3, 4, -5, 6, -7, 8)\"\n";
+        let err = parse_emg(text.as_bytes(), "task_1-RU_myo-emg.csv").unwrap_err();
+        assert!(
+            matches!(&err, MyoError::Field { line: 2, column, source: FieldError::Stamp(_), .. } if column == "time"),
+            "{err}"
+        );
+        assert!(
+            err.to_string()
+                .starts_with("task_1-RU_myo-emg.csv:2: column \"time\":"),
+            "{err}"
+        );
     }
 
     #[test]
