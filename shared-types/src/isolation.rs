@@ -495,14 +495,14 @@ impl Claim {
         std::fs::remove_file(&lock_path).map_err(io(&lock_path))?;
         drop(lock);
         if let Some(topmost) = &self.created {
-            remove_empty(&root, &mut released.left);
+            files_below(&root, true, &mut released.left);
             for dir in root.ancestors() {
                 if !dir.starts_with(topmost) || std::fs::remove_dir(dir).is_err() {
                     break;
                 }
             }
         } else {
-            list_files(&root, &mut released.left);
+            files_below(&root, false, &mut released.left);
         }
         Ok(released)
     }
@@ -514,18 +514,21 @@ impl Drop for Claim {
     }
 }
 
-/// Removes the empty folders below `dir` (not `dir`), deepest first; the files met go to `left`.
-fn remove_empty(dir: &Path, left: &mut Vec<PathBuf>) {
+/// Collects the files below `dir` into `files`; with `prune`, also removes the folders below `dir`
+/// (not `dir`) that are empty, deepest first.
+fn files_below(dir: &Path, prune: bool, files: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for entry in entries.flatten() {
         let path = entry.path();
         if entry.file_type().is_ok_and(|t| t.is_dir()) {
-            remove_empty(&path, left);
-            let _ = std::fs::remove_dir(&path);
+            files_below(&path, prune, files);
+            if prune {
+                let _ = std::fs::remove_dir(&path);
+            }
         } else {
-            left.push(path);
+            files.push(path);
         }
     }
 }
@@ -533,21 +536,6 @@ fn remove_empty(dir: &Path, left: &mut Vec<PathBuf>) {
 /// Whether `root` holds nothing but the lock file and empty folders.
 fn launch_leftovers(root: &Path) -> bool {
     let mut files = Vec::new();
-    list_files(root, &mut files);
+    files_below(root, false, &mut files);
     files.iter().all(|f| *f == root.join(LOCK_FILE))
-}
-
-/// The files below `dir`.
-fn list_files(dir: &Path, files: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        if entry.file_type().is_ok_and(|t| t.is_dir()) {
-            list_files(&path, files);
-        } else {
-            files.push(path);
-        }
-    }
 }

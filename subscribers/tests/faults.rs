@@ -295,7 +295,12 @@ fn nan_frames_are_not_predicted_and_a_model_that_does_not_fit_is_refused() {
     let other_rate_path = dir.join("fifty-hz.json");
     std::fs::write(&other_rate_path, other_rate.to_string()).unwrap();
     let refused = Command::new(bin().join("sensor"))
-        .args(["--model", other_rate_path.to_str().unwrap(), "--source", "sim"])
+        .args([
+            "--model",
+            other_rate_path.to_str().unwrap(),
+            "--source",
+            "sim",
+        ])
         .envs(iso.env())
         .output()
         .unwrap();

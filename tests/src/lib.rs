@@ -57,29 +57,35 @@ pub fn resting_step() -> DecisionStep {
 }
 
 /// The folder of the workspace's process binaries (`sensor`, `predictor`, `fsm`, `robot-driver`,
-/// `supervisor`) for tests that start real processes, building them first if this test run has not:
-/// `cargo test` builds a package's binaries only for that package's own tests.
+/// `supervisor`) for tests that start real processes, brought up to date once per test binary:
+/// `cargo test` builds a package's binaries only for that package's own tests, so another
+/// package's could be missing or older than the code under test. Built with the test profile,
+/// the one `cargo test` builds them with, so the two never rebuild each other's.
 pub fn process_binaries() -> PathBuf {
-    const NAMES: [&str; 5] = ["sensor", "predictor", "fsm", "robot-driver", "supervisor"];
-    let exe = std::env::current_exe().expect("the test knows its path");
-    let mut dir = exe.parent().expect("in a folder").to_path_buf();
-    if dir.ends_with("deps") {
-        dir.pop();
-    }
-    if NAMES.iter().any(|n| !dir.join(n).is_file()) {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = std::process::Command::new(cargo)
-            .args([
-                "build",
-                "--bins",
-                "-p",
-                "reachcast-publishers",
-                "-p",
-                "reachcast-subscribers",
-            ])
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the process binaries failed");
-    }
-    dir
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let exe = std::env::current_exe().expect("the test knows its path");
+            let mut dir = exe.parent().expect("in a folder").to_path_buf();
+            if dir.ends_with("deps") {
+                dir.pop();
+            }
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let status = std::process::Command::new(cargo)
+                .args([
+                    "build",
+                    "--profile",
+                    "test",
+                    "--bins",
+                    "-p",
+                    "reachcast-publishers",
+                    "-p",
+                    "reachcast-subscribers",
+                ])
+                .status()
+                .expect("cargo runs");
+            assert!(status.success(), "building the process binaries failed");
+            dir
+        })
+        .clone()
 }
