@@ -230,5 +230,7 @@ fn the_serve_loop_delivers_ticks_and_silences_over_ipc_and_local_services() {
         "serveipc",
         serve_a_burst_a_silence_and_a_burst::<ipc::Service>,
     );
-    serve_a_burst_a_silence_and_a_burst::<local::Service>(&Isolation::private("servelocal"));
+    let claim = Isolation::private("servelocal").claim().unwrap();
+    serve_a_burst_a_silence_and_a_burst::<local::Service>(claim.isolation());
+    assert_eq!(claim.release().unwrap(), Default::default());
 }

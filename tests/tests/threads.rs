@@ -232,5 +232,7 @@ fn threads_over_ipc_services_give_the_in_process_record() {
 
 #[test]
 fn threads_over_local_services_give_the_in_process_record() {
-    holds_the_chain_over::<local::Service>(&Isolation::private("threadslocal"));
+    let claim = Isolation::private("threadslocal").claim().unwrap();
+    holds_the_chain_over::<local::Service>(claim.isolation());
+    assert_eq!(claim.release().unwrap(), Default::default());
 }
