@@ -3,10 +3,9 @@
 use clap::Args;
 use reachcast_evaluation::test::score_live;
 use reachcast_motion::model::Model;
-
-use crate::data::DataArgs;
 use reachcast_subscribers::pipeline::Faults;
 
+use crate::data::DataArgs;
 use crate::replay::{FaultArgs, record, replay};
 
 /// Options of `reachcast replay-eval`.
