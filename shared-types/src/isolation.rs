@@ -250,10 +250,9 @@ impl Isolation {
     }
 
     /// Creates the root folder with mode 0700 if it is missing, or checks that it is this user's
-    /// with no access for others: what every process does before its node, so that one started by
-    /// hand is as private as a launch.
-    pub fn private_root(&self) -> Result<(), IsolationError> {
-        self.validate()?;
+    /// with no access for others: what every process does before its node, once [`Self::config`]
+    /// has validated the isolation, so that one started by hand is as private as a launch.
+    pub(crate) fn private_root(&self) -> Result<(), IsolationError> {
         private_folder(Path::new(&self.root)).map(drop)
     }
 

@@ -242,8 +242,8 @@ fn publisher_hint(source: &PublisherCreateError) -> &'static str {
     }
 }
 
-/// A node of the pipeline named `name`, in `isolation`, whose root folder is made private first
-/// ([`Isolation::private_root`]).
+/// A node of the pipeline named `name`, in `isolation`, whose root folder is made private first:
+/// created with mode 0700, or refused when another user's or wider.
 pub fn node<S: Service>(name: &str, isolation: &Isolation) -> Result<Node<S>, TransportError> {
     let config = isolation.config()?;
     isolation.private_root()?;

@@ -175,7 +175,6 @@ pub fn run(
     until: Until,
     mut seen: impl FnMut(Seen<'_>),
 ) -> Result<Observation, PipelineError> {
-    config.check()?;
     let claim = config.isolation().claim()?;
     let observed = observe(&claim, config, until, &mut seen);
     claim.release()?;

@@ -27,7 +27,6 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))?;
     let config = LaunchConfig::load(&args.config)?;
-    config.check()?;
     let claim = config.isolation().claim()?;
     if claim.cleaned_nodes() > 0 {
         eprintln!(
