@@ -2,16 +2,14 @@
 
 use core::time::Duration;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::*;
 use reachcast_motion::Frame;
 use reachcast_motion::online::Stamp;
 use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
 use reachcast_shared_types::seam::FrameOrigin;
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
-use reachcast_shared_types::transport::{
-    Receiver, Sender, Topic, TransportError, Waited, wait_until,
+use reachcast_shared_types::serve::{
+    Flow, Handler, Outlet, Ports, Publish, Receive, Serve, Source,
 };
+use reachcast_shared_types::transport::{Topic, TransportError, Waited, wait_until};
 
 /// How long lock-step waits for the FSM's status of a frame before sending the next frame anyway:
 /// a rejected frame gets no status. (Under a lock-step sensor the predictor and fsm run without
@@ -21,33 +19,28 @@ pub const ACK_TIMEOUT: Duration = Duration::from_millis(100);
 /// How long the sensor waits for the rest of the chain to come up.
 pub const CHAIN_TIMEOUT: Duration = Duration::from_secs(20);
 
-/// Waits until the chain can take frames: the predictor subscribed and, in lock-step, the FSM
-/// publishing its status. History is 0, so a frame sent earlier would be lost.
-pub fn wait_for_chain<S: Service>(
-    node: &Node<S>,
-    frames: &Sender<S, SensorFrame>,
-    acks: &Receiver<S, FsmStatus>,
-    pacing: Pacing,
+/// Waits until the chain can take frames: the predictor subscribed and, in lock-step (with
+/// `acks`, the FSM's statuses), the FSM publishing. History is 0, so a frame sent earlier would be
+/// lost.
+pub fn wait_for_chain(
+    frames: &dyn Outlet<SensorFrame>,
+    acks: Option<&dyn Source<FsmStatus>>,
 ) -> Waited {
-    wait_until(node, CHAIN_TIMEOUT, || {
-        frames.receivers() > 0 && (pacing == Pacing::Paced || acks.senders() > 0)
+    wait_until(CHAIN_TIMEOUT, || {
+        frames.receivers() > 0 && acks.is_none_or(|a| a.senders() > 0)
     })
 }
 
-/// The sensor process's serve loop: the FSM's statuses, and a tick every `period` (paced) or a
-/// deadline of [`ACK_TIMEOUT`] (lock-step).
-pub fn sensor_loop<'a, S: Service, H: Receive<FsmStatus>>(
-    acks: &'a Receiver<S, FsmStatus>,
-    pacing: Pacing,
+/// The sensor process's serve loop. Paced (no `acks`), a tick every `period` and nothing else: a
+/// paced sensor does not subscribe to the FSM's statuses, which spares it a wake-up and the FSM a
+/// notification per frame. In lock-step, the FSM's statuses and a deadline of [`ACK_TIMEOUT`].
+pub fn sensor_loop<'a, H: Receive<FsmStatus>>(
+    acks: Option<&'a dyn Source<FsmStatus>>,
     period: Duration,
-) -> Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
-    let serve = Serve::new().input(acks);
-    match pacing {
-        Pacing::Paced => serve.interval(period),
-        Pacing::LockStep => serve.deadline(ACK_TIMEOUT),
+) -> Serve<'a, H> {
+    match acks {
+        None => Serve::new().interval(period),
+        Some(acks) => Serve::new().input(acks).deadline(ACK_TIMEOUT),
     }
 }
 
@@ -69,6 +62,7 @@ pub struct SensorHandler<'a, F> {
     stream: u64,
     pacing: Pacing,
     next: usize,
+    total: usize,
     out: F,
 }
 
@@ -81,8 +75,17 @@ impl<'a, F: Publish<SensorFrame>> SensorHandler<'a, F> {
             stream,
             pacing,
             next: 0,
+            total: frames.len(),
             out,
         }
+    }
+
+    /// Sends `total` frames in all, starting the session over after its last frame as often as it
+    /// takes (a benchmark's long stream; the frame numbers go on counting). Both ends of a
+    /// session are at rest, so the seam is a pause like any other.
+    pub fn cycled(mut self, total: usize) -> Self {
+        self.total = if self.frames.is_empty() { 0 } else { total };
+        self
     }
 
     /// Frames sent so far.
@@ -97,9 +100,10 @@ impl<'a, F: Publish<SensorFrame>> SensorHandler<'a, F> {
 
     /// Sends the next frame, if any is left; stops when none is.
     fn send_next(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
-        let Some(values) = self.frames.get(self.next) else {
+        if self.next >= self.total {
             return Ok(Flow::Stop);
-        };
+        }
+        let values = &self.frames[self.next % self.frames.len()];
         let origin = FrameOrigin {
             stamp: Stamp {
                 stream: self.stream,
@@ -109,13 +113,11 @@ impl<'a, F: Publish<SensorFrame>> SensorHandler<'a, F> {
         };
         self.out.publish(SensorFrame::new(origin, *values))?;
         self.next += 1;
-        Ok(
-            if self.pacing == Pacing::Paced && self.next == self.frames.len() {
-                Flow::Stop
-            } else {
-                Flow::Continue
-            },
-        )
+        Ok(if self.pacing == Pacing::Paced && self.next == self.total {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        })
     }
 }
 
@@ -201,6 +203,26 @@ mod tests {
         );
         assert!(sent.iter().all(|f| f.stream == 9));
         assert_eq!(sent[2].values[0], 2.0);
+    }
+
+    #[test]
+    fn a_cycled_session_starts_over_and_numbers_on() {
+        let frames = frames(3);
+        let mut sut = SensorHandler::new(&frames, 9, Pacing::Paced, Vec::new()).cycled(7);
+        let flows: Vec<Flow> = (0..7).map(|t| sut.tick(t).unwrap()).collect();
+        assert_eq!(flows[..6], [Flow::Continue; 6]);
+        assert_eq!(flows[6], Flow::Stop);
+        let sent = sut.output();
+        assert_eq!(
+            sent.iter().map(|f| f.seq).collect::<Vec<_>>(),
+            [0, 1, 2, 3, 4, 5, 6]
+        );
+        assert_eq!(
+            sent.iter().map(|f| f.values[0]).collect::<Vec<_>>(),
+            [0.0, 1.0, 2.0, 0.0, 1.0, 2.0, 0.0]
+        );
+        let mut empty = SensorHandler::new(&[], 9, Pacing::Paced, Vec::new()).cycled(7);
+        assert_eq!(empty.tick(0).unwrap(), Flow::Stop);
     }
 
     #[test]

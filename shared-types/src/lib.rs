@@ -7,11 +7,14 @@
 //! [`seam`] turns domain values into messages and back, the only place that knows how a message
 //! encodes them; [`serve`] is the loop every process runs around its handler; [`process`] how a
 //! process reports repeated warnings and its end; [`isolation`] where a launch's files live and
-//! the launch's hold on them.
+//! the launch's hold on them; [`probe`] what a process records of its messages' times; [`uds`]
+//! the same topics over Unix domain sockets, the transport iceoryx2 is measured against.
 
 pub mod isolation;
 pub mod messages;
+pub mod probe;
 pub mod process;
 pub mod seam;
 pub mod serve;
 pub mod transport;
+pub mod uds;

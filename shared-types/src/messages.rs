@@ -9,12 +9,16 @@
 //! The header fields are public. The payload — codes of states, commands and intention, class
 //! counts — is written and read only through [`seam`](crate::seam), which turns it into the
 //! domain types of `reachcast-motion` and back, so no process decodes a number by hand.
+//!
+//! They are also plain bytes (`bytemuck::Pod`: no padding, every bit pattern valid), so the Unix
+//! socket transport ([`uds`](crate::uds)) sends the very same structs as they lie in memory.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 use reachcast_motion::{CHANNELS, MAX_CLASSES};
 
 /// One 10 ms sample of both armbands.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("reachcast::SensorFrame")]
 pub struct SensorFrame {
@@ -32,7 +36,7 @@ pub struct SensorFrame {
 }
 
 /// Motion intention and per-frame class posteriors of one frame.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("reachcast::Prediction")]
 pub struct Prediction {
@@ -58,7 +62,7 @@ pub struct Prediction {
 }
 
 /// What the FSM did with one prediction; published every step (also the FSM's heartbeat).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("reachcast::FsmStatus")]
 pub struct FsmStatus {
@@ -82,7 +86,7 @@ pub struct FsmStatus {
 }
 
 /// A command to the robot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("reachcast::RobotCommand")]
 pub struct RobotCommand {
@@ -100,7 +104,7 @@ pub struct RobotCommand {
 
 /// The robot driver's state, published on every change and with every command it takes. The last
 /// command it took (if any) is read with `last_command()`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("reachcast::RobotStatus")]
 pub struct RobotStatus {
@@ -112,6 +116,8 @@ pub struct RobotStatus {
     pub(crate) commanded: u32,
     pub(crate) state: u32,
     pub(crate) pose: u32,
+    /// Zero: spells out the padding to 8 bytes, so the struct is plain bytes.
+    pub(crate) reserved: u32,
 }
 
 // Fixed sizes: a change here changes every process's shared memory layout.

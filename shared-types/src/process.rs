@@ -1,6 +1,9 @@
-//! How every reachcast process reports: repeated warnings, and its end.
+//! How every reachcast process reports (repeated warnings, its end) and the options every pipeline
+//! process takes (its transport, its probe).
 
 use std::process::ExitCode;
+
+use crate::probe::{Probe, ProbeError};
 
 /// Prints a failed process's error as `name: error: …` (its `Display`, which names cause and place)
 /// and turns the result into the exit code: 0, or 1 on error.
@@ -34,4 +37,54 @@ impl Throttle {
     pub fn occurrences(&self) -> u64 {
         self.occurrences
     }
+}
+
+/// How a process's messages travel, and whether it measures them: the options every pipeline
+/// process takes.
+#[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
+pub struct WireArgs {
+    /// How messages travel: iceoryx2 shared memory, or Unix datagram sockets (the same structs;
+    /// for comparison).
+    #[arg(long, value_enum, default_value_t = Transport::Iceoryx2)]
+    pub transport: Transport,
+    /// Before each blocking wait, spin this many µs for a message (at most 1000; iceoryx2 only):
+    /// spares the wake-up of a message that follows closely, and holds a core meanwhile.
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<u64>,
+    /// Record the latencies of every message and wake-up into an HDR interval log in this folder
+    /// (`<process>-<pid>.hlog`).
+    #[arg(long, value_name = "DIR")]
+    pub probe: Option<std::path::PathBuf>,
+}
+
+/// A pipeline transport.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// iceoryx2 shared memory with event notifications.
+    Iceoryx2,
+    /// Unix datagram sockets ([`crate::uds`]).
+    Uds,
+}
+
+impl WireArgs {
+    /// The spin before each blocking wait, if any.
+    pub fn spin(&self) -> Option<core::time::Duration> {
+        self.spin_us.map(core::time::Duration::from_micros)
+    }
+
+    /// The probe of process `name`, if latencies are recorded.
+    pub fn probe(&self, name: &str) -> Result<Option<Probe>, ProbeError> {
+        self.probe
+            .as_deref()
+            .map(|dir| Probe::create(dir, name, crate::transport::now_ns()))
+            .transpose()
+    }
+}
+
+/// Writes a process's last probe interval and its CPU time, if it has a probe.
+pub fn finish_probe(probe: Option<Probe>) -> Result<(), ProbeError> {
+    if let Some(probe) = probe {
+        probe.finish(crate::transport::now_ns())?;
+    }
+    Ok(())
 }

@@ -364,6 +364,7 @@ impl RobotStatus {
             commanded: u32::from(taken.is_some()),
             state: robot_state_code::encode(state),
             pose: pose_code(pose),
+            reserved: 0,
         }
     }
 

@@ -3,11 +3,14 @@
 //!
 //! A process is a [`Handler`]: what it does with each message ([`Receive`]), on each tick of its
 //! interval, and when its inputs have been silent for its deadline, writing what it sends to
-//! [`Publish`] outputs. [`Serve`] is the only place that waits: one WaitSet holds every input's
-//! listener and the interval's timer; every input is drained at every wake-up (in the WaitSet's
-//! callback when a listener or the timer woke it, right after when the deadline did), and nothing
-//! busy-polls. A unit test drives a handler with messages and made-up times and reads what it
-//! published from a `Vec`; a process hands it iceoryx2 senders and calls [`Serve::run`].
+//! [`Publish`] outputs. [`Serve`] is the only place that waits: one WaitSet (epoll) holds every
+//! input's file descriptor — an iceoryx2 listener, or a Unix socket ([`crate::uds`]) — and the
+//! interval's timer; every input is drained at every wake-up (in the WaitSet's callback when an
+//! input or the timer woke it, right after when the deadline did), and nothing busy-polls unless
+//! asked to spin for a bounded time before blocking ([`Serve::spin`]). A unit test drives a handler
+//! with messages and made-up times and reads what it published from a `Vec`; a process hands it
+//! senders of its transport ([`Wire`](crate::transport::Wire)) and calls [`Serve::run`], with a
+//! [`Probe`] when its latencies are measured.
 //!
 //! Time: the interval is a CLOCK_MONOTONIC timer with absolute expirations (`timerfd`), so ticks
 //! keep to the schedule without drift; a tick that comes late is made up at once, never skipped. The
@@ -20,10 +23,12 @@ use std::os::fd::{AsFd, AsRawFd};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::probe::{Metric, Probe, ProbeError};
 use nix::sys::time::TimeSpec;
 use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFlags};
 
-use crate::transport::{Receiver, Sender, Topic, TransportError, now_ns};
+use crate::transport::{Receiver, Sender, Stamps, Topic, TransportError, now_ns};
 
 /// Whether serving goes on after a call.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -79,6 +84,62 @@ impl<T> Publish<T> for Vec<T> {
     }
 }
 
+/// A [`Publish`] output that knows how many receive what it sends: what a process checks before
+/// its first message (history is 0, so a message sent before its receiver exists is lost).
+pub trait Outlet<T>: Publish<T> {
+    /// Receivers currently subscribed.
+    fn receivers(&self) -> usize;
+}
+
+/// What a WaitSet can wait on: a listener, a timer, a socket.
+pub trait Attachment: SynchronousMultiplexing + core::fmt::Debug {}
+
+impl<A: SynchronousMultiplexing + core::fmt::Debug> Attachment for A {}
+
+/// Where a serve loop's messages of topic `T` come from: an iceoryx2 [`Receiver`] or a Unix
+/// socket ([`crate::uds::UdsReceiver`]).
+pub trait Source<T> {
+    /// What wakes the loop when a message is there.
+    fn attachment(&self) -> &dyn Attachment;
+    /// Consumes the pending wake-ups (a WaitSet callback must, or the WaitSet spins) and hands
+    /// every received message, oldest first, to `each`; returns how many there were.
+    fn drain(&self, each: &mut dyn FnMut(&T)) -> Result<usize, TransportError>;
+    /// Whether a message is waiting, told without a system call: what a spinning wait checks.
+    /// `false` for a source that cannot tell so cheaply (it is then only woken).
+    fn ready(&self) -> bool {
+        false
+    }
+    /// Senders currently publishing the topic (0 or 1).
+    fn senders(&self) -> usize;
+}
+
+impl<S: Service, T: Topic> Outlet<T> for Sender<S, T> {
+    fn receivers(&self) -> usize {
+        Sender::receivers(self)
+    }
+}
+
+impl<S: Service, T: Topic> Source<T> for Receiver<S, T>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    fn attachment(&self) -> &dyn Attachment {
+        self.listener()
+    }
+
+    fn drain(&self, each: &mut dyn FnMut(&T)) -> Result<usize, TransportError> {
+        Receiver::drain(self, each)
+    }
+
+    fn ready(&self) -> bool {
+        self.has_messages()
+    }
+
+    fn senders(&self) -> usize {
+        Receiver::senders(self)
+    }
+}
+
 /// The topics a handler publishes and subscribes, by name: what its process's entry in a launch
 /// file must say.
 pub trait Ports {
@@ -88,26 +149,105 @@ pub trait Ports {
     const SUBSCRIBES: &'static [&'static str];
 }
 
-/// An input of a handler `H`: a receiver whose messages `H` takes.
-trait Input<S: Service, H> {
-    fn listener(&self) -> &Listener<S>;
-    /// Hands every pending message to the handler; returns how many, and whether to go on.
-    fn deliver(&self, handler: &mut H) -> Result<(usize, Flow), TransportError>;
+/// What a [`Probe`] records of each message of an input, under `<topic>.<what>`:
+/// - `hop`: from its sender's send to this handler's receive;
+/// - `age`: from its frame's sampling to this handler's receive (end to end up to here);
+/// - `step`: its sender's step, from the stamps it carries (received or sampled → sent);
+/// - `handle`: this handler's receive of it, its step and its publishing.
+#[derive(Debug, Clone, Copy)]
+struct InputMetrics {
+    hop: Metric,
+    age: Metric,
+    step: Metric,
+    handle: Metric,
 }
 
-impl<S: Service, T: Topic, H: Receive<T>> Input<S, H> for Receiver<S, T> {
-    fn listener(&self) -> &Listener<S> {
-        Receiver::listener(self)
+impl InputMetrics {
+    fn register(probe: &mut Probe, topic: &str) -> Result<Self, ProbeError> {
+        let mut metric = |what: &str| probe.metric(&format!("{topic}.{what}"));
+        Ok(Self {
+            hop: metric("hop")?,
+            age: metric("age")?,
+            step: metric("step")?,
+            handle: metric("handle")?,
+        })
     }
 
-    fn deliver(&self, handler: &mut H) -> Result<(usize, Flow), TransportError> {
+    fn record(&self, probe: &mut Probe, stamps: Stamps, received_ns: u64, handled_ns: u64) {
+        probe.record(self.hop, received_ns.saturating_sub(stamps.t_sent_ns));
+        if let Some(t) = stamps.t_sensor_ns {
+            probe.record(self.age, received_ns.saturating_sub(t));
+        }
+        if let Some(t) = stamps.t_step_ns {
+            probe.record(self.step, stamps.t_sent_ns.saturating_sub(t));
+        }
+        probe.record(self.handle, handled_ns.saturating_sub(received_ns));
+    }
+}
+
+/// What one input handed its handler at one wake-up.
+struct Delivered {
+    count: usize,
+    flow: Flow,
+    /// When the earliest of the messages was sent: what woke the loop.
+    first_sent_ns: Option<u64>,
+}
+
+/// An input of a handler `H`: a source whose messages `H` takes.
+trait Input<H> {
+    fn topic(&self) -> &'static str;
+    fn attachment(&self) -> &dyn Attachment;
+    fn ready(&self) -> bool;
+    /// Hands every pending message to the handler, recording each in `probe`.
+    fn deliver(
+        &self,
+        handler: &mut H,
+        probe: Option<(&mut Probe, InputMetrics)>,
+    ) -> Result<Delivered, TransportError>;
+}
+
+/// A [`Source`] of topic `T` as an input.
+struct Inbox<'a, T> {
+    source: &'a dyn Source<T>,
+}
+
+impl<T: Topic, H: Receive<T>> Input<H> for Inbox<'_, T> {
+    fn topic(&self) -> &'static str {
+        T::NAME
+    }
+
+    fn attachment(&self) -> &dyn Attachment {
+        self.source.attachment()
+    }
+
+    fn ready(&self) -> bool {
+        self.source.ready()
+    }
+
+    fn deliver(
+        &self,
+        handler: &mut H,
+        mut probe: Option<(&mut Probe, InputMetrics)>,
+    ) -> Result<Delivered, TransportError> {
         let mut outcome = Ok(Flow::Continue);
-        let count = self.drain(|message| {
+        let mut first_sent_ns: Option<u64> = None;
+        let count = self.source.drain(&mut |message| {
             if matches!(outcome, Ok(Flow::Continue)) {
-                outcome = handler.receive(message, now_ns());
+                let received = now_ns();
+                outcome = handler.receive(message, received);
+                let stamps = message.stamps();
+                first_sent_ns =
+                    Some(first_sent_ns.map_or(stamps.t_sent_ns, |t| t.min(stamps.t_sent_ns)));
+                if let Some((probe, metrics)) = probe.as_mut() {
+                    metrics.record(probe, stamps, received, now_ns());
+                }
             }
         })?;
-        Ok((count, outcome?))
+        Ok(Delivered {
+            count,
+            flow: outcome?,
+            first_sent_ns,
+        })
     }
 }
 
@@ -124,6 +264,9 @@ pub enum Ended {
 struct Ticker {
     timer: TimerFd,
     fd: FileDescriptor,
+    first_ns: u64,
+    interval_ns: u64,
+    expired: core::cell::Cell<u64>,
 }
 
 impl Ticker {
@@ -134,7 +277,8 @@ impl Ticker {
             TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
         )
         .map_err(TransportError::Timer)?;
-        let first = TimeSpec::from_duration(Duration::from_nanos(now_ns()));
+        let first_ns = now_ns();
+        let first = TimeSpec::from_duration(Duration::from_nanos(first_ns));
         timer
             .set(
                 Expiration::IntervalDelayed(first, TimeSpec::from_duration(interval)),
@@ -143,17 +287,32 @@ impl Ticker {
             .map_err(TransportError::Timer)?;
         let fd = FileDescriptor::non_owning_new(timer.as_fd().as_raw_fd())
             .ok_or(TransportError::Timer(nix::Error::EBADF))?;
-        Ok(Self { timer, fd })
+        Ok(Self {
+            timer,
+            fd,
+            first_ns,
+            interval_ns: u64::try_from(interval.as_nanos()).unwrap_or(u64::MAX),
+            expired: core::cell::Cell::new(0),
+        })
     }
 
     /// Expirations since the last call (0 if none): reading them is what re-arms the wake-up.
     fn expirations(&self) -> Result<u64, TransportError> {
         let mut count = [0u8; 8];
-        match nix::unistd::read(self.timer.as_fd(), &mut count) {
-            Ok(8) => Ok(u64::from_ne_bytes(count)),
-            Ok(_) | Err(nix::Error::EAGAIN) => Ok(0),
-            Err(e) => Err(TransportError::Timer(e)),
-        }
+        let n = match nix::unistd::read(self.timer.as_fd(), &mut count) {
+            Ok(8) => u64::from_ne_bytes(count),
+            Ok(_) | Err(nix::Error::EAGAIN) => 0,
+            Err(e) => return Err(TransportError::Timer(e)),
+        };
+        self.expired.set(self.expired.get() + n);
+        Ok(n)
+    }
+
+    /// When the latest expiration was due.
+    fn last_due_ns(&self) -> u64 {
+        let k = self.expired.get().saturating_sub(1);
+        self.first_ns
+            .saturating_add(k.saturating_mul(self.interval_ns))
     }
 }
 
@@ -175,41 +334,43 @@ impl SynchronousMultiplexing for Ticker {}
 
 /// A handler's inputs, interval and deadline; [`run`](Self::run) serves them until the handler
 /// stops or a signal comes.
-pub struct Serve<'a, S: Service, H> {
-    inputs: Vec<&'a dyn Input<S, H>>,
+pub struct Serve<'a, H> {
+    inputs: Vec<Box<dyn Input<H> + 'a>>,
     interval: Option<Duration>,
     deadline: Option<Duration>,
+    spin: Option<Duration>,
+    probe: Option<&'a mut Probe>,
 }
 
-impl<'a, S: Service, H: Handler> Default for Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
+impl<'a, H: Handler> Default for Serve<'a, H> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<'a, S: Service, H: Handler> Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
+/// The longest a [`Serve::spin`] may spin before it blocks: spinning holds a core, and on a
+/// two-core machine four spinning processes starve each other.
+pub const MAX_SPIN: Duration = Duration::from_millis(1);
+
+impl<'a, H: Handler> Serve<'a, H> {
     /// No input, no interval, no deadline yet.
     pub fn new() -> Self {
         Self {
             inputs: Vec::new(),
             interval: None,
             deadline: None,
+            spin: None,
+            probe: None,
         }
     }
 
-    /// Messages of `receiver` go to the handler's [`Receive`] for their type. Inputs are delivered
+    /// Messages of `source` go to the handler's [`Receive`] for their type. Inputs are delivered
     /// in the order they are added.
-    pub fn input<T: Topic>(mut self, receiver: &'a Receiver<S, T>) -> Self
+    pub fn input<T: Topic>(mut self, source: &'a dyn Source<T>) -> Self
     where
         H: Receive<T>,
     {
-        self.inputs.push(receiver);
+        self.inputs.push(Box::new(Inbox { source }));
         self
     }
 
@@ -225,31 +386,52 @@ where
         self
     }
 
+    /// Before each blocking wait, checks the inputs for up to `spin` (at most [`MAX_SPIN`]),
+    /// yielding the CPU between checks, and takes a message that arrives meanwhile at once: it
+    /// spares the wake-up of a message that follows closely (a chain running as fast as possible)
+    /// while a core is free, at the cost of that core held for `spin` after every message. Only
+    /// inputs that can tell without a system call ([`Source::ready`]) are checked. `None` (the
+    /// default) or zero always blocks. Measured (`BENCHMARKS.md`): with a free core it beats
+    /// blocking as fast as possible; with one core for the whole chain the spinners starve the
+    /// process that has work, so a chain sharing cores should block.
+    pub fn spin(mut self, spin: Option<Duration>) -> Self {
+        self.spin = spin.filter(|d| !d.is_zero()).map(|d| d.min(MAX_SPIN));
+        self
+    }
+
+    /// Records every message and wake-up in `probe` (the metrics of [`InputMetrics`], and `wake`:
+    /// from what woke the loop — the earliest message's send, or the interval's tick falling due —
+    /// to the loop running), and writes its interval every second.
+    pub fn probe(mut self, probe: Option<&'a mut Probe>) -> Self {
+        self.probe = probe;
+        self
+    }
+
     /// Serves until the handler stops, a signal comes, or a transport error. A zero interval or
     /// deadline is refused: one would never tick again, the other would spin.
-    pub fn run(self, handler: &mut H) -> Result<Ended, TransportError> {
+    pub fn run(mut self, handler: &mut H) -> Result<Ended, TransportError> {
         for (period, what) in [(self.interval, "interval"), (self.deadline, "deadline")] {
             if period == Some(Duration::ZERO) {
                 return Err(TransportError::ZeroPeriod(what));
             }
         }
         let waitset = WaitSetBuilder::new()
-            .create::<S>()
+            .create::<ipc::Service>()
             .map_err(TransportError::WaitSet)?;
         let _listening = self
             .inputs
             .iter()
             .map(|input| {
                 waitset
-                    .attach_notification(input.listener())
+                    .attach_notification(input.attachment())
                     .map_err(|source| TransportError::Attach {
-                        what: "a listener",
+                        what: "an input",
                         source,
                     })
             })
             .collect::<Result<Vec<_>, _>>()?;
         let ticker = self.interval.map(Ticker::every).transpose()?;
-        let _ticking = ticker
+        let ticking = ticker
             .as_ref()
             .map(|t| {
                 waitset
@@ -264,6 +446,11 @@ where
             // Nothing can wake the loop: nothing to serve.
             return Ok(Ended::Done);
         }
+        let mut probe = self.probe.take();
+        let metrics = match probe.as_deref_mut() {
+            Some(p) => Some(Recorded::register(p, &self.inputs)?),
+            None => None,
+        };
 
         if handler.start(now_ns())? == Flow::Stop {
             return Ok(Ended::Done);
@@ -271,59 +458,107 @@ where
         let deadline_ns = self
             .deadline
             .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        let spin_ns = self.spin.map(|d| d.as_nanos() as u64);
         let mut silent_until = deadline_ns.map(|d| now_ns().saturating_add(d));
         loop {
-            let timeout = silent_until.map_or(Duration::MAX, |t| {
-                Duration::from_nanos(t.saturating_sub(now_ns()))
-            });
             // Every wake-up delivers every input, once: in the callback when a listener or the timer
             // woke the loop, after it when the deadline did. So a message whose wake-up went out
             // before this process listened (between subscribing and listening) waits for one
             // wake-up at most.
-            let mut outcome: Option<Result<(usize, Flow), TransportError>> = None;
-            let deliver = |handler: &mut H| {
-                let mut result = Ok((0, Flow::Continue));
-                for input in &self.inputs {
-                    if let Ok((received, Flow::Continue)) = result {
-                        result = input.deliver(handler).map(|(n, flow)| (received + n, flow));
-                    }
-                }
-                result
-            };
-            let run = waitset
-                .wait_and_process_once_with_timeout(
-                    |_| {
-                        if outcome.is_none() {
-                            outcome = Some(deliver(handler));
+            let mut woke_ns = 0;
+            let mut ticked = false;
+            let mut outcome: Option<Result<Delivered, TransportError>> = None;
+            let deliver =
+                |handler: &mut H, probe: Option<&mut Probe>| -> Result<Delivered, TransportError> {
+                    let mut probe = probe;
+                    let mut all = Delivered {
+                        count: 0,
+                        flow: Flow::Continue,
+                        first_sent_ns: None,
+                    };
+                    for (i, input) in self.inputs.iter().enumerate() {
+                        if all.flow == Flow::Stop {
+                            break;
                         }
-                        CallbackProgression::Continue
-                    },
-                    timeout,
-                )
-                .map_err(TransportError::Wait)?;
-            if matches!(
-                run,
-                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
-            ) {
-                return Ok(Ended::Signal);
+                        let recording = probe
+                            .as_deref_mut()
+                            .zip(metrics.as_ref().map(|m| m.inputs[i]));
+                        let one = input.deliver(handler, recording)?;
+                        all.count += one.count;
+                        all.flow = one.flow;
+                        all.first_sent_ns = match (all.first_sent_ns, one.first_sent_ns) {
+                            (Some(a), Some(b)) => Some(a.min(b)),
+                            (a, b) => a.or(b),
+                        };
+                    }
+                    Ok(all)
+                };
+            if let Some(limit) = spin_ns {
+                let until = now_ns().saturating_add(limit);
+                while now_ns() < until {
+                    if self.inputs.iter().any(|i| i.ready()) {
+                        woke_ns = now_ns();
+                        outcome = Some(deliver(handler, probe.as_deref_mut()));
+                        break;
+                    }
+                    std::thread::yield_now();
+                }
             }
-            let (received, flow) = match outcome {
+            if outcome.is_none() {
+                let timeout = silent_until.map_or(Duration::MAX, |t| {
+                    Duration::from_nanos(t.saturating_sub(now_ns()))
+                });
+                let run = waitset
+                    .wait_and_process_once_with_timeout(
+                        |id| {
+                            // The timer is read only when it fired: a read that finds nothing
+                            // is a system call per wake-up for nothing.
+                            ticked |= ticking.as_ref().is_some_and(|t| id.has_event_from(t));
+                            if outcome.is_none() {
+                                woke_ns = now_ns();
+                                outcome = Some(deliver(handler, probe.as_deref_mut()));
+                            }
+                            CallbackProgression::Continue
+                        },
+                        timeout,
+                    )
+                    .map_err(TransportError::Wait)?;
+                if matches!(
+                    run,
+                    WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+                ) {
+                    return Ok(Ended::Signal);
+                }
+            }
+            let delivered = match outcome {
                 Some(delivered) => delivered?,
-                None => deliver(handler)?,
+                None => deliver(handler, probe.as_deref_mut())?,
             };
-            if flow == Flow::Stop {
+            if delivered.flow == Flow::Stop {
                 return Ok(Ended::Done);
             }
-            if let Some(ticker) = &ticker {
-                for _ in 0..ticker.expirations()? {
+            let mut cause_ns = delivered.first_sent_ns;
+            if let (Some(ticker), true) = (&ticker, ticked) {
+                let ticks = ticker.expirations()?;
+                if ticks > 0 {
+                    let due = ticker.last_due_ns();
+                    cause_ns = Some(cause_ns.map_or(due, |t| t.min(due)));
+                }
+                for _ in 0..ticks {
                     if handler.tick(now_ns())? == Flow::Stop {
                         return Ok(Ended::Done);
                     }
                 }
             }
+            if let (Some(probe), Some(metrics)) = (probe.as_deref_mut(), metrics.as_ref()) {
+                if let (Some(cause), true) = (cause_ns, woke_ns > 0) {
+                    probe.record(metrics.wake, woke_ns.saturating_sub(cause));
+                }
+                probe.tick(now_ns()).map_err(TransportError::Probe)?;
+            }
             if let (Some(d), Some(until)) = (deadline_ns, silent_until.as_mut()) {
                 let now = now_ns();
-                if received > 0 {
+                if delivered.count > 0 {
                     *until = now.saturating_add(d);
                 } else if now >= *until {
                     *until = now.saturating_add(d);
@@ -333,5 +568,28 @@ where
                 }
             }
         }
+    }
+}
+
+/// The metrics a serve loop records in its probe.
+struct Recorded {
+    inputs: Vec<InputMetrics>,
+    wake: Metric,
+}
+
+impl Recorded {
+    fn register<H>(
+        probe: &mut Probe,
+        inputs: &[Box<dyn Input<H> + '_>],
+    ) -> Result<Self, TransportError> {
+        let inputs = inputs
+            .iter()
+            .map(|i| InputMetrics::register(probe, i.topic()))
+            .collect::<Result<_, _>>()
+            .map_err(TransportError::Probe)?;
+        Ok(Self {
+            inputs,
+            wake: probe.metric("wake").map_err(TransportError::Probe)?,
+        })
     }
 }

@@ -36,11 +36,16 @@ pub const MAX_SUBSCRIBERS: usize = 8;
 pub const SUBSCRIBER_BUFFER: usize = 1024;
 /// Nodes per service.
 pub const MAX_NODES: usize = 32;
+/// The largest event id of an event service: the pipeline notifies with the default id 0 only.
+/// A listener's every wake-up resets a counter per possible id, one atomic swap each — 256 with
+/// iceoryx2's default of 255, about 2 µs per wake-up on this machine, more than a hop's system
+/// calls; with one id it is one swap.
+pub const MAX_EVENT_ID: usize = 0;
 /// Listeners and notifiers per event service.
 pub const MAX_EVENT_PORTS: usize = 16;
 
 /// Which service a message type travels on.
-pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
+pub trait Topic: Debug + Copy + ZeroCopySend + bytemuck::Pod + 'static {
     /// The topic's name in launch files (`sensor-frame`, …).
     const NAME: &'static str;
     /// The iceoryx2 service name: `reachcast/` and the topic's name.
@@ -48,26 +53,50 @@ pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
     /// Stamps the time the message goes out: the sender does it, so a handler never reads a clock
     /// to fill a message in.
     fn stamp_sent(&mut self, t_sent_ns: u64);
+    /// The times the message carries, for a receiver's [`Probe`](crate::probe::Probe).
+    fn stamps(&self) -> Stamps;
 }
 
-/// Ties a message type to its topic.
+/// The CLOCK_MONOTONIC times a message carries: when its frame was sampled, when its sender began
+/// the step that made it, and when it went out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stamps {
+    /// Its frame's `t_sensor_ns`, for a message about a frame.
+    pub t_sensor_ns: Option<u64>,
+    /// When its sender's step began: the sensor sampled the frame (`t_sensor_ns`), a stage
+    /// received its input (`t_received_ns`); none for a message without a step.
+    pub t_step_ns: Option<u64>,
+    /// When it went out.
+    pub t_sent_ns: u64,
+}
+
+/// Ties a message type to its topic, naming the fields its [`Stamps`] come from.
 macro_rules! topic {
-    ($message:ty, $name:literal) => {
+    ($message:ty, $name:literal, sensor: $sensor:expr, step: $step:expr) => {
         impl Topic for $message {
             const NAME: &'static str = $name;
             const SERVICE: &'static str = concat!("reachcast/", $name);
             fn stamp_sent(&mut self, t_sent_ns: u64) {
                 self.t_sent_ns = t_sent_ns;
             }
+            fn stamps(&self) -> Stamps {
+                let (sensor, step): (fn(&Self) -> Option<u64>, fn(&Self) -> Option<u64>) =
+                    ($sensor, $step);
+                Stamps {
+                    t_sensor_ns: sensor(self),
+                    t_step_ns: step(self),
+                    t_sent_ns: self.t_sent_ns,
+                }
+            }
         }
     };
 }
 
-topic!(SensorFrame, "sensor-frame");
-topic!(Prediction, "prediction");
-topic!(FsmStatus, "fsm-status");
-topic!(RobotCommand, "robot-command");
-topic!(RobotStatus, "robot-status");
+topic!(SensorFrame, "sensor-frame", sensor: |m| Some(m.t_sensor_ns), step: |m| Some(m.t_sensor_ns));
+topic!(Prediction, "prediction", sensor: |m| Some(m.t_sensor_ns), step: |m| Some(m.t_received_ns));
+topic!(FsmStatus, "fsm-status", sensor: |m| Some(m.t_sensor_ns), step: |m| Some(m.t_received_ns));
+topic!(RobotCommand, "robot-command", sensor: |m| Some(m.t_sensor_ns), step: |_| None);
+topic!(RobotStatus, "robot-status", sensor: |_| None, step: |_| None);
 
 /// Every topic's name, in pipeline order.
 pub const TOPICS: [&str; 5] = [
@@ -229,6 +258,30 @@ pub enum TransportError {
     /// The interval timer failed.
     #[error("interval timer: {0}")]
     Timer(#[source] nix::Error),
+    /// The latency probe could not write its log.
+    #[error(transparent)]
+    Probe(#[from] crate::probe::ProbeError),
+    /// A Unix socket of the [`uds`](crate::uds) transport failed.
+    #[error("{what} {}: {source}", path.display())]
+    Socket {
+        /// What was being done.
+        what: &'static str,
+        /// The socket or folder.
+        path: std::path::PathBuf,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Another live process publishes this topic over Unix sockets.
+    #[error(
+        "publishing on {service} over Unix sockets: process {pid} publishes it already (each topic has one publisher)"
+    )]
+    SocketPublisher {
+        /// The service.
+        service: &'static str,
+        /// The other publisher.
+        pid: i32,
+    },
     /// A serve loop was given a zero interval or deadline.
     #[error("a serve loop's {0} must be longer than zero")]
     ZeroPeriod(&'static str),
@@ -295,6 +348,7 @@ fn open<S: Service, T: Topic>(
     let event = node
         .service_builder(&name)
         .event()
+        .event_id_max_value(MAX_EVENT_ID)
         .max_nodes(MAX_NODES)
         .max_listeners(MAX_EVENT_PORTS)
         .max_notifiers(MAX_EVENT_PORTS)
@@ -377,6 +431,11 @@ impl<S: Service, T: Topic> Receiver<S, T> {
         &self.listener
     }
 
+    /// Whether a message waits, told from shared memory alone.
+    pub fn has_messages(&self) -> bool {
+        self.subscriber.has_samples().unwrap_or(false)
+    }
+
     /// Consumes the pending wake-ups (a WaitSet callback must, or the WaitSet spins) and hands every
     /// received message, oldest first, to `each`; returns how many there were.
     pub fn drain(&self, mut each: impl FnMut(&T)) -> Result<usize, TransportError> {
@@ -408,24 +467,51 @@ pub enum Waited {
     TimedOut,
 }
 
-/// Checks `ready` every 10 ms until it holds, a signal comes or `timeout` passes: how a process
-/// waits for its peers to come up (history is 0, so a message sent before its receiver exists is
-/// lost).
-pub fn wait_until<S: Service>(
-    node: &Node<S>,
-    timeout: core::time::Duration,
-    ready: impl Fn() -> bool,
-) -> Waited {
+/// Checks `ready` every 10 ms until it holds, SIGINT or SIGTERM comes or `timeout` passes: how a
+/// process waits for its peers to come up (history is 0, so a message sent before its receiver
+/// exists is lost).
+pub fn wait_until(timeout: core::time::Duration, ready: impl Fn() -> bool) -> Waited {
+    use iceoryx2_bb_posix::signal::SignalHandler;
     let start = std::time::Instant::now();
     while !ready() {
         if start.elapsed() > timeout {
             return Waited::TimedOut;
         }
-        if node.wait(core::time::Duration::from_millis(10)).is_err() {
+        std::thread::sleep(core::time::Duration::from_millis(10));
+        if SignalHandler::termination_requested() {
             return Waited::Signal;
         }
     }
     Waited::Ready
+}
+
+/// The ports of a transport, so a process opens its inputs and outputs the same way on either:
+/// iceoryx2 (a [`Node`]) or Unix sockets ([`crate::uds::Uds`]).
+pub trait Wire {
+    /// A receiver of topic `T`.
+    type Receiver<T: Topic>: crate::serve::Source<T>;
+    /// A sender of topic `T`.
+    type Sender<T: Topic>: crate::serve::Outlet<T>;
+    /// Opens a receiver of `T`.
+    fn receiver<T: Topic>(&self) -> Result<Self::Receiver<T>, TransportError>;
+    /// Opens the sender of `T`; fails if the topic already has its publisher.
+    fn sender<T: Topic>(&self) -> Result<Self::Sender<T>, TransportError>;
+}
+
+impl<S: Service> Wire for Node<S>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    type Receiver<T: Topic> = Receiver<S, T>;
+    type Sender<T: Topic> = Sender<S, T>;
+
+    fn receiver<T: Topic>(&self) -> Result<Receiver<S, T>, TransportError> {
+        receiver(self)
+    }
+
+    fn sender<T: Topic>(&self) -> Result<Sender<S, T>, TransportError> {
+        sender(self)
+    }
 }
 
 /// CLOCK_MONOTONIC now, in nanoseconds: the same clock in every process of the machine.

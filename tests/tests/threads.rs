@@ -163,10 +163,10 @@ where
         let node = node::<S>("sensor", &iso).unwrap();
         let out = sender(&node).unwrap();
         let acks = receiver::<_, FsmStatus>(&node).unwrap();
-        let ready = wait_for_chain(&node, &out, &acks, Pacing::LockStep);
+        let ready = wait_for_chain(&out, Some(&acks));
         assert_eq!(ready, Waited::Ready);
         let mut handler = SensorHandler::new(&frames, 42, Pacing::LockStep, out);
-        sensor_loop(&acks, Pacing::LockStep, Duration::from_millis(10))
+        sensor_loop(Some(&acks), Duration::from_millis(10))
             .run(&mut handler)
             .unwrap();
         assert_eq!(handler.sent(), frames.len());

@@ -5,13 +5,16 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
+use reachcast_motion::Frame;
 use reachcast_publishers::{
     CHAIN_TIMEOUT, FrameSource, Pacing, SensorHandler, sensor_loop, wait_for_chain,
 };
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
-use reachcast_shared_types::serve::Ended;
-use reachcast_shared_types::transport::{Waited, node, now_ns, receiver, sender};
+use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::serve::{Ended, Source};
+use reachcast_shared_types::transport::{Waited, Wire, node, now_ns};
+use reachcast_shared_types::uds::Uds;
 
 /// Publishes the frames of one session as `SensorFrame`s.
 #[derive(Debug, Parser)]
@@ -44,6 +47,12 @@ struct Args {
     /// the recording's rate.
     #[arg(long)]
     as_fast_as_possible: bool,
+    /// Send this many frames in all, starting the session over as often as it takes (a
+    /// benchmark's long stream), instead of the session once.
+    #[arg(long, value_name = "N")]
+    frames: Option<usize>,
+    #[command(flatten)]
+    wire: WireArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -84,14 +93,12 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             session.sample_rate_hz
         )
     })?;
-    let node = node::<ipc::Service>("sensor", &Isolation::from_env())?;
-    let out = sender::<_, SensorFrame>(&node)?;
-    let acks = receiver::<_, FsmStatus>(&node)?;
+    let total = args.frames.unwrap_or(session.frames.len());
     eprintln!(
         "sensor: {} session {}, {} frames at {:.0} Hz{}",
         session.subject,
         session.session,
-        session.frames.len(),
+        total,
         session.sample_rate_hz,
         if args.as_fast_as_possible {
             ", as fast as possible"
@@ -104,7 +111,43 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     } else {
         Pacing::Paced
     };
-    match wait_for_chain(&node, &out, &acks, pacing) {
+    let isolation = Isolation::from_env();
+    match args.wire.transport {
+        Transport::Iceoryx2 => serve(
+            &node::<ipc::Service>("sensor", &isolation)?,
+            &session.frames,
+            total,
+            pacing,
+            period,
+            &args.wire,
+        ),
+        Transport::Uds => serve(
+            &Uds::new(&isolation, "sensor")?,
+            &session.frames,
+            total,
+            pacing,
+            period,
+            &args.wire,
+        ),
+    }
+}
+
+/// Publishes `total` frames over `wire` once the chain is up.
+fn serve<W: Wire>(
+    wire: &W,
+    frames: &[Frame],
+    total: usize,
+    pacing: Pacing,
+    period: Duration,
+    options: &WireArgs,
+) -> Result<(), Box<dyn core::error::Error>> {
+    let out = wire.sender::<SensorFrame>()?;
+    let acks = match pacing {
+        Pacing::Paced => None,
+        Pacing::LockStep => Some(wire.receiver::<FsmStatus>()?),
+    };
+    let acks = acks.as_ref().map(|a| a as &dyn Source<FsmStatus>);
+    match wait_for_chain(&out, acks) {
         Waited::Ready => {}
         Waited::Signal => return Ok(()),
         Waited::TimedOut => {
@@ -116,9 +159,15 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         }
     }
     // The start time identifies this run's stream: a restarted sensor starts a new one.
-    let mut handler = SensorHandler::new(&session.frames, now_ns(), pacing, out);
+    let mut handler = SensorHandler::new(frames, now_ns(), pacing, out).cycled(total);
+    let mut probe = options.probe("sensor")?;
     let start = Instant::now();
-    if sensor_loop(&acks, pacing, period).run(&mut handler)? == Ended::Done {
+    let ended = sensor_loop(acks, period)
+        .spin(options.spin())
+        .probe(probe.as_mut())
+        .run(&mut handler)?;
+    finish_probe(probe)?;
+    if ended == Ended::Done {
         eprintln!("sensor: done after {:.1} s", start.elapsed().as_secs_f64());
     }
     Ok(())

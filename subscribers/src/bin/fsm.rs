@@ -4,7 +4,10 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::transport::{node, receiver, sender};
+use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
+use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::transport::{Wire, node};
+use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{FsmHandler, fsm_loop};
 
 /// Runs evidence accumulation, the stopping rule and the five-state machine of a trained model.
@@ -18,6 +21,8 @@ struct Args {
     /// silence, since a pause is then the chain's own, not the stream's.
     #[arg(long)]
     lock_step: bool,
+    #[command(flatten)]
+    wire: WireArgs,
 }
 
 fn main() -> std::process::ExitCode {
@@ -27,9 +32,25 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
-    let node = node::<ipc::Service>("fsm", &Isolation::from_env())?;
-    let predictions = receiver(&node)?;
-    let mut handler = FsmHandler::new(&model, sender(&node)?, sender(&node)?);
-    fsm_loop(&predictions, args.lock_step).run(&mut handler)?;
+    let isolation = Isolation::from_env();
+    match args.wire.transport {
+        Transport::Iceoryx2 => serve(&node::<ipc::Service>("fsm", &isolation)?, &model, &args),
+        Transport::Uds => serve(&Uds::new(&isolation, "fsm")?, &model, &args),
+    }
+}
+
+fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn core::error::Error>> {
+    let predictions = wire.receiver::<Prediction>()?;
+    let mut handler = FsmHandler::new(
+        model,
+        wire.sender::<FsmStatus>()?,
+        wire.sender::<RobotCommand>()?,
+    );
+    let mut probe = args.wire.probe("fsm")?;
+    fsm_loop(&predictions, args.lock_step)
+        .spin(args.wire.spin())
+        .probe(probe.as_mut())
+        .run(&mut handler)?;
+    finish_probe(probe)?;
     Ok(())
 }

@@ -4,7 +4,10 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::transport::{node, now_ns, receiver, sender};
+use reachcast_shared_types::messages::{Prediction, SensorFrame};
+use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::transport::{Wire, node, now_ns};
+use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{PredictorHandler, predictor_loop};
 
 /// Runs the predictor stage of a trained model on the frames of the sensor process.
@@ -18,6 +21,8 @@ struct Args {
     /// silence, since a pause is then the chain's own, not the stream's.
     #[arg(long)]
     lock_step: bool,
+    #[command(flatten)]
+    wire: WireArgs,
 }
 
 fn main() -> std::process::ExitCode {
@@ -27,10 +32,26 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
-    let node = node::<ipc::Service>("predictor", &Isolation::from_env())?;
-    let frames = receiver(&node)?;
+    let isolation = Isolation::from_env();
+    match args.wire.transport {
+        Transport::Iceoryx2 => serve(
+            &node::<ipc::Service>("predictor", &isolation)?,
+            &model,
+            &args,
+        ),
+        Transport::Uds => serve(&Uds::new(&isolation, "predictor")?, &model, &args),
+    }
+}
+
+fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn core::error::Error>> {
+    let frames = wire.receiver::<SensorFrame>()?;
     // The start time tells this instance from the one before a restart.
-    let mut handler = PredictorHandler::new(&model, now_ns(), sender(&node)?);
-    predictor_loop(&frames, args.lock_step).run(&mut handler)?;
+    let mut handler = PredictorHandler::new(model, now_ns(), wire.sender::<Prediction>()?);
+    let mut probe = args.wire.probe("predictor")?;
+    predictor_loop(&frames, args.lock_step)
+        .spin(args.wire.spin())
+        .probe(probe.as_mut())
+        .run(&mut handler)?;
+    finish_probe(probe)?;
     Ok(())
 }

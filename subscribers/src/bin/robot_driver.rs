@@ -6,8 +6,10 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::messages::{FsmStatus, RobotCommand};
-use reachcast_shared_types::transport::{node, receiver, sender};
+use reachcast_shared_types::messages::{FsmStatus, RobotCommand, RobotStatus};
+use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::transport::{Wire, node};
+use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{RobotDriverHandler, robot_driver_loop};
 use reachcast_subscribers::robot::SimRobot;
 
@@ -21,6 +23,8 @@ struct Args {
     /// Commands older than this, or FSM heartbeats older than this, stop the robot (ms).
     #[arg(long, default_value_t = 200)]
     deadline_ms: u64,
+    #[command(flatten)]
+    wire: WireArgs,
 }
 
 /// Distance of the taught target poses from home, m: the simulator's reach.
@@ -33,14 +37,30 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
     let model = Model::load(&args.model)?;
-    let node = node::<ipc::Service>("robot-driver", &Isolation::from_env())?;
-    let heartbeats = receiver::<_, FsmStatus>(&node)?;
-    let commands = receiver::<_, RobotCommand>(&node)?;
+    let isolation = Isolation::from_env();
+    match args.wire.transport {
+        Transport::Iceoryx2 => serve(
+            &node::<ipc::Service>("robot-driver", &isolation)?,
+            &model,
+            &args,
+        ),
+        Transport::Uds => serve(&Uds::new(&isolation, "robot-driver")?, &model, &args),
+    }
+}
+
+fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn core::error::Error>> {
+    let heartbeats = wire.receiver::<FsmStatus>()?;
+    let commands = wire.receiver::<RobotCommand>()?;
     let mut handler = RobotDriverHandler::new(
         SimRobot::taught(model.classes.len(), REACH_M),
         Duration::from_millis(args.deadline_ms),
-        sender(&node)?,
+        wire.sender::<RobotStatus>()?,
     );
-    robot_driver_loop(&heartbeats, &commands).run(&mut handler)?;
+    let mut probe = args.wire.probe("robot-driver")?;
+    robot_driver_loop(&heartbeats, &commands)
+        .spin(args.wire.spin())
+        .probe(probe.as_mut())
+        .run(&mut handler)?;
+    finish_probe(probe)?;
     Ok(())
 }

@@ -1,25 +1,20 @@
 //! The fsm process: predictions in; a status every step and the robot's commands out.
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_motion::online::{DECISION_TIMEOUT, DecisionStage};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
 use reachcast_shared_types::process::Throttle;
 use reachcast_shared_types::seam::FrameOrigin;
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
-use reachcast_shared_types::transport::{Receiver, Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve, Source};
+use reachcast_shared_types::transport::{Topic, TransportError};
 
 /// The fsm process's serve loop: its predictions, and [`DECISION_TIMEOUT`] of silence unless the
 /// sensor replays in lock-step (then a pause is the chain's own, not the stream's).
-pub fn fsm_loop<'a, S: Service, H: Receive<Prediction>>(
-    predictions: &'a Receiver<S, Prediction>,
+pub fn fsm_loop<'a, H: Receive<Prediction>>(
+    predictions: &'a dyn Source<Prediction>,
     lock_step: bool,
-) -> Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
+) -> Serve<'a, H> {
     super::stage_loop(predictions, DECISION_TIMEOUT, lock_step)
 }
 

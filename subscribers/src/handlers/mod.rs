@@ -13,21 +13,16 @@ pub use robot_driver::{ROBOT_TICK, RobotDriverHandler, robot_driver_loop};
 
 use core::time::Duration;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::*;
-use reachcast_shared_types::serve::{Receive, Serve};
-use reachcast_shared_types::transport::{Receiver, Topic};
+use reachcast_shared_types::serve::{Receive, Serve, Source};
+use reachcast_shared_types::transport::Topic;
 
 /// The serve loop of a stage process: its one input, and `timeout` of silence unless the sensor
 /// replays in lock-step (then a pause is the chain's own, not the stream's).
-fn stage_loop<'a, S: Service, T: Topic, H: Receive<T>>(
-    input: &'a Receiver<S, T>,
+fn stage_loop<'a, T: Topic, H: Receive<T>>(
+    input: &'a dyn Source<T>,
     timeout: Duration,
     lock_step: bool,
-) -> Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
+) -> Serve<'a, H> {
     let serve = Serve::new().input(input);
     if lock_step {
         serve

@@ -1,23 +1,18 @@
 //! The predictor process: frames in, predictions out.
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_motion::online::{PREDICTOR_TIMEOUT, PredictionStage};
 use reachcast_shared_types::messages::{Prediction, SensorFrame};
 use reachcast_shared_types::process::Throttle;
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
-use reachcast_shared_types::transport::{Receiver, Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve, Source};
+use reachcast_shared_types::transport::{Topic, TransportError};
 
 /// The predictor process's serve loop: its frames, and [`PREDICTOR_TIMEOUT`] of silence unless the
 /// sensor replays in lock-step (then a pause is the chain's own, not the stream's).
-pub fn predictor_loop<'a, S: Service, H: Receive<SensorFrame>>(
-    frames: &'a Receiver<S, SensorFrame>,
+pub fn predictor_loop<'a, H: Receive<SensorFrame>>(
+    frames: &'a dyn Source<SensorFrame>,
     lock_step: bool,
-) -> Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
+) -> Serve<'a, H> {
     super::stage_loop(frames, PREDICTOR_TIMEOUT, lock_step)
 }
 

@@ -2,14 +2,12 @@
 
 use core::time::Duration;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::*;
 use reachcast_motion::fsm::Action;
 use reachcast_shared_types::messages::{FsmStatus, RobotCommand, RobotStatus};
 use reachcast_shared_types::process::Throttle;
 use reachcast_shared_types::seam::{Pose, RobotState};
-use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve};
-use reachcast_shared_types::transport::{Receiver, Topic, TransportError};
+use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve, Source};
+use reachcast_shared_types::transport::{Topic, TransportError};
 
 use crate::robot::{CommandError, SimRobot};
 
@@ -18,13 +16,10 @@ pub const ROBOT_TICK: Duration = Duration::from_millis(10);
 
 /// The robot-driver process's serve loop: heartbeats first, so a command is judged against the
 /// freshest heartbeat there is, then commands, and the motion and watchdog tick.
-pub fn robot_driver_loop<'a, S: Service, H: Receive<FsmStatus> + Receive<RobotCommand>>(
-    heartbeats: &'a Receiver<S, FsmStatus>,
-    commands: &'a Receiver<S, RobotCommand>,
-) -> Serve<'a, S, H>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
+pub fn robot_driver_loop<'a, H: Receive<FsmStatus> + Receive<RobotCommand>>(
+    heartbeats: &'a dyn Source<FsmStatus>,
+    commands: &'a dyn Source<RobotCommand>,
+) -> Serve<'a, H> {
     Serve::new()
         .input(heartbeats)
         .input(commands)
