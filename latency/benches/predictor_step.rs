@@ -13,9 +13,9 @@ use std::time::Instant;
 
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
-use reachcast_latency::Latency;
 use reachcast_motion::online::{CHAIN_EPOCH, DecisionStage, PredictionStage, Stamp};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
+use reachcast_shared_types::probe::Latency;
 
 const STEPS: usize = 500_000;
 

@@ -1,0 +1,353 @@
+//! One benchmark run of the real four-process chain under the supervisor: how it is set up
+//! ([`Variant`]), run ([`run`]) and what it leaves ([`Measured`]).
+//!
+//! The chain is the pipeline's launch graph (`config/pipeline.toml`, compiled in) with a
+//! simulated sensor that sends a given number of frames — paced at the session's 100 Hz, or in
+//! lock-step with the FSM's status, as fast as the chain takes them — and every process given
+//! `--probe <dir>` (and the variant's transport and wait), so each records the latencies of what
+//! it receives into its own HDR interval log. The run has an isolation of its own, claimed for
+//! its length, so it never meets a launch of the control PC.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use reachcast_shared_types::isolation::{Isolation, IsolationError};
+use reachcast_shared_types::probe::{ProbeError, ProbeLog};
+use reachcast_shared_types::uds::Uds;
+use reachcast_subscribers::launch::LaunchError;
+use reachcast_subscribers::pipeline::session_launch;
+use reachcast_subscribers::supervisor::{Event, Supervisor};
+
+use crate::hog::Hog;
+
+/// How the chain's messages travel and wait.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Wait {
+    /// iceoryx2, blocking in the WaitSet for every message.
+    Block,
+    /// iceoryx2, spinning up to this many µs before blocking.
+    Spin(u64),
+    /// Unix datagram sockets, blocking.
+    Uds,
+}
+
+impl Wait {
+    /// Its name in reports: `iceoryx2`, `iceoryx2-spin50`, `uds`.
+    pub fn name(&self) -> String {
+        match self {
+            Wait::Block => "iceoryx2".into(),
+            Wait::Spin(us) => format!("iceoryx2-spin{us}"),
+            Wait::Uds => "uds".into(),
+        }
+    }
+
+    /// Whether this is the iceoryx2 transport.
+    pub fn is_iceoryx2(&self) -> bool {
+        !matches!(self, Wait::Uds)
+    }
+
+    fn args(&self) -> Vec<String> {
+        match self {
+            Wait::Block => vec![],
+            Wait::Spin(us) => vec!["--spin-us".into(), us.to_string()],
+            Wait::Uds => vec!["--transport".into(), "uds".into()],
+        }
+    }
+}
+
+/// How the sensor sends its frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Pacing {
+    /// At the session's rate (100 Hz), this many frames.
+    Paced(usize),
+    /// As fast as the chain takes them (one frame in flight), this many frames.
+    AsFastAsPossible(usize),
+}
+
+impl Pacing {
+    /// `paced` or `afap`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Pacing::Paced(_) => "paced",
+            Pacing::AsFastAsPossible(_) => "afap",
+        }
+    }
+
+    /// Frames the sensor sends.
+    pub fn frames(&self) -> usize {
+        match *self {
+            Pacing::Paced(n) | Pacing::AsFastAsPossible(n) => n,
+        }
+    }
+}
+
+/// One configuration of the chain to measure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Variant {
+    /// Transport and wait.
+    pub wait: Wait,
+    /// How frames are sent.
+    pub pacing: Pacing,
+    /// Whether a CPU hog loads one core meanwhile.
+    pub hog: bool,
+}
+
+impl Variant {
+    /// Its name, also its folder: `iceoryx2-paced`, `uds-afap-hog`, …
+    pub fn name(&self) -> String {
+        format!(
+            "{}-{}{}",
+            self.wait.name(),
+            self.pacing.name(),
+            if self.hog { "-hog" } else { "" }
+        )
+    }
+}
+
+/// What a run leaves: every process's interval log, read back.
+#[derive(Debug, Clone)]
+pub struct Measured {
+    /// The variant.
+    pub variant: Variant,
+    /// How long the chain ran, from the first process's start to the sensor's end.
+    pub elapsed: Duration,
+    /// Every process's log (a process restarted during the run would have two).
+    pub logs: Vec<ProbeLog>,
+    /// Where the logs are.
+    pub dir: PathBuf,
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The launch could not be built or started.
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    /// The run's isolation could not be claimed or released.
+    #[error(transparent)]
+    Isolation(#[from] IsolationError),
+    /// A log could not be read.
+    #[error(transparent)]
+    Probe(#[from] ProbeError),
+    /// The run's folder could not be prepared or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The folder.
+        path: PathBuf,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A process exited during the run: its measurements are not the chain's.
+    #[error(
+        "{variant}: {name} exited ({status}) during the run; its measurements would not be the chain's"
+    )]
+    Exited {
+        /// The variant.
+        variant: String,
+        /// The process.
+        name: String,
+        /// How.
+        status: String,
+    },
+    /// The sensor did not finish in time.
+    #[error("{variant}: the sensor had not sent its {frames} frames after {timeout:?}")]
+    Timeout {
+        /// The variant.
+        variant: String,
+        /// Frames it was to send.
+        frames: usize,
+        /// How long it had.
+        timeout: Duration,
+    },
+    /// SIGINT or SIGTERM ended the run.
+    #[error("interrupted")]
+    Interrupted,
+}
+
+/// How often the run polls the supervisor.
+const POLL: Duration = Duration::from_millis(100);
+
+/// How long the chain goes on after the sensor's last frame, so its messages arrive.
+const LINGER: Duration = Duration::from_millis(300);
+
+/// Runs `variant` with `model`, writing the processes' logs to `<out>/<variant>/`; `progress` is
+/// told the frames the robot driver has logged, every half second; `stop` ends the run early
+/// ([`RunError::Interrupted`]).
+pub fn run(
+    model: &Path,
+    variant: Variant,
+    out: &Path,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(u64),
+) -> Result<Measured, RunError> {
+    let dir = out.join(variant.name());
+    prepare(&dir)?;
+    let isolation = Isolation::private("bench");
+    let lock_step = matches!(variant.pacing, Pacing::AsFastAsPossible(_));
+    let source = [
+        "--source",
+        "sim",
+        "--seed",
+        "1",
+        "--classes",
+        "4",
+        "--repetitions",
+        "5",
+        "--index",
+        "4",
+    ]
+    .map(String::from)
+    .into_iter()
+    .chain(["--frames".into(), variant.pacing.frames().to_string()])
+    .collect();
+    let mut config = session_launch(model, source, lock_step, &isolation)?;
+    for process in &mut config.process {
+        process
+            .args
+            .extend(["--probe".into(), dir.display().to_string()]);
+        process.args.extend(variant.wait.args());
+    }
+    let claim = isolation.claim()?;
+    let ran = supervise(&config, &claim, variant, &dir, stop, progress);
+    if !variant.wait.is_iceoryx2() {
+        Uds::remove(claim.isolation()).map_err(|source| RunError::Io {
+            path: Uds::dir(claim.isolation()),
+            source,
+        })?;
+    }
+    claim.release()?;
+    let elapsed = ran?;
+    let logs = read_logs(&dir)?;
+    Ok(Measured {
+        variant,
+        elapsed,
+        logs,
+        dir,
+    })
+}
+
+/// Creates the run's folder, or empties it of the logs of an earlier run.
+fn prepare(dir: &Path) -> Result<(), RunError> {
+    let io = |source| RunError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(io)?;
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let path = entry.map_err(io)?.path();
+        if path.extension().is_some_and(|e| e == "hlog") {
+            std::fs::remove_file(&path).map_err(io)?;
+        }
+    }
+    Ok(())
+}
+
+/// Every interval log in `dir`.
+pub fn read_logs(dir: &Path) -> Result<Vec<ProbeLog>, RunError> {
+    let io = |source| RunError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(io)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "hlog"))
+        .collect();
+    paths.sort();
+    Ok(paths
+        .iter()
+        .map(|p| ProbeLog::read(p))
+        .collect::<Result<_, _>>()?)
+}
+
+/// Frames the robot driver has logged so far (its intervals are written every second); a log
+/// being written may not read whole, and then counts as none.
+fn frames_seen(dir: &Path) -> u64 {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("robot-driver-") && n.ends_with(".hlog"))
+        })
+        .filter_map(|p| ProbeLog::read(&p).ok())
+        .flat_map(|log| log.intervals)
+        .filter(|i| i.metric == "fsm-status.hop")
+        .map(|i| i.latency.count())
+        .sum()
+}
+
+fn supervise(
+    config: &reachcast_subscribers::launch::LaunchConfig,
+    claim: &reachcast_shared_types::isolation::Claim,
+    variant: Variant,
+    dir: &Path,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(u64),
+) -> Result<Duration, RunError> {
+    let frames = variant.pacing.frames();
+    let timeout = match variant.pacing {
+        Pacing::Paced(n) => Duration::from_millis(10 * n as u64) + Duration::from_secs(60),
+        // Lock-step runs at thousands of frames a second; one a millisecond is a slow machine.
+        Pacing::AsFastAsPossible(n) => Duration::from_millis(n as u64) + Duration::from_secs(60),
+    };
+    let exited = |name: &str, status: &str| RunError::Exited {
+        variant: variant.name(),
+        name: name.into(),
+        status: status.into(),
+    };
+    let failure: core::cell::RefCell<Option<RunError>> = core::cell::RefCell::new(None);
+    let mut on_event = |e: &Event| {
+        if let Event::Exited {
+            name,
+            status,
+            finished: false,
+            ..
+        } = e
+        {
+            failure
+                .borrow_mut()
+                .get_or_insert_with(|| exited(name, status));
+        }
+    };
+    let started = Instant::now();
+    let mut supervisor = Supervisor::start(config, claim, &mut on_event)?;
+    let hog = variant.hog.then(|| Hog::start(timeout));
+    let mut polls = 0u64;
+    let result = loop {
+        if let Err(e) = supervisor.poll(&mut on_event) {
+            break Err(e.into());
+        }
+        if let Some(e) = failure.borrow_mut().take() {
+            break Err(e);
+        }
+        if supervisor.finished() {
+            let elapsed = started.elapsed();
+            std::thread::sleep(LINGER);
+            break Ok(elapsed);
+        }
+        if stop.load(Ordering::Relaxed) {
+            break Err(RunError::Interrupted);
+        }
+        if started.elapsed() > timeout {
+            break Err(RunError::Timeout {
+                variant: variant.name(),
+                frames,
+                timeout,
+            });
+        }
+        if polls.is_multiple_of(5) {
+            progress(frames_seen(dir));
+        }
+        polls += 1;
+        std::thread::sleep(POLL);
+    };
+    supervisor.stop();
+    drop(hog);
+    result
+}

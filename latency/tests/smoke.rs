@@ -1,0 +1,138 @@
+//! The `latency` command end to end: the real chain under the supervisor, every transport and
+//! wait, for a second or a thousand frames each (what CI runs, so the command cannot rot).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use reachcast_shared_types::probe::ProbeLog;
+
+fn latency(out: &Path, args: &[&str]) -> std::process::Output {
+    // The supervisor finds the processes next to the program that starts it, where cargo put
+    // this package's binary.
+    let bin = reachcast_tests::process_binaries();
+    let exe = Path::new(env!("CARGO_BIN_EXE_latency"));
+    assert_eq!(exe.parent(), Some(bin.as_path()));
+    Command::new(exe)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("latency runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("reachcast-latency-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
+    let out = scratch("compare");
+    let ran = latency(
+        &out,
+        &[
+            "--paced",
+            "1",
+            "--afap",
+            "1000",
+            "--compare",
+            "--spin-us",
+            "20",
+            "--verify",
+            "--quiet",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&ran.stdout);
+    let stderr = String::from_utf8_lossy(&ran.stderr);
+    assert!(ran.status.success(), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("verify: every per-step p99.9 within 3.000 ms"),
+        "{stdout}"
+    );
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("latency.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 12);
+    for run in runs {
+        let name = run["name"].as_str().unwrap();
+        let frames = run["frames"].as_u64().unwrap();
+        assert_eq!(frames, if name.contains("afap") { 1000 } else { 100 });
+        let count = |stage: &str| {
+            run["stages"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["stage"] == stage)
+                .map_or(0, |s| s["count"].as_u64().unwrap())
+        };
+        // Every frame is predicted and decided; the last few may still be in flight at the end.
+        for stage in ["predictor step", "fsm step", "sensor → robot-driver"] {
+            assert!(
+                count(stage) + 5 >= frames,
+                "{name}: {stage} {}",
+                count(stage)
+            );
+            assert!(count(stage) <= frames, "{name}: {stage} {}", count(stage));
+        }
+        let e2e = run["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["stage"] == "sensor → robot-driver")
+            .unwrap();
+        let hop = |stage: &str| {
+            run["stages"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["stage"] == stage)
+                .unwrap()["p50_ns"]
+                .as_u64()
+                .unwrap()
+        };
+        assert!(
+            e2e["p50_ns"].as_u64().unwrap() >= hop("fsm → robot-driver"),
+            "end to end includes its last hop: {name}"
+        );
+        for process in ["sensor", "predictor", "fsm", "robot-driver"] {
+            assert!(
+                run["cpu"][process]["on_cpu_ms"].as_f64().unwrap() > 0.0,
+                "{name}: {process}"
+            );
+        }
+        assert!(out.join(format!("{name}.png")).exists());
+        let logs: Vec<ProbeLog> = std::fs::read_dir(out.join(name))
+            .unwrap()
+            .map(|e| ProbeLog::read(&e.unwrap().path()).unwrap())
+            .collect();
+        assert_eq!(logs.len(), 4, "{name}: one log per process");
+    }
+    let ratios = json["ratios"].as_array().unwrap();
+    // Blocking and spinning iceoryx2 against Unix sockets, at 3 hops and 2 end-to-end stages,
+    // for each pacing and load.
+    assert_eq!(ratios.len(), 2 * 4 * 5, "{ratios:?}");
+    assert!(out.join("end-to-end.png").exists());
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn a_step_over_the_budget_fails_the_check_and_is_named() {
+    let out = scratch("budget");
+    let ran = latency(&out, &["--paced", "0.5", "--verify", "0.001us", "--quiet"]);
+    let stderr = String::from_utf8_lossy(&ran.stderr);
+    assert_eq!(ran.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("over budget: predictor step p99.9"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("(iceoryx2-paced)"), "{stderr}");
+    let refused = latency(&out, &["--paced", "1", "--verify", "fast"]);
+    assert_eq!(
+        refused.status.code(),
+        Some(2),
+        "clap refuses a budget that is no duration"
+    );
+    std::fs::remove_dir_all(&out).unwrap();
+}
