@@ -10,6 +10,7 @@
 
 pub mod channels;
 pub mod decision;
+mod dimension;
 pub mod dsp;
 pub mod evidence;
 pub mod features;

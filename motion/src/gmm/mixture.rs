@@ -6,7 +6,9 @@ use nalgebra::{DMatrix, DVector};
 
 use super::GmmError;
 use super::kmeans::kmeans;
+use crate::dimension::with_dimension;
 use crate::limits::{MAX_LEVEL, MAX_VARIANCE, is_probability_vector, within};
+use crate::reduce::MAX_DIM;
 
 /// Unchecked parameters of a [`GaussianMixture`] fit; see [`GmmParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -190,7 +192,7 @@ fn scoring_form(
             covariances: covariances.len(),
         });
     }
-    if k > MAX_COMPONENTS || d > crate::reduce::MAX_DIM {
+    if k > MAX_COMPONENTS || d > MAX_DIM {
         return Err(GmmError::TooLarge {
             components: k,
             features: d,
@@ -276,7 +278,7 @@ impl GaussianMixture {
 
     /// Checks that the parameters describe a mixture: shapes of one component count and feature
     /// dimension, at most [`MAX_COMPONENTS`] components of at most
-    /// [`MAX_DIM`](crate::reduce::MAX_DIM) features, positive weights summing to 1, finite and
+    /// [`MAX_DIM`] features, positive weights summing to 1, finite and
     /// plausible means, symmetric positive-definite covariances of plausible entries (see
     /// [`crate::limits`]). Used on models read from disk.
     pub fn validate(&self) -> Result<(), GmmError> {
@@ -308,42 +310,51 @@ impl GaussianMixture {
         &self.covariances
     }
 
-    /// `log π_k + log N(x; μ_k, Σ_k)` for one component; `x.len() == dim()`.
+    /// `log π_k + log N(x; μ_k, Σ_k)` of every component into `terms[..n_components()]`;
+    /// `x.len() == dim()`. Compiled for fixed dimensions: see [`crate::dimension`].
     #[inline]
-    fn weighted_log_density(&self, c: &Component, x: &[f64]) -> f64 {
-        let d = x.len();
-        let mut centred = [0.0; crate::reduce::MAX_DIM];
-        for ((z, v), m) in centred.iter_mut().zip(x).zip(&c.mean) {
-            *z = v - m;
+    fn weighted_log_densities(&self, x: &[f64], terms: &mut [f64; MAX_COMPONENTS]) {
+        with_dimension!(x.len(), |d| self.weighted_log_densities_in(d, x, terms));
+    }
+
+    /// [`weighted_log_densities`](Self::weighted_log_densities) in dimension `d`: inlined into
+    /// each arm of its dispatch, where `d` is a constant.
+    #[inline(always)]
+    fn weighted_log_densities_in(&self, d: usize, x: &[f64], terms: &mut [f64; MAX_COMPONENTS]) {
+        let x = &x[..d];
+        for (t, c) in terms.iter_mut().zip(&self.components) {
+            let mut centred = [0.0; MAX_DIM];
+            for ((z, v), m) in centred.iter_mut().zip(x).zip(&c.mean) {
+                *z = v - m;
+            }
+            // y_j = Σ_{i ≤ j} (x_i − μ_i) U_ij, row i of U into every y_j at once: each y_j still
+            // adds its terms in the order of i, and the rows are contiguous, independent sums.
+            let mut y = [0.0; MAX_DIM];
+            for (i, (z, row)) in centred[..d]
+                .iter()
+                .zip(c.precision_cholesky.chunks_exact(d))
+                .enumerate()
+            {
+                for (y, u) in y[i..d].iter_mut().zip(&row[i..]) {
+                    *y += z * u;
+                }
+            }
+            let quad: f64 = y[..d].iter().map(|y| y * y).sum();
+            *t = c.log_weight + c.log_norm - 0.5 * quad;
         }
-        let mut quad = 0.0;
-        for j in 0..d {
-            // y_j = Σ_{i ≤ j} (x_i − μ_i) U_ij
-            let y: f64 = (0..=j)
-                .map(|i| centred[i] * c.precision_cholesky[i * d + j])
-                .sum();
-            quad += y * y;
-        }
-        c.log_weight + c.log_norm - 0.5 * quad
     }
 
     /// `log p(x)` of one sample, without allocating.
     #[inline]
     pub fn log_density(&self, x: &[f64]) -> f64 {
-        let mut max = f64::NEG_INFINITY;
         let mut terms = [0.0; MAX_COMPONENTS];
-        for (t, c) in terms.iter_mut().zip(&self.components) {
-            *t = self.weighted_log_density(c, x);
-            max = max.max(*t);
-        }
+        self.weighted_log_densities(x, &mut terms);
+        let terms = &terms[..self.components.len()];
+        let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if max == f64::NEG_INFINITY {
             return max;
         }
-        max + terms[..self.components.len()]
-            .iter()
-            .map(|t| (t - max).exp())
-            .sum::<f64>()
-            .ln()
+        max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln()
     }
 
     /// `log p(x)` of every row (scikit-learn's `score_samples`).
@@ -381,11 +392,9 @@ impl GaussianMixture {
             row.iter_mut()
                 .zip(x.row(i).iter())
                 .for_each(|(r, v)| *r = *v);
-            let terms: Vec<f64> = self
-                .components
-                .iter()
-                .map(|c| self.weighted_log_density(c, &row))
-                .collect();
+            let mut terms = [0.0; MAX_COMPONENTS];
+            self.weighted_log_densities(&row, &mut terms);
+            let terms = &terms[..k];
             let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let norm = max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln();
             total += norm;
