@@ -22,6 +22,7 @@ pub use pca::{Pca, PcaComponents};
 use crate::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
 use nalgebra::{DMatrix, DVector};
 
+use crate::dimension::with_dimension;
 use crate::limits::{MAX_LEVEL, MAX_WEIGHT, within};
 use crate::linalg::{LinalgError, mean_and_covariance};
 
@@ -438,15 +439,13 @@ impl Block {
         let input = &input[..self.channels.len()];
         match &self.map {
             Map::Linear { offset, weights } => {
-                for (j, o) in out.iter_mut().enumerate().take(weights.ncols()) {
-                    let column = weights.column(j);
-                    *o = input
-                        .iter()
-                        .zip(offset.iter())
-                        .zip(column.iter())
-                        .map(|((x, m), w)| (x - m) * w)
-                        .sum();
-                }
+                let (offset, weights) = (offset.as_slice(), weights.as_slice());
+                with_dimension!(self.dim(), |d| linear(
+                    input,
+                    offset,
+                    weights,
+                    &mut out[..d]
+                ));
             }
             Map::Nmf(nmf) => nmf.activations(input, out),
         }
@@ -498,6 +497,26 @@ impl Block {
         }
         Ok(())
     }
+}
+
+/// `out = (input − offset)·weights` for column-major `weights` of `input.len()` rows and
+/// `out.len()` columns; inlined where `out.len()` is a constant ([`crate::dimension`]).
+///
+/// Input by input into every output at once: each output adds its terms in input order, as its own
+/// dot product would, but the outputs are independent sums the processor overlaps. Row `i` of the
+/// weights is every `n`-th entry from the `i`-th.
+#[inline(always)]
+fn linear(input: &[f64], offset: &[f64], weights: &[f64], out: &mut [f64]) {
+    let n = input.len();
+    let mut sums = [0.0; MAX_DIM];
+    let sums = &mut sums[..out.len()];
+    for (i, (x, m)) in input.iter().zip(offset).enumerate() {
+        let centred = x - m;
+        for (s, w) in sums.iter_mut().zip(weights[i..].iter().step_by(n)) {
+            *s += centred * w;
+        }
+    }
+    out.copy_from_slice(sums);
 }
 
 /// A fitted reducer: per-sample `transform` from a frame to `dim()` features.
