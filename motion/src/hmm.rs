@@ -283,12 +283,24 @@ impl Hmm {
         &self.variances
     }
 
-    /// `log N(x; μ_j, σ²_j)` for every state into `out`; returns the maximum.
+    /// `log 2πσ²_j` of every state: the part of the emission log-density that does not depend on
+    /// the sample, computed once per model rather than once per sample.
+    fn log_norms(&self) -> Vec<f64> {
+        self.variances.iter().map(|v| (2.0 * PI * v).ln()).collect()
+    }
+
+    /// `log N(x; μ_j, σ²_j)` for every state into `out`, given [`log_norms`](Self::log_norms);
+    /// returns the maximum.
     #[inline]
-    fn log_emissions(&self, x: f64, out: &mut [f64]) -> f64 {
+    fn log_emissions(&self, log_norms: &[f64], x: f64, out: &mut [f64]) -> f64 {
         let mut max = f64::NEG_INFINITY;
-        for ((o, m), v) in out.iter_mut().zip(&self.means).zip(&self.variances) {
-            *o = -0.5 * ((2.0 * PI * v).ln() + (x - m) * (x - m) / v);
+        for (((o, m), v), c) in out
+            .iter_mut()
+            .zip(&self.means)
+            .zip(&self.variances)
+            .zip(log_norms)
+        {
+            *o = -0.5 * (c + (x - m) * (x - m) / v);
             max = max.max(*o);
         }
         max
@@ -331,6 +343,7 @@ impl Hmm {
         let n = self.states();
         HmmFilter {
             hmm: self.clone(),
+            log_norms: self.log_norms(),
             start: self.start.clone(),
             alpha: vec![0.0; n],
             scratch: vec![0.0; n],
@@ -343,10 +356,11 @@ impl Hmm {
     fn accumulate(&self, x: &[f64], acc: &mut Stats) -> f64 {
         let n = self.states();
         let len = x.len();
+        let log_norms = self.log_norms();
         let mut b = vec![0.0; len * n];
         for (t, &v) in x.iter().enumerate() {
             let row = &mut b[t * n..(t + 1) * n];
-            let max = self.log_emissions(v, row);
+            let max = self.log_emissions(&log_norms, v, row);
             row.iter_mut().for_each(|e| *e = (*e - max).exp());
         }
         // Forward with per-step normaliser c_t (the emission shift cancels in the posteriors).
@@ -367,7 +381,7 @@ impl Hmm {
             let row = &mut alpha[t * n..(t + 1) * n];
             c[t] = row.iter().sum::<f64>().max(f64::MIN_POSITIVE);
             row.iter_mut().for_each(|a| *a /= c[t]);
-            ll += c[t].ln() + self.log_emissions(x[t], &mut acc.scratch);
+            ll += c[t].ln() + self.log_emissions(&log_norms, x[t], &mut acc.scratch);
         }
         let mut beta = vec![1.0; len * n];
         for t in (0..len.saturating_sub(1)).rev() {
@@ -593,6 +607,8 @@ fn baum_welch(
 #[derive(Debug, Clone, PartialEq)]
 pub struct HmmFilter {
     hmm: Hmm,
+    /// The model's [`Hmm::log_norms`].
+    log_norms: Vec<f64>,
     start: Vec<f64>,
     alpha: Vec<f64>,
     scratch: Vec<f64>,
@@ -607,7 +623,7 @@ impl HmmFilter {
     pub fn step(&mut self, x: f64) -> &[f64] {
         let hmm = &self.hmm;
         let n = hmm.states();
-        let max = hmm.log_emissions(x, &mut self.scratch);
+        let max = hmm.log_emissions(&self.log_norms, x, &mut self.scratch);
         let mut norm = 0.0;
         for j in 0..n {
             let prior = if self.started {
