@@ -150,10 +150,8 @@ impl DirectionClassifier {
     pub fn posteriors(&self, frame: &Frame, posteriors: &mut [f64]) -> f64 {
         let mut features = [0.0; MAX_DIM];
         self.reducer.transform(frame, &mut features);
-        let mut log_likelihoods = [0.0; MAX_CLASSES];
         self.direction
-            .log_likelihoods(&features[..self.reducer.dim()], &mut log_likelihoods);
-        DirectionModel::posteriors(&log_likelihoods[..self.classes()], posteriors)
+            .class_posteriors(&features[..self.reducer.dim()], posteriors)
     }
 }
 

@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 
-use super::{GaussianMixture, GmmError, GmmParams, GmmValidParams};
+use super::{GaussianMixture, GmmError, GmmParams, GmmValidParams, MAX_COMPONENTS};
 
 /// The most classes (directions) a model may have. Fixed so that the per-frame posteriors live in
 /// arrays (no allocation per step) and fixed-size messages can carry them.
@@ -181,6 +181,37 @@ impl DirectionModel {
         for (o, g) in out.iter_mut().zip(&self.classes) {
             *o = g.log_density(features);
         }
+    }
+
+    /// `ρ̃` of one sample into `out[..classes()]`, returning `log Σ_m ρ_m`: what
+    /// [`log_likelihoods`](Self::log_likelihoods) then [`posteriors`](Self::posteriors) give, up
+    /// to rounding, in one log-sum-exp over every component of every class. With
+    /// `t_lk = log π_lk + log N(ξ; μ_lk, Σ_lk)` and `M` the largest of them,
+    /// `ρ̃_l = Σ_k e^(t_lk − M) / Σ_m Σ_k e^(t_mk − M)` and `log Σ_m ρ_m = M + log Σ_m Σ_k e^(t_mk − M)`:
+    /// one exponential per component and one logarithm per sample, where the two steps take
+    /// another exponential and logarithm per class. Does not allocate.
+    #[inline]
+    pub fn class_posteriors(&self, features: &[f64], out: &mut [f64]) -> f64 {
+        let mut terms = [[0.0; MAX_COMPONENTS]; MAX_CLASSES];
+        let mut counts = [0; MAX_CLASSES];
+        let mut max = f64::NEG_INFINITY;
+        for ((t, count), g) in terms.iter_mut().zip(&mut counts).zip(&self.classes) {
+            let class_terms = g.weighted_log_densities(features, t);
+            *count = class_terms.len();
+            max = class_terms.iter().copied().fold(max, f64::max);
+        }
+        let out = &mut out[..self.classes.len()];
+        if max == f64::NEG_INFINITY || max.is_nan() {
+            out.fill(1.0 / self.classes.len() as f64);
+            return max;
+        }
+        let mut sum = 0.0;
+        for ((o, t), &count) in out.iter_mut().zip(&terms).zip(&counts) {
+            *o = t[..count].iter().map(|t| (t - max).exp()).sum();
+            sum += *o;
+        }
+        out.iter_mut().for_each(|o| *o /= sum);
+        max + sum.ln()
     }
 
     /// `ρ̃_l = ρ_l / Σ_m ρ_m` from the class log-likelihoods, by log-sum-exp (equal class priors): a

@@ -310,11 +310,17 @@ impl GaussianMixture {
         &self.covariances
     }
 
-    /// `log π_k + log N(x; μ_k, Σ_k)` of every component into `terms[..n_components()]`;
+    /// `log π_k + log N(x; μ_k, Σ_k)` of every component into `terms`, returned as the slice of
+    /// them (one per component; none for parameters that [`validate`](Self::validate) refuses);
     /// `x.len() == dim()`. Compiled for fixed dimensions: see [`crate::dimension`].
     #[inline]
-    fn weighted_log_densities(&self, x: &[f64], terms: &mut [f64; MAX_COMPONENTS]) {
+    pub(super) fn weighted_log_densities<'t>(
+        &self,
+        x: &[f64],
+        terms: &'t mut [f64; MAX_COMPONENTS],
+    ) -> &'t [f64] {
         with_dimension!(x.len(), |d| self.weighted_log_densities_in(d, x, terms));
+        &terms[..self.components.len()]
     }
 
     /// [`weighted_log_densities`](Self::weighted_log_densities) in dimension `d`: inlined into
@@ -348,8 +354,7 @@ impl GaussianMixture {
     #[inline]
     pub fn log_density(&self, x: &[f64]) -> f64 {
         let mut terms = [0.0; MAX_COMPONENTS];
-        self.weighted_log_densities(x, &mut terms);
-        let terms = &terms[..self.components.len()];
+        let terms = self.weighted_log_densities(x, &mut terms);
         let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if max == f64::NEG_INFINITY {
             return max;
@@ -393,8 +398,7 @@ impl GaussianMixture {
                 .zip(x.row(i).iter())
                 .for_each(|(r, v)| *r = *v);
             let mut terms = [0.0; MAX_COMPONENTS];
-            self.weighted_log_densities(&row, &mut terms);
-            let terms = &terms[..k];
+            let terms = self.weighted_log_densities(&row, &mut terms);
             let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let norm = max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln();
             total += norm;
