@@ -329,15 +329,61 @@ impl ReducerValidParams {
 
 /// A map from a subset of channels to a few features.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[serde(from = "MapFile", into = "MapFile")]
 enum Map {
     /// `y = (x − offset)·weights`, weights `inputs × outputs`.
     Linear {
         offset: DVector<f64>,
         weights: DMatrix<f64>,
+        /// `weights` row by row, so that [`linear`] reads the weights of each input contiguously:
+        /// derived from `weights` on construction and on load, never stored.
+        rows: Vec<f64>,
     },
     /// NMF activations.
     Nmf(Nmf),
+}
+
+impl Map {
+    /// `y = (x − offset)·weights`.
+    fn linear(offset: DVector<f64>, weights: DMatrix<f64>) -> Self {
+        let rows = weights.transpose().as_slice().to_vec();
+        Map::Linear {
+            offset,
+            weights,
+            rows,
+        }
+    }
+}
+
+/// What is stored of a [`Map`]: its parameters only.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum MapFile {
+    Linear {
+        offset: DVector<f64>,
+        weights: DMatrix<f64>,
+    },
+    Nmf(Nmf),
+}
+
+impl From<MapFile> for Map {
+    fn from(file: MapFile) -> Self {
+        match file {
+            MapFile::Linear { offset, weights } => Map::linear(offset, weights),
+            MapFile::Nmf(nmf) => Map::Nmf(nmf),
+        }
+    }
+}
+
+impl From<Map> for MapFile {
+    fn from(map: Map) -> Self {
+        match map {
+            Map::Linear {
+                offset, weights, ..
+            } => MapFile::Linear { offset, weights },
+            Map::Nmf(nmf) => MapFile::Nmf(nmf),
+        }
+    }
 }
 
 /// One map applied to its channels.
@@ -360,10 +406,7 @@ impl Block {
         }
         Ok(Self {
             channels,
-            map: Map::Linear {
-                offset: mean,
-                weights: scale,
-            },
+            map: Map::linear(mean, scale),
         })
     }
 
@@ -375,10 +418,7 @@ impl Block {
         let pca = Pca::fit(&x.select_columns(&channels), keep)?;
         Ok(Self {
             channels,
-            map: Map::Linear {
-                offset: pca.mean().clone(),
-                weights: pca.components().transpose(),
-            },
+            map: Map::linear(pca.mean().clone(), pca.components().transpose()),
         })
     }
 
@@ -416,10 +456,7 @@ impl Block {
             regularisation,
         )?;
         Ok(Self {
-            map: Map::Linear {
-                offset: DVector::zeros(channels.len()),
-                weights: fda.scalings().clone(),
-            },
+            map: Map::linear(DVector::zeros(channels.len()), fda.scalings().clone()),
             channels,
         })
     }
@@ -438,14 +475,9 @@ impl Block {
         }
         let input = &input[..self.channels.len()];
         match &self.map {
-            Map::Linear { offset, weights } => {
-                let (offset, weights) = (offset.as_slice(), weights.as_slice());
-                with_dimension!(self.dim(), |d| linear(
-                    input,
-                    offset,
-                    weights,
-                    &mut out[..d]
-                ));
+            Map::Linear { offset, rows, .. } => {
+                let offset = offset.as_slice();
+                with_dimension!(self.dim(), |d| linear(input, offset, rows, &mut out[..d]));
             }
             Map::Nmf(nmf) => nmf.activations(input, out),
         }
@@ -464,14 +496,18 @@ impl Block {
             }
         }
         let shape_fits = match &self.map {
-            Map::Linear { offset, weights } => offset.len() == n && weights.nrows() == n,
+            Map::Linear {
+                offset, weights, ..
+            } => offset.len() == n && weights.nrows() == n,
             Map::Nmf(nmf) => nmf.takes(n),
         };
         if !shape_fits {
             return Err(ReduceError::BlockShape { block, channels: n });
         }
         let values: Vec<(&'static str, &[f64], f64)> = match &self.map {
-            Map::Linear { offset, weights } => vec![
+            Map::Linear {
+                offset, weights, ..
+            } => vec![
                 ("offset", offset.as_slice(), MAX_LEVEL),
                 ("weights", weights.as_slice(), MAX_WEIGHT),
             ],
@@ -499,20 +535,21 @@ impl Block {
     }
 }
 
-/// `out = (input − offset)·weights` for column-major `weights` of `input.len()` rows and
-/// `out.len()` columns; inlined where `out.len()` is a constant ([`crate::dimension`]).
+/// `out = (input − offset)·weights` for `weights` given `rows`, row by row (`input.len()` rows
+/// of `out.len()`); inlined where `out.len()` is a constant ([`crate::dimension`]).
 ///
 /// Input by input into every output at once: each output adds its terms in input order, as its own
-/// dot product would, but the outputs are independent sums the processor overlaps. Row `i` of the
-/// weights is every `n`-th entry from the `i`-th.
+/// dot product would, but the outputs are independent sums that stay in registers.
 #[inline(always)]
-fn linear(input: &[f64], offset: &[f64], weights: &[f64], out: &mut [f64]) {
-    let n = input.len();
+fn linear(input: &[f64], offset: &[f64], rows: &[f64], out: &mut [f64]) {
+    if out.is_empty() {
+        return;
+    }
     let mut sums = [0.0; MAX_DIM];
     let sums = &mut sums[..out.len()];
-    for (i, (x, m)) in input.iter().zip(offset).enumerate() {
+    for ((x, m), row) in input.iter().zip(offset).zip(rows.chunks_exact(out.len())) {
         let centred = x - m;
-        for (s, w) in sums.iter_mut().zip(weights[i..].iter().step_by(n)) {
+        for (s, w) in sums.iter_mut().zip(row) {
             *s += centred * w;
         }
     }
