@@ -120,13 +120,13 @@ impl GmmValidParams {
 /// One component, with what scoring a sample needs precomputed.
 #[derive(Debug, Clone, PartialEq)]
 struct Component {
-    log_weight: f64,
     mean: Vec<f64>,
     /// Upper-triangular `U`, row-major `d × d`, with `Σ⁻¹ = UUᵀ` (scikit-learn's
     /// `precisions_cholesky_`).
     precision_cholesky: Vec<f64>,
-    /// `Σ_j log U_jj − d/2·log 2π`.
-    log_norm: f64,
+    /// `log π + (Σ_j log U_jj − d/2·log 2π)`: everything of the weighted log-density but the
+    /// quadratic form.
+    log_weight_norm: f64,
 }
 
 /// A fitted mixture `p(x) = Σ_k π_k N(x; μ_k, Σ_k)`.
@@ -250,10 +250,9 @@ fn scoring_form(
             }
         }
         components.push(Component {
-            log_weight: weights[c].ln(),
             mean: means.row(c).iter().copied().collect(),
             precision_cholesky,
-            log_norm: log_det - 0.5 * d as f64 * (2.0 * PI).ln(),
+            log_weight_norm: weights[c].ln() + (log_det - 0.5 * d as f64 * (2.0 * PI).ln()),
         });
     }
     Ok(components)
@@ -346,7 +345,7 @@ impl GaussianMixture {
                 }
             }
             let quad: f64 = y[..d].iter().map(|y| y * y).sum();
-            *t = c.log_weight + c.log_norm - 0.5 * quad;
+            *t = c.log_weight_norm - 0.5 * quad;
         }
     }
 
