@@ -30,9 +30,45 @@ pub enum FrameError {
     },
 }
 
+/// The range of every channel, in frame order: what [`validate_frame`] checks.
+const CHANNEL_RANGES: [(f64, f64); CHANNELS] = {
+    let mut ranges = [(0.0, 0.0); CHANNELS];
+    let mut b = 0;
+    while b < Armband::ALL.len() {
+        let band = Armband::ALL[b];
+        let mut c = band.gyro().start;
+        while c < band.gyro().end {
+            ranges[c] = (-GYRO_LIMIT_RAD_S, GYRO_LIMIT_RAD_S);
+            c += 1;
+        }
+        c = band.accel().start;
+        while c < band.accel().end {
+            ranges[c] = (-ACCEL_LIMIT_G, ACCEL_LIMIT_G);
+            c += 1;
+        }
+        c = band.emg().start;
+        while c < band.emg().end {
+            ranges[c] = (0.0, EMG_LIMIT);
+            c += 1;
+        }
+        b += 1;
+    }
+    ranges
+};
+
 /// Checks every channel against the sensors' ranges: a frame that fails is dropped by the predictor,
 /// never filtered, so one corrupt sample cannot poison the filter and HMM state.
+///
+/// Every frame takes one pass without branches (NaN and infinities fail its comparisons too); only
+/// a frame that fails it is searched, channel by channel, for the error to report.
 pub fn validate_frame(frame: &Frame) -> Result<(), FrameError> {
+    let fits = frame
+        .iter()
+        .zip(&CHANNEL_RANGES)
+        .fold(true, |fits, (v, (lo, hi))| fits & (*v >= *lo) & (*v <= *hi));
+    if fits {
+        return Ok(());
+    }
     for band in Armband::ALL {
         for (range, lo, hi) in [
             (band.gyro(), -GYRO_LIMIT_RAD_S, GYRO_LIMIT_RAD_S),
