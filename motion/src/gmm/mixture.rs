@@ -117,7 +117,7 @@ impl GmmValidParams {
     }
 }
 
-/// One component, with what scoring a sample needs precomputed.
+/// One component with what scoring a sample needs precomputed, before [`Components`] pairs it.
 #[derive(Debug, Clone, PartialEq)]
 struct Component {
     mean: Vec<f64>,
@@ -129,6 +129,44 @@ struct Component {
     log_weight_norm: f64,
 }
 
+/// The components as scoring reads them: two side by side per [`ComponentPair`].
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Components {
+    count: usize,
+    pairs: Vec<ComponentPair>,
+}
+
+/// Two components interleaved entry by entry (`[first, second]`), so that one pass scores both,
+/// each in its own lane of the processor's two-wide vector operations, with the same arithmetic in
+/// the same order as alone. The last pair of an odd count repeats its component.
+#[derive(Debug, Clone, PartialEq)]
+struct ComponentPair {
+    mean: Vec<[f64; 2]>,
+    precision_cholesky: Vec<[f64; 2]>,
+    log_weight_norm: [f64; 2],
+}
+
+impl From<Vec<Component>> for Components {
+    fn from(components: Vec<Component>) -> Self {
+        let lanes = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| [*a, *b]).collect();
+        let pairs = components
+            .chunks(2)
+            .map(|pair| {
+                let (a, b) = (&pair[0], pair.last().expect("chunks are not empty"));
+                ComponentPair {
+                    mean: lanes(&a.mean, &b.mean),
+                    precision_cholesky: lanes(&a.precision_cholesky, &b.precision_cholesky),
+                    log_weight_norm: [a.log_weight_norm, b.log_weight_norm],
+                }
+            })
+            .collect();
+        Self {
+            count: components.len(),
+            pairs,
+        }
+    }
+}
+
 /// A fitted mixture `p(x) = Σ_k π_k N(x; μ_k, Σ_k)`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(from = "MixtureFile", into = "MixtureFile")]
@@ -136,7 +174,7 @@ pub struct GaussianMixture {
     weights: DVector<f64>,
     means: DMatrix<f64>,
     covariances: Vec<DMatrix<f64>>,
-    components: Vec<Component>,
+    components: Components,
 }
 
 /// What is stored on disk: the parameters only; the scoring form is rebuilt on load, and
@@ -153,7 +191,9 @@ impl From<MixtureFile> for GaussianMixture {
     /// class they belong to; if they do not describe a mixture, it has no scoring form (every
     /// density is 0) until [`validate`](GaussianMixture::validate) refuses it.
     fn from(f: MixtureFile) -> Self {
-        let components = scoring_form(&f.weights, &f.means, &f.covariances).unwrap_or_default();
+        let components = scoring_form(&f.weights, &f.means, &f.covariances)
+            .map(Components::from)
+            .unwrap_or_default();
         Self {
             weights: f.weights,
             means: f.means,
@@ -266,7 +306,7 @@ impl GaussianMixture {
         means: DMatrix<f64>,
         covariances: Vec<DMatrix<f64>>,
     ) -> Result<Self, GmmError> {
-        let components = scoring_form(&weights, &means, &covariances)?;
+        let components = scoring_form(&weights, &means, &covariances)?.into();
         Ok(Self {
             weights,
             means,
@@ -319,7 +359,7 @@ impl GaussianMixture {
         terms: &'t mut [f64; MAX_COMPONENTS],
     ) -> &'t [f64] {
         with_dimension!(x.len(), |d| self.weighted_log_densities_in(d, x, terms));
-        &terms[..self.components.len()]
+        &terms[..self.components.count]
     }
 
     /// [`weighted_log_densities`](Self::weighted_log_densities) in dimension `d`: inlined into
@@ -327,25 +367,31 @@ impl GaussianMixture {
     #[inline(always)]
     fn weighted_log_densities_in(&self, d: usize, x: &[f64], terms: &mut [f64; MAX_COMPONENTS]) {
         let x = &x[..d];
-        for (t, c) in terms.iter_mut().zip(&self.components) {
-            let mut centred = [0.0; MAX_DIM];
-            for ((z, v), m) in centred.iter_mut().zip(x).zip(&c.mean) {
-                *z = v - m;
+        for (t, p) in terms.chunks_exact_mut(2).zip(&self.components.pairs) {
+            let mut centred = [[0.0; 2]; MAX_DIM];
+            for ((z, v), m) in centred.iter_mut().zip(x).zip(&p.mean) {
+                *z = [v - m[0], v - m[1]];
             }
             // y_j = Σ_{i ≤ j} (x_i − μ_i) U_ij, row i of U into every y_j at once: each y_j still
             // adds its terms in the order of i, and the rows are contiguous, independent sums.
-            let mut y = [0.0; MAX_DIM];
+            let mut y = [[0.0; 2]; MAX_DIM];
             for (i, (z, row)) in centred[..d]
                 .iter()
-                .zip(c.precision_cholesky.chunks_exact(d))
+                .zip(p.precision_cholesky.chunks_exact(d))
                 .enumerate()
             {
                 for (y, u) in y[i..d].iter_mut().zip(&row[i..]) {
-                    *y += z * u;
+                    y[0] += z[0] * u[0];
+                    y[1] += z[1] * u[1];
                 }
             }
-            let quad: f64 = y[..d].iter().map(|y| y * y).sum();
-            *t = c.log_weight_norm - 0.5 * quad;
+            let mut quad = [0.0; 2];
+            for y in &y[..d] {
+                quad[0] += y[0] * y[0];
+                quad[1] += y[1] * y[1];
+            }
+            t[0] = p.log_weight_norm[0] - 0.5 * quad[0];
+            t[1] = p.log_weight_norm[1] - 0.5 * quad[1];
         }
     }
 
