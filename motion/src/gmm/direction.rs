@@ -280,6 +280,27 @@ mod tests {
     }
 
     #[test]
+    fn class_posteriors_in_one_pass_match_the_two_steps_up_to_rounding() {
+        let (x, labels) = blobs(60, 4, 3);
+        let sut = DirectionParams::default().fit(&x, &labels, 4).unwrap();
+        let (mut ll, mut two_steps, mut one_pass) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+        for i in 0..x.nrows() {
+            // Far from the data too, where every density is tiny.
+            let row: Vec<f64> = x.row(i).iter().map(|v| v * (1 + i % 3) as f64).collect();
+            sut.log_likelihoods(&row, &mut ll);
+            let total = DirectionModel::posteriors(&ll, &mut two_steps);
+            let fused = sut.class_posteriors(&row, &mut one_pass);
+            assert!(
+                (fused - total).abs() <= 1e-12 * total.abs().max(1.0),
+                "{fused} {total}"
+            );
+            for (a, b) in one_pass.iter().zip(&two_steps) {
+                assert!((a - b).abs() <= 1e-12, "{one_pass:?} {two_steps:?}");
+            }
+        }
+    }
+
+    #[test]
     fn a_class_with_fewer_samples_than_features_fails() {
         let (x, mut labels) = blobs(30, 3, 5);
         // Leave class 2 with 4 samples in 5 dimensions.
