@@ -6,7 +6,9 @@ use nalgebra::{DMatrix, DVector};
 
 use super::GmmError;
 use super::kmeans::kmeans;
+use crate::dimension::with_dimension;
 use crate::limits::{MAX_LEVEL, MAX_VARIANCE, is_probability_vector, within};
+use crate::reduce::MAX_DIM;
 
 /// Unchecked parameters of a [`GaussianMixture`] fit; see [`GmmParams::check`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -115,16 +117,54 @@ impl GmmValidParams {
     }
 }
 
-/// One component, with what scoring a sample needs precomputed.
+/// One component with what scoring a sample needs precomputed, before [`Components`] pairs it.
 #[derive(Debug, Clone, PartialEq)]
 struct Component {
-    log_weight: f64,
     mean: Vec<f64>,
     /// Upper-triangular `U`, row-major `d × d`, with `Σ⁻¹ = UUᵀ` (scikit-learn's
     /// `precisions_cholesky_`).
     precision_cholesky: Vec<f64>,
-    /// `Σ_j log U_jj − d/2·log 2π`.
-    log_norm: f64,
+    /// `log π + (Σ_j log U_jj − d/2·log 2π)`: everything of the weighted log-density but the
+    /// quadratic form.
+    log_weight_norm: f64,
+}
+
+/// The components as scoring reads them: two side by side per [`ComponentPair`].
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Components {
+    count: usize,
+    pairs: Vec<ComponentPair>,
+}
+
+/// Two components interleaved entry by entry (`[first, second]`), so that one pass scores both,
+/// each in its own lane of the processor's two-wide vector operations, with the same arithmetic in
+/// the same order as alone. The last pair of an odd count repeats its component.
+#[derive(Debug, Clone, PartialEq)]
+struct ComponentPair {
+    mean: Vec<[f64; 2]>,
+    precision_cholesky: Vec<[f64; 2]>,
+    log_weight_norm: [f64; 2],
+}
+
+impl From<Vec<Component>> for Components {
+    fn from(components: Vec<Component>) -> Self {
+        let lanes = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| [*a, *b]).collect();
+        let pairs = components
+            .chunks(2)
+            .map(|pair| {
+                let (a, b) = (&pair[0], pair.last().expect("chunks are not empty"));
+                ComponentPair {
+                    mean: lanes(&a.mean, &b.mean),
+                    precision_cholesky: lanes(&a.precision_cholesky, &b.precision_cholesky),
+                    log_weight_norm: [a.log_weight_norm, b.log_weight_norm],
+                }
+            })
+            .collect();
+        Self {
+            count: components.len(),
+            pairs,
+        }
+    }
 }
 
 /// A fitted mixture `p(x) = Σ_k π_k N(x; μ_k, Σ_k)`.
@@ -134,7 +174,7 @@ pub struct GaussianMixture {
     weights: DVector<f64>,
     means: DMatrix<f64>,
     covariances: Vec<DMatrix<f64>>,
-    components: Vec<Component>,
+    components: Components,
 }
 
 /// What is stored on disk: the parameters only; the scoring form is rebuilt on load, and
@@ -151,7 +191,9 @@ impl From<MixtureFile> for GaussianMixture {
     /// class they belong to; if they do not describe a mixture, it has no scoring form (every
     /// density is 0) until [`validate`](GaussianMixture::validate) refuses it.
     fn from(f: MixtureFile) -> Self {
-        let components = scoring_form(&f.weights, &f.means, &f.covariances).unwrap_or_default();
+        let components = scoring_form(&f.weights, &f.means, &f.covariances)
+            .map(Components::from)
+            .unwrap_or_default();
         Self {
             weights: f.weights,
             means: f.means,
@@ -190,7 +232,7 @@ fn scoring_form(
             covariances: covariances.len(),
         });
     }
-    if k > MAX_COMPONENTS || d > crate::reduce::MAX_DIM {
+    if k > MAX_COMPONENTS || d > MAX_DIM {
         return Err(GmmError::TooLarge {
             components: k,
             features: d,
@@ -248,10 +290,9 @@ fn scoring_form(
             }
         }
         components.push(Component {
-            log_weight: weights[c].ln(),
             mean: means.row(c).iter().copied().collect(),
             precision_cholesky,
-            log_norm: log_det - 0.5 * d as f64 * (2.0 * PI).ln(),
+            log_weight_norm: weights[c].ln() + (log_det - 0.5 * d as f64 * (2.0 * PI).ln()),
         });
     }
     Ok(components)
@@ -265,7 +306,7 @@ impl GaussianMixture {
         means: DMatrix<f64>,
         covariances: Vec<DMatrix<f64>>,
     ) -> Result<Self, GmmError> {
-        let components = scoring_form(&weights, &means, &covariances)?;
+        let components = scoring_form(&weights, &means, &covariances)?.into();
         Ok(Self {
             weights,
             means,
@@ -276,7 +317,7 @@ impl GaussianMixture {
 
     /// Checks that the parameters describe a mixture: shapes of one component count and feature
     /// dimension, at most [`MAX_COMPONENTS`] components of at most
-    /// [`MAX_DIM`](crate::reduce::MAX_DIM) features, positive weights summing to 1, finite and
+    /// [`MAX_DIM`] features, positive weights summing to 1, finite and
     /// plausible means, symmetric positive-definite covariances of plausible entries (see
     /// [`crate::limits`]). Used on models read from disk.
     pub fn validate(&self) -> Result<(), GmmError> {
@@ -308,42 +349,62 @@ impl GaussianMixture {
         &self.covariances
     }
 
-    /// `log π_k + log N(x; μ_k, Σ_k)` for one component; `x.len() == dim()`.
+    /// `log π_k + log N(x; μ_k, Σ_k)` of every component into `terms`, returned as the slice of
+    /// them (one per component; none for parameters that [`validate`](Self::validate) refuses);
+    /// `x.len() == dim()`. Compiled for fixed dimensions: see [`crate::dimension`].
     #[inline]
-    fn weighted_log_density(&self, c: &Component, x: &[f64]) -> f64 {
-        let d = x.len();
-        let mut centred = [0.0; crate::reduce::MAX_DIM];
-        for ((z, v), m) in centred.iter_mut().zip(x).zip(&c.mean) {
-            *z = v - m;
+    pub(super) fn weighted_log_densities<'t>(
+        &self,
+        x: &[f64],
+        terms: &'t mut [f64; MAX_COMPONENTS],
+    ) -> &'t [f64] {
+        with_dimension!(x.len(), |d| self.weighted_log_densities_in(d, x, terms));
+        &terms[..self.components.count]
+    }
+
+    /// [`weighted_log_densities`](Self::weighted_log_densities) in dimension `d`: inlined into
+    /// each arm of its dispatch, where `d` is a constant.
+    #[inline(always)]
+    fn weighted_log_densities_in(&self, d: usize, x: &[f64], terms: &mut [f64; MAX_COMPONENTS]) {
+        let x = &x[..d];
+        for (t, p) in terms.chunks_exact_mut(2).zip(&self.components.pairs) {
+            let mut centred = [[0.0; 2]; MAX_DIM];
+            for ((z, v), m) in centred.iter_mut().zip(x).zip(&p.mean) {
+                *z = [v - m[0], v - m[1]];
+            }
+            // y_j = Σ_{i ≤ j} (x_i − μ_i) U_ij, row i of U into every y_j at once: each y_j still
+            // adds its terms in the order of i, and the rows are contiguous, independent sums.
+            let mut y = [[0.0; 2]; MAX_DIM];
+            for (i, (z, row)) in centred[..d]
+                .iter()
+                .zip(p.precision_cholesky.chunks_exact(d))
+                .enumerate()
+            {
+                for (y, u) in y[i..d].iter_mut().zip(&row[i..]) {
+                    y[0] += z[0] * u[0];
+                    y[1] += z[1] * u[1];
+                }
+            }
+            let mut quad = [0.0; 2];
+            for y in &y[..d] {
+                quad[0] += y[0] * y[0];
+                quad[1] += y[1] * y[1];
+            }
+            t[0] = p.log_weight_norm[0] - 0.5 * quad[0];
+            t[1] = p.log_weight_norm[1] - 0.5 * quad[1];
         }
-        let mut quad = 0.0;
-        for j in 0..d {
-            // y_j = Σ_{i ≤ j} (x_i − μ_i) U_ij
-            let y: f64 = (0..=j)
-                .map(|i| centred[i] * c.precision_cholesky[i * d + j])
-                .sum();
-            quad += y * y;
-        }
-        c.log_weight + c.log_norm - 0.5 * quad
     }
 
     /// `log p(x)` of one sample, without allocating.
     #[inline]
     pub fn log_density(&self, x: &[f64]) -> f64 {
-        let mut max = f64::NEG_INFINITY;
         let mut terms = [0.0; MAX_COMPONENTS];
-        for (t, c) in terms.iter_mut().zip(&self.components) {
-            *t = self.weighted_log_density(c, x);
-            max = max.max(*t);
-        }
+        let terms = self.weighted_log_densities(x, &mut terms);
+        let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if max == f64::NEG_INFINITY {
             return max;
         }
-        max + terms[..self.components.len()]
-            .iter()
-            .map(|t| (t - max).exp())
-            .sum::<f64>()
-            .ln()
+        max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln()
     }
 
     /// `log p(x)` of every row (scikit-learn's `score_samples`).
@@ -381,11 +442,8 @@ impl GaussianMixture {
             row.iter_mut()
                 .zip(x.row(i).iter())
                 .for_each(|(r, v)| *r = *v);
-            let terms: Vec<f64> = self
-                .components
-                .iter()
-                .map(|c| self.weighted_log_density(c, &row))
-                .collect();
+            let mut terms = [0.0; MAX_COMPONENTS];
+            let terms = self.weighted_log_densities(&row, &mut terms);
             let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let norm = max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln();
             total += norm;
