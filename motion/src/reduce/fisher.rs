@@ -91,9 +91,51 @@ impl FisherProjection {
         &self.scalings
     }
 
+    /// Projects one sample of `d` values: `out[j] = Σ_i x_i W_ij` for the `C` directions, without
+    /// allocating. This is the map a reducer's `fda` block applies to a frame, minus its selection of
+    /// the frame's channels; it is public for callers that project samples of another width than a
+    /// frame, such as the benchmark of the per-step cost on high-density sEMG (64 or 128 channels).
+    #[inline]
+    pub fn transform(&self, x: &[f64], out: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.scalings.nrows());
+        for (o, w) in out.iter_mut().zip(self.scalings.column_iter()) {
+            *o = x.iter().zip(w.iter()).map(|(x, w)| x * w).sum();
+        }
+    }
+
     /// The generalized eigenvalues λ of the kept directions, descending (between- over within-class
     /// variance along each).
     pub fn eigenvalues(&self) -> &DVector<f64> {
         &self.eigenvalues
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transform_of_a_sample_is_its_row_of_the_projected_matrix() {
+        // Three classes in 4 dimensions, separated along the first two.
+        let labels: Vec<usize> = (0..30).map(|i| i % 3).collect();
+        let x = DMatrix::from_fn(30, 4, |i, j| {
+            let class = labels[i] as f64;
+            let spread = ((i * 7 + j * 3) % 5) as f64 * 0.1;
+            if j < 2 {
+                class * (j + 1) as f64 + spread
+            } else {
+                spread
+            }
+        });
+        let sut = FisherProjection::fit(&x, &labels, 3, 1e-8).unwrap();
+        let projected = &x * sut.scalings();
+        let mut out = [f64::NAN; 2];
+        for i in [0, 13, 29] {
+            let row: Vec<f64> = x.row(i).iter().copied().collect();
+            sut.transform(&row, &mut out);
+            for (j, y) in out.iter().enumerate() {
+                assert!((y - projected[(i, j)]).abs() < 1e-12, "{i} {j}: {y}");
+            }
+        }
     }
 }
