@@ -13,7 +13,9 @@ use reachcast_latency::time_online_chain;
 use reachcast_motion::reduce::ReducerKind;
 
 use crate::data::{DataArgs, FitArgs};
-use crate::figures::{accuracy_curves, heat_map, register_font};
+use reachcast_latency::plot::register_font;
+
+use crate::figures::{accuracy_curves, heat_map};
 
 /// Options of `reachcast evaluate`.
 #[derive(Debug, Args)]

@@ -3,30 +3,9 @@
 use std::path::Path;
 
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 use reachcast_evaluation::grid::{CellStats, Grid};
 use reachcast_evaluation::report::{CURVE_PERCENTS, ClassSetReport};
-
-/// The font every label is drawn with, shipped so that figures need no system fonts.
-const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-
-/// Registers the shipped font as `sans-serif`.
-pub fn register_font() -> Result<(), Box<dyn std::error::Error>> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| "the shipped font is unreadable".into())
-}
-
-/// Line colours, one per series.
-pub const COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
+use reachcast_latency::plot::COLOURS;
 
 /// Accuracy vs % of the movement, one line per reducer with a ±1 std band across subjects.
 pub fn accuracy_curves(

@@ -10,7 +10,7 @@ use reachcast_evaluation::movements::segmentation_for;
 use reachcast_motion::segmentation::{Segmentation, SegmentationParams};
 use reachcast_motion::{Armband, Frame};
 
-use crate::figures::COLOURS;
+use reachcast_latency::plot::{COLOURS, register_font};
 
 /// Options of `reachcast plot-session`.
 #[derive(Debug, Args)]
@@ -54,7 +54,7 @@ pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
         (read_session(&args.path)?, SegmentationParams::default())
     };
     let segmentation = params.segment(&session.frames)?;
-    crate::figures::register_font()?;
+    register_font()?;
     draw(&session, &segmentation, args)?;
     println!(
         "{}: {} frames, {} movements found; written to {}",

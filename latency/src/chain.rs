@@ -19,7 +19,7 @@ use reachcast_subscribers::launch::LaunchError;
 use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
-use crate::hog::Hog;
+use crate::hog::{Affinity, Hog};
 
 /// How the chain's messages travel and wait.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -262,24 +262,46 @@ pub fn read_logs(dir: &Path) -> Result<Vec<ProbeLog>, RunError> {
         .collect::<Result<_, _>>()?)
 }
 
-/// Frames the robot driver has logged so far (its intervals are written every second); a log
-/// being written may not read whole, and then counts as none.
-fn frames_seen(dir: &Path) -> u64 {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return 0;
-    };
-    entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("robot-driver-") && n.ends_with(".hlog"))
-        })
-        .filter_map(|p| ProbeLog::read(&p).ok())
-        .flat_map(|log| log.intervals)
-        .filter(|i| i.metric == "fsm-status.hop")
-        .map(|i| i.latency.count())
-        .sum()
+/// Frames the robot driver has logged so far (its intervals are written every second), read
+/// from where the last reading stopped, so a long run costs no more per reading than a short one.
+#[derive(Debug, Default)]
+struct FramesSeen {
+    log: Option<PathBuf>,
+    read_to: usize,
+    frames: u64,
+}
+
+impl FramesSeen {
+    fn read(&mut self, dir: &Path) -> u64 {
+        if self.log.is_none() {
+            self.log = std::fs::read_dir(dir).ok().and_then(|entries| {
+                entries.filter_map(|e| e.ok().map(|e| e.path())).find(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("robot-driver-") && n.ends_with(".hlog"))
+                })
+            });
+        }
+        let Some(Ok(text)) = self.log.as_ref().map(std::fs::read) else {
+            return self.frames;
+        };
+        // Whole lines only: the writer may be half-way through one.
+        let Some(end) = text.iter().rposition(|&b| b == b'\n') else {
+            return self.frames;
+        };
+        if end + 1 > self.read_to {
+            self.frames +=
+                ProbeLog::parse("robot-driver", &text[self.read_to..=end]).map_or(0, |log| {
+                    log.intervals
+                        .iter()
+                        .filter(|i| i.metric == "fsm-status.hop")
+                        .map(|i| i.latency.count())
+                        .sum()
+                });
+            self.read_to = end + 1;
+        }
+        self.frames
+    }
 }
 
 fn supervise(
@@ -315,9 +337,16 @@ fn supervise(
                 .get_or_insert_with(|| exited(name, status));
         }
     };
-    let started = Instant::now();
-    let mut supervisor = Supervisor::start(config, claim, &mut on_event)?;
     let hog = variant.hog.then(|| Hog::start(timeout));
+    // The chain starts away from the hog's CPU (its processes inherit the affinity); this
+    // thread, which only polls, then joins the hog.
+    let away = hog.as_ref().and_then(Hog::cpu).map(Affinity::away_from);
+    let started = Instant::now();
+    let supervisor = Supervisor::start(config, claim, &mut on_event);
+    drop(away);
+    let _polling = hog.as_ref().and_then(Hog::cpu).map(Affinity::only);
+    let mut supervisor = supervisor?;
+    let mut seen = FramesSeen::default();
     let mut polls = 0u64;
     let result = loop {
         if let Err(e) = supervisor.poll(&mut on_event) {
@@ -342,7 +371,7 @@ fn supervise(
             });
         }
         if polls.is_multiple_of(5) {
-            progress(frames_seen(dir));
+            progress(seen.read(dir));
         }
         polls += 1;
         std::thread::sleep(POLL);

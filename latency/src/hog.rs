@@ -1,6 +1,9 @@
 //! A bounded CPU hog: one thread pinned to the machine's last CPU, spinning on arithmetic until it
 //! is dropped or its time is up, so a benchmark measures the chain with the other core loaded
-//! and can never leave a core burning behind it.
+//! and can never leave a core burning behind it. [`Affinity`] keeps the processes started meanwhile
+//! off the hog's CPU — "the other core loaded" then means what it says, rather than a chain process
+//! queued behind the hog for a scheduler slice (~4 ms) now and then — and the benchmark's own
+//! polling on it, away from the chain.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -61,6 +64,57 @@ impl Drop for Hog {
     }
 }
 
+/// While it lives, the calling thread — and every process it starts, which inherits its affinity —
+/// runs on the CPUs it names; dropping it restores the affinity the thread had.
+#[derive(Debug)]
+pub struct Affinity {
+    before: Option<nix::sched::CpuSet>,
+}
+
+impl Affinity {
+    /// Keeps the calling thread off `cpu`; a machine with no other CPU, or a failing call, leaves
+    /// it as it was.
+    pub fn away_from(cpu: usize) -> Self {
+        Self::on(|i| i != cpu)
+    }
+
+    /// Keeps the calling thread on `cpu` alone, if it may run there.
+    pub fn only(cpu: usize) -> Self {
+        Self::on(|i| i == cpu)
+    }
+
+    fn on(allowed: impl Fn(usize) -> bool) -> Self {
+        let this = nix::unistd::Pid::from_raw(0);
+        let Ok(before) = nix::sched::sched_getaffinity(this) else {
+            return Self { before: None };
+        };
+        let mut set = nix::sched::CpuSet::new();
+        let mut any = false;
+        for i in (0..nix::sched::CpuSet::count()).filter(|&i| allowed(i)) {
+            if before.is_set(i).unwrap_or(false) && set.set(i).is_ok() {
+                any = true;
+            }
+        }
+        let pinned = any && nix::sched::sched_setaffinity(this, &set).is_ok();
+        Self {
+            before: pinned.then_some(before),
+        }
+    }
+
+    /// Whether the thread was moved.
+    pub fn moved(&self) -> bool {
+        self.before.is_some()
+    }
+}
+
+impl Drop for Affinity {
+    fn drop(&mut self) {
+        if let Some(before) = &self.before {
+            let _ = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), before);
+        }
+    }
+}
+
 /// Pins the calling thread to `cpu`; a failure leaves it free (the hog still loads a core).
 fn pin_to(cpu: usize) {
     let mut set = nix::sched::CpuSet::new();
@@ -85,5 +139,36 @@ mod tests {
         let dropped = Instant::now();
         drop(Hog::start(Duration::from_secs(3600)));
         assert!(dropped.elapsed() < Duration::from_secs(5));
+    }
+
+    #[test]
+    fn a_thread_kept_away_from_a_cpu_runs_elsewhere_and_returns_after() {
+        let this = nix::unistd::Pid::from_raw(0);
+        std::thread::spawn(move || {
+            let before = nix::sched::sched_getaffinity(this).unwrap();
+            let cpus = (0..nix::sched::CpuSet::count())
+                .filter(|&i| before.is_set(i).unwrap())
+                .collect::<Vec<_>>();
+            let last = *cpus.last().unwrap();
+            let away = Affinity::away_from(last);
+            let during = nix::sched::sched_getaffinity(this).unwrap();
+            if cpus.len() > 1 {
+                assert!(away.moved());
+                assert!(!during.is_set(last).unwrap());
+                assert!(during.is_set(cpus[0]).unwrap());
+            } else {
+                assert!(!away.moved(), "a single CPU is left alone");
+            }
+            drop(away);
+            let after = nix::sched::sched_getaffinity(this).unwrap();
+            assert!(cpus.iter().all(|&i| after.is_set(i).unwrap()));
+            let only = Affinity::only(last);
+            let during = nix::sched::sched_getaffinity(this).unwrap();
+            assert!(during.is_set(last).unwrap());
+            assert!(cpus.len() == 1 || !during.is_set(cpus[0]).unwrap());
+            drop(only);
+        })
+        .join()
+        .unwrap();
     }
 }

@@ -208,7 +208,8 @@ fn variants(args: &Args) -> Result<Vec<Variant>, String> {
     });
     if let Some(seconds) = paced {
         let frames = (seconds * RATE_HZ).round();
-        if !(frames >= 1.0) {
+        // Also refuses NaN.
+        if frames.is_nan() || frames < 1.0 {
             return Err(format!("--paced {seconds}: at least 0.01 s"));
         }
         pacings.push(Pacing::Paced(frames as usize));

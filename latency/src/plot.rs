@@ -5,14 +5,23 @@
 use std::path::Path;
 
 use plotters::prelude::*;
+use plotters::style::FontStyle;
 use reachcast_shared_types::probe::Latency;
 
-/// The font the PNGs are drawn with: plotters' bitmap backend has no system fonts here, so the
-/// workspace ships one (DejaVu Sans, with its licence beside it).
-const FONT: &[u8] = include_bytes!("../../cli/assets/DejaVuSans.ttf");
+/// The font every figure of the workspace is drawn with: plotters' bitmap backend finds no system
+/// fonts without fontconfig, so the workspace ships one (DejaVu Sans, its licence beside it).
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Registers the shipped font as `sans-serif`.
+pub fn register_font() -> Result<(), PlotError> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).map_err(|_| PlotError {
+        path: "the shipped font".into(),
+        message: "unreadable".into(),
+    })
+}
 
 /// Line colours, one per series.
-const COLOURS: [RGBColor; 10] = [
+pub const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -38,6 +47,12 @@ fn quantiles() -> impl Iterator<Item = f64> {
     (0..=100).map(|i| 1.0 - 0.5 * 10f64.powf(-(i as f64) * 4.3 / 100.0))
 }
 
+/// The percentile at `x = 1 / (1 − q)`, with as many decimals as it has nines: 90 %, 99.9 %.
+fn percentile_label(x: f64) -> String {
+    let decimals = (x.log10().round() as i64 - 2).max(0) as usize;
+    format!("{:.*} %", decimals, 100.0 * (1.0 - 1.0 / x))
+}
+
 /// Draws each `(name, latency)` as a percentile curve into the PNG at `path`, titled `title`.
 pub fn percentile_plot(
     path: &Path,
@@ -48,8 +63,7 @@ pub fn percentile_plot(
         path: path.display().to_string(),
         message: e.to_string(),
     };
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| fail(&"the shipped font is unreadable"))?;
+    register_font()?;
     let us = |l: &Latency, q: f64| (l.quantile(q).as_nanos() as f64 / 1e3).max(0.01);
     let curves: Vec<(&str, Vec<(f64, f64)>)> = series
         .iter()
@@ -88,14 +102,7 @@ pub fn percentile_plot(
         .x_desc("percentile")
         .y_desc("latency, µs")
         .x_labels(5)
-        .x_label_formatter(&|x| {
-            let p = 100.0 * (1.0 - 1.0 / x);
-            if p < 99.95 {
-                format!("{p:.0} %")
-            } else {
-                format!("{p:.3} %")
-            }
-        })
+        .x_label_formatter(&|x| percentile_label(*x))
         .y_label_formatter(&|y| format!("{y}"))
         .draw()
         .map_err(|e| fail(&e))?;
@@ -149,5 +156,13 @@ mod tests {
         assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 700);
         std::fs::remove_file(&path).unwrap();
         assert!(quantiles().all(|q| (0.5..1.0).contains(&q)));
+        let labels: Vec<String> = [2.0, 10.0, 100.0, 1e3, 1e4, 1e5]
+            .into_iter()
+            .map(percentile_label)
+            .collect();
+        assert_eq!(
+            labels,
+            ["50 %", "90 %", "99 %", "99.9 %", "99.99 %", "99.999 %"]
+        );
     }
 }

@@ -26,6 +26,16 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// The row of stage `name` in a run of the JSON report.
+fn stage<'a>(run: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    run["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == name)
+        .unwrap_or_else(|| panic!("{}: no stage {name}", run["name"]))
+}
+
 #[test]
 fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
     let out = scratch("compare");
@@ -59,14 +69,7 @@ fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
         let name = run["name"].as_str().unwrap();
         let frames = run["frames"].as_u64().unwrap();
         assert_eq!(frames, if name.contains("afap") { 1000 } else { 100 });
-        let count = |stage: &str| {
-            run["stages"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|s| s["stage"] == stage)
-                .map_or(0, |s| s["count"].as_u64().unwrap())
-        };
+        let count = |name: &str| stage(run, name)["count"].as_u64().unwrap();
         // Every frame is predicted and decided; the last few may still be in flight at the end.
         for stage in ["predictor step", "fsm step", "sensor → robot-driver"] {
             assert!(
@@ -76,24 +79,9 @@ fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
             );
             assert!(count(stage) <= frames, "{name}: {stage} {}", count(stage));
         }
-        let e2e = run["stages"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|s| s["stage"] == "sensor → robot-driver")
-            .unwrap();
-        let hop = |stage: &str| {
-            run["stages"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|s| s["stage"] == stage)
-                .unwrap()["p50_ns"]
-                .as_u64()
-                .unwrap()
-        };
+        let p50 = |name: &str| stage(run, name)["p50_ns"].as_u64().unwrap();
         assert!(
-            e2e["p50_ns"].as_u64().unwrap() >= hop("fsm → robot-driver"),
+            p50("sensor → robot-driver") >= p50("fsm → robot-driver"),
             "end to end includes its last hop: {name}"
         );
         for process in ["sensor", "predictor", "fsm", "robot-driver"] {

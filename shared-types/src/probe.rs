@@ -160,11 +160,22 @@ pub enum ProbeError {
 }
 
 /// A process's latency recorder: histograms of its metrics, written as an interval log.
+///
+/// Recording is a histogram increment; writing an interval (serialising and compressing a dozen
+/// histograms, a few milliseconds) is a thread's of its own at idle priority (`SCHED_IDLE`), which
+/// runs only when the CPU has nothing else to do, so the process it measures never waits for it
+/// — written inline, the writes alone raised the chain's p99 fivefold. The recorder hands the
+/// writer the finished interval's histograms and takes back the set it emptied: two sets in all,
+/// both made when the metrics are, so recording never allocates. While the writer is still busy with one interval, the next
+/// goes on recording (it spans longer).
 pub struct Probe {
     path: PathBuf,
-    log: BufWriter<File>,
-    serializer: V2DeflateSerializer,
-    metrics: Vec<(String, Latency)>,
+    names: Vec<String>,
+    metrics: Vec<Latency>,
+    spare: Option<Vec<Latency>>,
+    jobs: std::sync::mpsc::Sender<Job>,
+    emptied: std::sync::mpsc::Receiver<Vec<Latency>>,
+    writer: Option<std::thread::JoinHandle<Result<(), ProbeError>>>,
     started_ns: u64,
     interval_ns: u64,
     interval_start_ns: u64,
@@ -177,6 +188,20 @@ impl fmt::Debug for Probe {
             .field("metrics", &self.metrics.len())
             .finish()
     }
+}
+
+/// What the writer thread is given.
+enum Job {
+    /// A metric was registered: the next index's tag.
+    Metric(String),
+    /// An interval to write, its histograms by metric index (they come back emptied).
+    Interval {
+        start: Duration,
+        length: Duration,
+        histograms: Vec<Latency>,
+    },
+    /// A comment line.
+    Comment(String),
 }
 
 /// How long one interval of the log spans.
@@ -209,11 +234,21 @@ impl Probe {
             "\"StartTimestamp\",\"Interval_Length\",\"Interval_Max\",\"Interval_Compressed_Histogram\""
         )
         .map_err(io)?;
+        let (jobs, work) = std::sync::mpsc::channel();
+        let (give_back, emptied) = std::sync::mpsc::channel();
+        let writer_path = path.clone();
+        let writer = std::thread::Builder::new()
+            .name(format!("{process}-probe"))
+            .spawn(move || write_log(&writer_path, log, serializer, &work, &give_back))
+            .map_err(io)?;
         Ok(Self {
             path,
-            log,
-            serializer,
+            names: Vec::new(),
             metrics: Vec::new(),
+            spare: Some(Vec::new()),
+            jobs,
+            emptied,
+            writer: Some(writer),
             started_ns: now_ns,
             interval_ns: INTERVAL.as_nanos() as u64,
             interval_start_ns: now_ns,
@@ -225,74 +260,133 @@ impl Probe {
         &self.path
     }
 
-    /// The metric called `name` (registered on first use): a name without commas or white space.
+    /// Registers the metric called `name`, or finds it: a name without commas or white space.
     pub fn metric(&mut self, name: &str) -> Result<Metric, ProbeError> {
         if Tag::new(name).is_none() || name.is_empty() {
             return Err(ProbeError::Name(name.into()));
         }
-        if let Some(i) = self.metrics.iter().position(|(n, _)| n == name) {
+        if let Some(i) = self.names.iter().position(|n| n == name) {
             return Ok(Metric(i));
         }
-        self.metrics.push((name.into(), Latency::new()));
+        self.send(Job::Metric(name.into()))?;
+        self.names.push(name.into());
+        self.metrics.push(Latency::new());
+        if let Some(spare) = &mut self.spare {
+            spare.push(Latency::new());
+        }
         Ok(Metric(self.metrics.len() - 1))
     }
 
     /// Records `ns` into `metric`; allocation-free.
     pub fn record(&mut self, metric: Metric, ns: u64) {
-        self.metrics[metric.0].1.record_ns(ns);
+        self.metrics[metric.0].record_ns(ns);
     }
 
-    /// Writes the current interval if it is over at `now_ns`: a second has passed since it began.
+    /// Hands the current interval to the writer if it is over at `now_ns` (a second has passed
+    /// since it began) and the writer has an emptied set to give back.
     pub fn tick(&mut self, now_ns: u64) -> Result<(), ProbeError> {
-        if now_ns.saturating_sub(self.interval_start_ns) >= self.interval_ns {
-            self.write_interval(now_ns)?;
+        if now_ns.saturating_sub(self.interval_start_ns) < self.interval_ns {
+            return Ok(());
         }
-        Ok(())
-    }
-
-    /// Writes the last interval and the process's CPU time, and closes the log.
-    pub fn finish(mut self, now_ns: u64) -> Result<PathBuf, ProbeError> {
-        self.write_interval(now_ns)?;
-        let io = |source| ProbeError::Io {
-            path: self.path.clone(),
-            source,
+        // The second set, made with the metrics, then whichever the writer gave back.
+        let Some(mut fresh) = self.spare.take().or_else(|| self.emptied.try_recv().ok()) else {
+            // The writer is busy: this interval goes on.
+            return Ok(());
         };
-        if let Ok(times) = ProcessTimes::of_self() {
-            writeln!(self.log, "#[ProcessTimes: {times}]").map_err(io)?;
-        }
-        self.log.flush().map_err(io)?;
-        Ok(self.path)
+        fresh.resize_with(self.metrics.len(), Latency::new);
+        std::mem::swap(&mut fresh, &mut self.metrics);
+        self.hand_over(fresh, now_ns)
     }
 
-    fn write_interval(&mut self, now_ns: u64) -> Result<(), ProbeError> {
+    /// Writes the last interval and the process's CPU time, and closes the log once the writer
+    /// is done.
+    pub fn finish(mut self, now_ns: u64) -> Result<PathBuf, ProbeError> {
+        let last = std::mem::take(&mut self.metrics);
+        self.hand_over(last, now_ns)?;
+        if let Ok(times) = ProcessTimes::of_self() {
+            self.send(Job::Comment(format!("[ProcessTimes: {times}]")))?;
+        }
+        let writer = self.writer.take().expect("finish is called once");
+        let (jobs, _) = std::sync::mpsc::channel();
+        drop(std::mem::replace(&mut self.jobs, jobs));
+        writer.join().map_err(|_| ProbeError::Io {
+            path: self.path.clone(),
+            source: io::Error::other("the log's writer panicked"),
+        })??;
+        Ok(self.path.clone())
+    }
+
+    fn hand_over(&mut self, histograms: Vec<Latency>, now_ns: u64) -> Result<(), ProbeError> {
         let start = Duration::from_nanos(self.interval_start_ns - self.started_ns);
         let length = Duration::from_nanos(now_ns.saturating_sub(self.interval_start_ns));
         self.interval_start_ns = now_ns;
-        let path = &self.path;
-        let mut writer = IntervalLogWriterBuilder::new()
-            .begin_log_with(&mut self.log, &mut self.serializer)
-            .map_err(|source| ProbeError::Io {
-                path: path.clone(),
-                source,
-            })?;
-        for (name, latency) in &mut self.metrics {
-            if latency.count() == 0 {
-                continue;
-            }
-            writer
-                .write_histogram(latency.histogram(), start, length, Tag::new(name))
-                .map_err(|e| ProbeError::Io {
-                    path: path.clone(),
-                    source: io::Error::other(e.to_string()),
-                })?;
-            latency.reset();
-        }
-        // Whole intervals on disk: a benchmark follows the log while the process runs.
-        self.log.flush().map_err(|source| ProbeError::Io {
-            path: self.path.clone(),
-            source,
+        self.send(Job::Interval {
+            start,
+            length,
+            histograms,
         })
     }
+
+    fn send(&self, job: Job) -> Result<(), ProbeError> {
+        self.jobs.send(job).map_err(|_| ProbeError::Io {
+            path: self.path.clone(),
+            source: io::Error::other("the log's writer has stopped"),
+        })
+    }
+}
+
+/// The writer thread: at idle priority, writes each interval it is given and gives the emptied
+/// histograms back, until the probe hangs up.
+fn write_log(
+    path: &Path,
+    mut log: BufWriter<File>,
+    mut serializer: V2DeflateSerializer,
+    work: &std::sync::mpsc::Receiver<Job>,
+    give_back: &std::sync::mpsc::Sender<Vec<Latency>>,
+) -> Result<(), ProbeError> {
+    use thread_priority::unix::{
+        NormalThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id,
+    };
+    // Without SCHED_IDLE (another OS) the writer still works, at normal priority.
+    let _ = set_thread_priority_and_policy(
+        thread_native_id(),
+        thread_priority::ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle),
+    );
+    let io = |source| ProbeError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut names: Vec<String> = Vec::new();
+    for job in work {
+        match job {
+            Job::Metric(name) => names.push(name),
+            Job::Comment(text) => writeln!(log, "#{text}").map_err(io)?,
+            Job::Interval {
+                start,
+                length,
+                mut histograms,
+            } => {
+                let mut writer = IntervalLogWriterBuilder::new()
+                    .begin_log_with(&mut log, &mut serializer)
+                    .map_err(io)?;
+                for (name, latency) in names.iter().zip(&mut histograms) {
+                    if latency.count() == 0 {
+                        continue;
+                    }
+                    writer
+                        .write_histogram(latency.histogram(), start, length, Tag::new(name))
+                        .map_err(|e| io(io::Error::other(e.to_string())))?;
+                    latency.reset();
+                }
+                // Whole intervals on disk: a benchmark follows the log while the process runs.
+                log.flush().map_err(io)?;
+                let _ = give_back.send(histograms);
+            }
+        }
+    }
+    log.flush().map_err(io)
 }
 
 /// One interval of a [`ProbeLog`].
@@ -322,10 +416,6 @@ pub struct ProbeLog {
 impl ProbeLog {
     /// Reads the log at `path`.
     pub fn read(path: &Path) -> Result<Self, ProbeError> {
-        use base64::Engine;
-        use hdrhistogram::serialization::Deserializer;
-        use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
-
         let invalid = |what: String| ProbeError::Io {
             path: path.to_path_buf(),
             source: io::Error::new(io::ErrorKind::InvalidData, what),
@@ -340,19 +430,28 @@ impl ProbeLog {
             .and_then(|s| s.rsplit_once('-'))
             .map(|(name, _pid)| name.to_string())
             .ok_or_else(|| invalid("the name is not <process>-<pid>.hlog".into()))?;
+        Self::parse(&process, &text).map_err(invalid)
+    }
+
+    /// Reads the log text (whole lines) of `process`; an error says what is wrong where.
+    pub fn parse(process: &str, text: &[u8]) -> Result<Self, String> {
+        use base64::Engine;
+        use hdrhistogram::serialization::Deserializer;
+        use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+
         let mut deserializer = Deserializer::new();
         let mut intervals = Vec::new();
-        for entry in IntervalLogIterator::new(&text) {
-            let entry = entry.map_err(|e| invalid(format!("{e:?}")))?;
+        for entry in IntervalLogIterator::new(text) {
+            let entry = entry.map_err(|e| format!("{e:?}"))?;
             let LogEntry::Interval(h) = entry else {
                 continue;
             };
             let bytes = base64::engine::general_purpose::STANDARD
                 .decode(h.encoded_histogram())
-                .map_err(|e| invalid(format!("interval at {:?}: {e}", h.start_timestamp())))?;
+                .map_err(|e| format!("interval at {:?}: {e}", h.start_timestamp()))?;
             let histogram: Histogram<u64> = deserializer
                 .deserialize(&mut bytes.as_slice())
-                .map_err(|e| invalid(format!("interval at {:?}: {e:?}", h.start_timestamp())))?;
+                .map_err(|e| format!("interval at {:?}: {e:?}", h.start_timestamp()))?;
             intervals.push(Interval {
                 metric: h.tag().map_or("", |t| t.as_str()).to_string(),
                 start: h.start_timestamp(),
@@ -360,12 +459,12 @@ impl ProbeLog {
                 latency: Latency::from_histogram(&histogram),
             });
         }
-        let times = std::str::from_utf8(&text)
+        let times = std::str::from_utf8(text)
             .ok()
             .and_then(|t| t.lines().find_map(|l| l.strip_prefix("#[ProcessTimes: ")))
             .and_then(|l| ProcessTimes::parse(l.trim_end_matches(']')));
         Ok(Self {
-            process,
+            process: process.into(),
             intervals,
             times,
         })

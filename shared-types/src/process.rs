@@ -4,6 +4,8 @@
 use std::process::ExitCode;
 
 use crate::probe::{Probe, ProbeError};
+use crate::serve::{Ended, Handler, Serve};
+use crate::transport::{TransportError, now_ns};
 
 /// Prints a failed process's error as `name: error: …` (its `Display`, which names cause and place)
 /// and turns the result into the exit code: 0, or 1 on error.
@@ -76,15 +78,24 @@ impl WireArgs {
     pub fn probe(&self, name: &str) -> Result<Option<Probe>, ProbeError> {
         self.probe
             .as_deref()
-            .map(|dir| Probe::create(dir, name, crate::transport::now_ns()))
+            .map(|dir| Probe::create(dir, name, now_ns()))
             .transpose()
     }
-}
 
-/// Writes a process's last probe interval and its CPU time, if it has a probe.
-pub fn finish_probe(probe: Option<Probe>) -> Result<(), ProbeError> {
-    if let Some(probe) = probe {
-        probe.finish(crate::transport::now_ns())?;
+    /// Serves `handler` as these options say: spinning before each blocking wait if asked, and
+    /// recording into the probe of process `name` if asked, whose log is finished (its last
+    /// interval and the process's CPU time) when serving ends.
+    pub fn run<H: Handler>(
+        &self,
+        name: &str,
+        serve: Serve<'_, H>,
+        handler: &mut H,
+    ) -> Result<Ended, TransportError> {
+        let mut probe = self.probe(name)?;
+        let ended = serve.spin(self.spin()).probe(probe.as_mut()).run(handler)?;
+        if let Some(probe) = probe {
+            probe.finish(now_ns())?;
+        }
+        Ok(ended)
     }
-    Ok(())
 }

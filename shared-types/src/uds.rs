@@ -57,15 +57,7 @@ impl Uds {
         isolation.validate()?;
         isolation.private_root()?;
         let dir = Self::dir(isolation);
-        fs::DirBuilder::new()
-            .mode(0o700)
-            .recursive(true)
-            .create(&dir)
-            .map_err(|source| TransportError::Socket {
-                what: "creating the socket folder",
-                path: dir.clone(),
-                source,
-            })?;
+        private_dir(&dir, "creating the socket folder")?;
         Ok(Self {
             dir,
             node: node.into(),
@@ -107,15 +99,7 @@ impl Uds {
 
     fn topic_dir<T: Topic>(&self) -> Result<PathBuf, TransportError> {
         let folder = self.dir.join(T::NAME);
-        fs::DirBuilder::new()
-            .mode(0o700)
-            .recursive(true)
-            .create(&folder)
-            .map_err(|source| TransportError::Socket {
-                what: "creating the topic's socket folder",
-                path: folder.clone(),
-                source,
-            })?;
+        private_dir(&folder, "creating the topic's socket folder")?;
         Ok(folder)
     }
 }
@@ -131,6 +115,19 @@ impl Wire for Uds {
     fn sender<T: Topic>(&self) -> Result<UdsSender<T>, TransportError> {
         UdsSender::open(self)
     }
+}
+
+/// Creates `dir` (and what leads to it) with mode 0700: no other user reaches the sockets.
+fn private_dir(dir: &Path, what: &'static str) -> Result<(), TransportError> {
+    fs::DirBuilder::new()
+        .mode(0o700)
+        .recursive(true)
+        .create(dir)
+        .map_err(|source| TransportError::Socket {
+            what,
+            path: dir.into(),
+            source,
+        })
 }
 
 fn seqpacket_socket(path: &Path) -> Result<OwnedFd, TransportError> {

@@ -11,7 +11,7 @@ use reachcast_publishers::{
 };
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
-use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::serve::{Ended, Source};
 use reachcast_shared_types::transport::{Waited, Wire, node, now_ns};
 use reachcast_shared_types::uds::Uds;
@@ -160,13 +160,8 @@ fn serve<W: Wire>(
     }
     // The start time identifies this run's stream: a restarted sensor starts a new one.
     let mut handler = SensorHandler::new(frames, now_ns(), pacing, out).cycled(total);
-    let mut probe = options.probe("sensor")?;
     let start = Instant::now();
-    let ended = sensor_loop(acks, period)
-        .spin(options.spin())
-        .probe(probe.as_mut())
-        .run(&mut handler)?;
-    finish_probe(probe)?;
+    let ended = options.run("sensor", sensor_loop(acks, period), &mut handler)?;
     if ended == Ended::Done {
         eprintln!("sensor: done after {:.1} s", start.elapsed().as_secs_f64());
     }

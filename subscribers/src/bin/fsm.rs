@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
-use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::transport::{Wire, node};
 use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{FsmHandler, fsm_loop};
@@ -46,11 +46,7 @@ fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn co
         wire.sender::<FsmStatus>()?,
         wire.sender::<RobotCommand>()?,
     );
-    let mut probe = args.wire.probe("fsm")?;
-    fsm_loop(&predictions, args.lock_step)
-        .spin(args.wire.spin())
-        .probe(probe.as_mut())
-        .run(&mut handler)?;
-    finish_probe(probe)?;
+    let serve = fsm_loop(&predictions, args.lock_step);
+    args.wire.run("fsm", serve, &mut handler)?;
     Ok(())
 }

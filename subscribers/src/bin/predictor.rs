@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{Prediction, SensorFrame};
-use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::transport::{Wire, node, now_ns};
 use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{PredictorHandler, predictor_loop};
@@ -47,11 +47,7 @@ fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn co
     let frames = wire.receiver::<SensorFrame>()?;
     // The start time tells this instance from the one before a restart.
     let mut handler = PredictorHandler::new(model, now_ns(), wire.sender::<Prediction>()?);
-    let mut probe = args.wire.probe("predictor")?;
-    predictor_loop(&frames, args.lock_step)
-        .spin(args.wire.spin())
-        .probe(probe.as_mut())
-        .run(&mut handler)?;
-    finish_probe(probe)?;
+    let serve = predictor_loop(&frames, args.lock_step);
+    args.wire.run("predictor", serve, &mut handler)?;
     Ok(())
 }

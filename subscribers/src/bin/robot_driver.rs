@@ -7,7 +7,7 @@ use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{FsmStatus, RobotCommand, RobotStatus};
-use reachcast_shared_types::process::{Transport, WireArgs, finish_probe};
+use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::transport::{Wire, node};
 use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{RobotDriverHandler, robot_driver_loop};
@@ -56,11 +56,7 @@ fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn co
         Duration::from_millis(args.deadline_ms),
         wire.sender::<RobotStatus>()?,
     );
-    let mut probe = args.wire.probe("robot-driver")?;
-    robot_driver_loop(&heartbeats, &commands)
-        .spin(args.wire.spin())
-        .probe(probe.as_mut())
-        .run(&mut handler)?;
-    finish_probe(probe)?;
+    let serve = robot_driver_loop(&heartbeats, &commands);
+    args.wire.run("robot-driver", serve, &mut handler)?;
     Ok(())
 }
