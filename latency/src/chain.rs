@@ -19,7 +19,7 @@ use reachcast_subscribers::launch::LaunchError;
 use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
-use crate::hog::{Affinity, Hog};
+use crate::hog::{Affinity, Hog, Warm};
 
 /// How the chain's messages travel and wait.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -91,16 +91,19 @@ pub struct Variant {
     pub pacing: Pacing,
     /// Whether a CPU hog loads one core meanwhile.
     pub hog: bool,
+    /// Whether the chain's CPUs are kept from idling ([`crate::hog::Warm`]).
+    pub warm: bool,
 }
 
 impl Variant {
     /// Its name, also its folder: `iceoryx2-paced`, `uds-afap-hog`, …
     pub fn name(&self) -> String {
         format!(
-            "{}-{}{}",
+            "{}-{}{}{}",
             self.wait.name(),
             self.pacing.name(),
-            if self.hog { "-hog" } else { "" }
+            if self.hog { "-hog" } else { "" },
+            if self.warm { "-warm" } else { "" }
         )
     }
 }
@@ -338,6 +341,9 @@ fn supervise(
         }
     };
     let hog = variant.hog.then(|| Hog::start(timeout));
+    let _warm = variant
+        .warm
+        .then(|| Warm::start(hog.as_ref().and_then(Hog::cpu), timeout));
     // The chain starts away from the hog's CPU (its processes inherit the affinity); this
     // thread, which only polls, then joins the hog.
     let away = hog.as_ref().and_then(Hog::cpu).map(Affinity::away_from);

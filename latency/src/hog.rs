@@ -64,6 +64,73 @@ impl Drop for Hog {
     }
 }
 
+/// Keeps CPUs from idling: one thread per CPU but the hog's, pinned there, spinning at idle
+/// priority (`SCHED_IDLE`), so any runnable process takes the CPU at once and a message never waits
+/// for a CPU to wake from idle — on this machine's virtual CPUs, ~20 µs a hop when paced. What
+/// `idle=poll` or the cpuidle haltpoll governor does for a control PC's chain cores. Bounded like
+/// the hog, and stopped when dropped.
+#[derive(Debug)]
+pub struct Warm {
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<u64>>,
+}
+
+impl Warm {
+    /// Spinners on every CPU this process may use but `hog`, for at most `limit`.
+    pub fn start(hog: Option<usize>, limit: Duration) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let this = nix::unistd::Pid::from_raw(0);
+        let cpus: Vec<usize> = nix::sched::sched_getaffinity(this).map_or_else(
+            |_| Vec::new(),
+            |set| {
+                (0..nix::sched::CpuSet::count())
+                    .filter(|&i| set.is_set(i).unwrap_or(false) && Some(i) != hog)
+                    .collect()
+            },
+        );
+        let threads = cpus
+            .into_iter()
+            .map(|cpu| {
+                let flag = Arc::clone(&stop);
+                std::thread::spawn(move || {
+                    use thread_priority::unix::{
+                        NormalThreadSchedulePolicy, ThreadSchedulePolicy,
+                        set_thread_priority_and_policy, thread_native_id,
+                    };
+                    pin_to(cpu);
+                    // Without SCHED_IDLE a spinner would compete with the chain: it does not run.
+                    if set_thread_priority_and_policy(
+                        thread_native_id(),
+                        thread_priority::ThreadPriority::Min,
+                        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle),
+                    )
+                    .is_err()
+                    {
+                        return 0;
+                    }
+                    let until = Instant::now() + limit;
+                    let mut rounds = 0u64;
+                    while !flag.load(Ordering::Relaxed) && Instant::now() < until {
+                        std::hint::spin_loop();
+                        rounds += 1;
+                    }
+                    rounds
+                })
+            })
+            .collect();
+        Self { stop, threads }
+    }
+}
+
+impl Drop for Warm {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+    }
+}
+
 /// While it lives, the calling thread — and every process it starts, which inherits its affinity —
 /// runs on the CPUs it names; dropping it restores the affinity the thread had.
 #[derive(Debug)]
@@ -138,6 +205,21 @@ mod tests {
         assert!(ran < Duration::from_secs(5), "{ran:?}");
         let dropped = Instant::now();
         drop(Hog::start(Duration::from_secs(3600)));
+        assert!(dropped.elapsed() < Duration::from_secs(5));
+    }
+
+    #[test]
+    fn warming_spins_on_every_cpu_but_the_hogs_and_stops_when_dropped() {
+        let mut sut = Warm::start(Some(usize::MAX), Duration::from_millis(100));
+        let threads = std::mem::take(&mut sut.threads);
+        assert_eq!(
+            threads.len(),
+            std::thread::available_parallelism().unwrap().get()
+        );
+        let rounds: Vec<u64> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+        assert!(rounds.iter().all(|&r| r > 0), "{rounds:?}");
+        let dropped = Instant::now();
+        drop(Warm::start(None, Duration::from_secs(3600)));
         assert!(dropped.elapsed() < Duration::from_secs(5));
     }
 

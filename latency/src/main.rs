@@ -48,6 +48,10 @@ struct Args {
     /// Load the other core with a CPU hog during each run (with `--compare`: only loaded runs).
     #[arg(long)]
     hog: bool,
+    /// Keep the chain's CPUs from idling with idle-priority spinners (what `idle=poll` does on a
+    /// control PC), so no hop waits for a CPU to wake.
+    #[arg(long)]
+    warm: bool,
     /// Run iceoryx2 blocking, iceoryx2 spinning (with `--spin-us`) and Unix sockets, one after
     /// the other for each mode — without and with the hog, or only with it under `--hog` — and
     /// report the iceoryx2 / uds ratios.
@@ -252,7 +256,12 @@ fn variants(args: &Args) -> Result<Vec<Variant>, String> {
     for &pacing in &pacings {
         for &hog in hogs {
             for &wait in &waits {
-                variants.push(Variant { wait, pacing, hog });
+                variants.push(Variant {
+                    wait,
+                    pacing,
+                    hog,
+                    warm: args.warm,
+                });
             }
         }
     }
@@ -379,8 +388,14 @@ mod tests {
             [Variant {
                 wait: Wait::Block,
                 pacing: Pacing::Paced(1000),
-                hog: false
+                hog: false,
+                warm: false,
             }]
+        );
+        let warm = Args::parse_from(["latency", "--paced", "1", "--hog", "--warm"]);
+        assert_eq!(
+            variants(&warm).unwrap()[0].name(),
+            "iceoryx2-paced-hog-warm"
         );
         for bad in [
             &["latency", "--afap", "0"][..],

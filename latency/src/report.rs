@@ -395,6 +395,7 @@ mod tests {
             wait,
             pacing: Pacing::Paced(1000),
             hog: true,
+            warm: false,
         };
         RunReport {
             name: variant.name(),
