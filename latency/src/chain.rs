@@ -285,26 +285,33 @@ impl FramesSeen {
                 })
             });
         }
-        let Some(Ok(text)) = self.log.as_ref().map(std::fs::read) else {
+        let Some(new) = self.log.as_ref().and_then(|log| unread(log, self.read_to)) else {
             return self.frames;
         };
         // Whole lines only: the writer may be half-way through one.
-        let Some(end) = text.iter().rposition(|&b| b == b'\n') else {
+        let Some(end) = new.iter().rposition(|&b| b == b'\n') else {
             return self.frames;
         };
-        if end + 1 > self.read_to {
-            self.frames +=
-                ProbeLog::parse("robot-driver", &text[self.read_to..=end]).map_or(0, |log| {
-                    log.intervals
-                        .iter()
-                        .filter(|i| i.metric == "fsm-status.hop")
-                        .map(|i| i.latency.count())
-                        .sum()
-                });
-            self.read_to = end + 1;
-        }
+        self.frames += ProbeLog::parse("robot-driver", &new[..=end]).map_or(0, |log| {
+            log.intervals
+                .iter()
+                .filter(|i| i.metric == "fsm-status.hop")
+                .map(|i| i.latency.count())
+                .sum()
+        });
+        self.read_to += end + 1;
         self.frames
     }
+}
+
+/// The bytes of the file at `path` from `offset` on.
+fn unread(path: &Path, offset: usize) -> Option<Vec<u8>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut file = std::fs::File::open(path).ok()?;
+    file.seek(SeekFrom::Start(offset as u64)).ok()?;
+    let mut new = Vec::new();
+    file.read_to_end(&mut new).ok()?;
+    Some(new)
 }
 
 fn supervise(
@@ -385,4 +392,32 @@ fn supervise(
     supervisor.stop();
     drop(hog);
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reachcast_shared_types::probe::Probe;
+
+    #[test]
+    fn progress_counts_the_robot_drivers_frames_reading_only_what_is_new() {
+        let dir = std::env::temp_dir().join(format!("reachcast-progress-{}", std::process::id()));
+        let mut probe = Probe::create(&dir, "robot-driver", 0).unwrap();
+        let hop = probe.metric("fsm-status.hop").unwrap();
+        let mut sut = FramesSeen::default();
+        assert_eq!(sut.read(&dir), 0);
+        for _ in 0..7 {
+            probe.record(hop, 1000);
+        }
+        probe.tick(1_000_000_000).unwrap();
+        for _ in 0..5 {
+            probe.record(hop, 1000);
+        }
+        probe.finish(2_000_000_000).unwrap();
+        assert_eq!(sut.read(&dir), 12);
+        let read_to = sut.read_to;
+        assert_eq!(sut.read(&dir), 12, "nothing new, nothing counted twice");
+        assert_eq!(sut.read_to, read_to);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

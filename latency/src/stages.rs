@@ -118,14 +118,7 @@ pub fn process_times(logs: &[ProbeLog]) -> BTreeMap<String, ProcessTimes> {
     let mut times: BTreeMap<String, ProcessTimes> = BTreeMap::new();
     for log in logs {
         if let Some(t) = log.times {
-            let sum = times.entry(log.process.clone()).or_default();
-            sum.user_ns += t.user_ns;
-            sum.system_ns += t.system_ns;
-            sum.on_cpu_ns += t.on_cpu_ns;
-            sum.run_queue_ns += t.run_queue_ns;
-            sum.timeslices += t.timeslices;
-            sum.voluntary_switches += t.voluntary_switches;
-            sum.involuntary_switches += t.involuntary_switches;
+            *times.entry(log.process.clone()).or_default() += t;
         }
     }
     times

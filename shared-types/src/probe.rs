@@ -502,6 +502,19 @@ pub struct ProcessTimes {
     pub involuntary_switches: u64,
 }
 
+/// The times of two instances of a process, added.
+impl core::ops::AddAssign for ProcessTimes {
+    fn add_assign(&mut self, t: Self) {
+        self.user_ns += t.user_ns;
+        self.system_ns += t.system_ns;
+        self.on_cpu_ns += t.on_cpu_ns;
+        self.run_queue_ns += t.run_queue_ns;
+        self.timeslices += t.timeslices;
+        self.voluntary_switches += t.voluntary_switches;
+        self.involuntary_switches += t.involuntary_switches;
+    }
+}
+
 /// Clock ticks per second of `/proc/<pid>/stat` (`sysconf(_SC_CLK_TCK)`, 100 on Linux).
 const TICKS_PER_SECOND: u64 = 100;
 
