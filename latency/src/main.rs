@@ -42,7 +42,8 @@ struct Args {
     /// How messages travel: iceoryx2 or uds (Unix datagram sockets).
     #[arg(long, default_value = "iceoryx2", value_parser = ["iceoryx2", "uds"])]
     transport: String,
-    /// With iceoryx2: spin this many µs before each blocking wait (at most 1000).
+    /// With iceoryx2: spin this many µs before each blocking wait and around each message's and
+    /// tick's due time (at most 1000).
     #[arg(long, value_name = "US")]
     spin_us: Option<u64>,
     /// Load the other core with a CPU hog during each run (with `--compare`: only loaded runs).

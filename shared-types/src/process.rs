@@ -49,8 +49,9 @@ pub struct WireArgs {
     /// for comparison).
     #[arg(long, value_enum, default_value_t = Transport::Iceoryx2)]
     pub transport: Transport,
-    /// Before each blocking wait, spin this many µs for a message (at most 1000; iceoryx2 only):
-    /// spares the wake-up of a message that follows closely, and holds a core meanwhile.
+    /// Spin this many µs for a message before each blocking wait and around the time each input's
+    /// next message is due (at most 1000; iceoryx2 only): spares the wake-up of a message that
+    /// follows closely or comes on schedule, and holds a core meanwhile.
     #[arg(long, value_name = "US")]
     pub spin_us: Option<u64>,
     /// Record the latencies of every message and wake-up into an HDR interval log in this folder

@@ -193,11 +193,67 @@ struct Delivered {
     first_sent_ns: Option<u64>,
 }
 
+/// The rhythm of a stream of messages, from their send stamps: when the next is due, if the
+/// stream keeps its last interval — a sensor's frames, and everything each frame causes
+/// downstream, keep the session's frame period.
+#[derive(Debug, Clone, Copy, Default)]
+struct Cadence {
+    last_sent_ns: Option<u64>,
+    interval_ns: Option<u64>,
+}
+
+impl Cadence {
+    fn observe(&mut self, sent_ns: u64) {
+        if let Some(last) = self.last_sent_ns
+            && sent_ns > last
+        {
+            self.interval_ns = Some(sent_ns - last);
+        }
+        self.last_sent_ns = Some(sent_ns);
+    }
+
+    fn next_ns(&self) -> Option<u64> {
+        Some(self.last_sent_ns?.saturating_add(self.interval_ns?))
+    }
+}
+
+/// Where a spinning loop stands against the times its inputs' next messages and its next tick are
+/// due, each the middle of a window as wide as twice the spin: spin until `open_until` (a window
+/// is open now), block at most until `opens` (the next window opens).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Windows {
+    open_until: Option<u64>,
+    opens: Option<u64>,
+}
+
+impl Windows {
+    fn around(due: impl IntoIterator<Item = u64>, now_ns: u64, spin_ns: u64) -> Self {
+        due.into_iter().fold(Self::default(), |w, next| {
+            let (opens, closes) = (next.saturating_sub(spin_ns), next.saturating_add(spin_ns));
+            if opens <= now_ns && now_ns < closes {
+                Self {
+                    open_until: Some(w.open_until.map_or(closes, |t| t.max(closes))),
+                    ..w
+                }
+            } else if opens > now_ns {
+                Self {
+                    opens: Some(w.opens.map_or(opens, |t| t.min(opens))),
+                    ..w
+                }
+            } else {
+                w
+            }
+        })
+    }
+}
+
 /// An input of a handler `H`: a source whose messages `H` takes.
 trait Input<H> {
     fn topic(&self) -> &'static str;
     fn attachment(&self) -> &dyn Attachment;
     fn ready(&self) -> bool;
+    /// When the input's next message is due to be sent, by its cadence so far.
+    fn next_ns(&self) -> Option<u64>;
     /// Hands every pending message to the handler, recording each in `probe`.
     fn deliver(
         &self,
@@ -209,6 +265,7 @@ trait Input<H> {
 /// A [`Source`] of topic `T` as an input.
 struct Inbox<'a, T> {
     source: &'a dyn Source<T>,
+    cadence: core::cell::Cell<Cadence>,
 }
 
 impl<T: Topic, H: Receive<T>> Input<H> for Inbox<'_, T> {
@@ -224,6 +281,10 @@ impl<T: Topic, H: Receive<T>> Input<H> for Inbox<'_, T> {
         self.source.ready()
     }
 
+    fn next_ns(&self) -> Option<u64> {
+        self.cadence.get().next_ns()
+    }
+
     fn deliver(
         &self,
         handler: &mut H,
@@ -231,11 +292,13 @@ impl<T: Topic, H: Receive<T>> Input<H> for Inbox<'_, T> {
     ) -> Result<Delivered, TransportError> {
         let mut outcome = Ok(Flow::Continue);
         let mut first_sent_ns: Option<u64> = None;
+        let mut cadence = self.cadence.get();
         let count = self.source.drain(&mut |message| {
             if matches!(outcome, Ok(Flow::Continue)) {
                 let received = now_ns();
                 outcome = handler.receive(message, received);
                 let stamps = message.stamps();
+                cadence.observe(stamps.t_sent_ns);
                 first_sent_ns =
                     Some(first_sent_ns.map_or(stamps.t_sent_ns, |t| t.min(stamps.t_sent_ns)));
                 if let Some((probe, metrics)) = probe.as_mut() {
@@ -243,6 +306,7 @@ impl<T: Topic, H: Receive<T>> Input<H> for Inbox<'_, T> {
                 }
             }
         })?;
+        self.cadence.set(cadence);
         Ok(Delivered {
             count,
             flow: outcome?,
@@ -260,6 +324,18 @@ pub enum Ended {
     Signal,
 }
 
+/// A non-blocking CLOCK_MONOTONIC timer, with the descriptor a WaitSet attaches.
+fn timer_fd() -> Result<(TimerFd, FileDescriptor), TransportError> {
+    let timer = TimerFd::new(
+        ClockId::CLOCK_MONOTONIC,
+        TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
+    )
+    .map_err(TransportError::Timer)?;
+    let fd = FileDescriptor::non_owning_new(timer.as_fd().as_raw_fd())
+        .ok_or(TransportError::Timer(nix::Error::EBADF))?;
+    Ok((timer, fd))
+}
+
 /// A periodic CLOCK_MONOTONIC timer as a WaitSet attachment.
 struct Ticker {
     timer: TimerFd,
@@ -272,11 +348,7 @@ struct Ticker {
 impl Ticker {
     /// Expires every `interval`, first at once.
     fn every(interval: Duration) -> Result<Self, TransportError> {
-        let timer = TimerFd::new(
-            ClockId::CLOCK_MONOTONIC,
-            TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
-        )
-        .map_err(TransportError::Timer)?;
+        let (timer, fd) = timer_fd()?;
         let first_ns = now_ns();
         let first = TimeSpec::from_duration(Duration::from_nanos(first_ns));
         timer
@@ -285,8 +357,6 @@ impl Ticker {
                 TimerSetTimeFlags::TFD_TIMER_ABSTIME,
             )
             .map_err(TransportError::Timer)?;
-        let fd = FileDescriptor::non_owning_new(timer.as_fd().as_raw_fd())
-            .ok_or(TransportError::Timer(nix::Error::EBADF))?;
         Ok(Self {
             timer,
             fd,
@@ -306,6 +376,12 @@ impl Ticker {
         };
         self.expired.set(self.expired.get() + n);
         Ok(n)
+    }
+
+    /// When the next expiration is due.
+    fn next_due_ns(&self) -> u64 {
+        self.first_ns
+            .saturating_add(self.expired.get().saturating_mul(self.interval_ns))
     }
 
     /// When the latest expiration was due.
@@ -331,6 +407,68 @@ impl FileDescriptorBased for Ticker {
 }
 
 impl SynchronousMultiplexing for Ticker {}
+
+/// A one-shot CLOCK_MONOTONIC timer as a WaitSet attachment: what wakes a spinning loop when its
+/// next window opens, to the microsecond — a WaitSet's own timeout rounds up to the millisecond.
+struct Alarm {
+    timer: TimerFd,
+    fd: FileDescriptor,
+    armed_ns: core::cell::Cell<Option<u64>>,
+}
+
+impl Alarm {
+    fn new() -> Result<Self, TransportError> {
+        let (timer, fd) = timer_fd()?;
+        Ok(Self {
+            timer,
+            fd,
+            armed_ns: core::cell::Cell::new(None),
+        })
+    }
+
+    /// Goes off at `at_ns` (replacing an earlier setting); a system call only when it changes.
+    fn arm(&self, at_ns: u64) -> Result<(), TransportError> {
+        if self.armed_ns.get() != Some(at_ns) {
+            let at = TimeSpec::from_duration(Duration::from_nanos(at_ns));
+            self.timer
+                .set(
+                    Expiration::OneShot(at),
+                    TimerSetTimeFlags::TFD_TIMER_ABSTIME,
+                )
+                .map_err(TransportError::Timer)?;
+            self.armed_ns.set(Some(at_ns));
+        }
+        Ok(())
+    }
+
+    /// Takes a firing, so it no longer wakes the WaitSet.
+    fn clear(&self) -> Result<(), TransportError> {
+        let mut count = [0u8; 8];
+        match nix::unistd::read(self.timer.as_fd(), &mut count) {
+            Ok(_) | Err(nix::Error::EAGAIN) => {
+                self.armed_ns.set(None);
+                Ok(())
+            }
+            Err(e) => Err(TransportError::Timer(e)),
+        }
+    }
+}
+
+impl core::fmt::Debug for Alarm {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Alarm")
+            .field("armed_ns", &self.armed_ns.get())
+            .finish()
+    }
+}
+
+impl FileDescriptorBased for Alarm {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for Alarm {}
 
 /// A handler's inputs, interval and deadline; [`run`](Self::run) serves them until the handler
 /// stops or a signal comes.
@@ -370,7 +508,10 @@ impl<'a, H: Handler> Serve<'a, H> {
     where
         H: Receive<T>,
     {
-        self.inputs.push(Box::new(Inbox { source }));
+        self.inputs.push(Box::new(Inbox {
+            source,
+            cadence: core::cell::Cell::default(),
+        }));
         self
     }
 
@@ -386,14 +527,18 @@ impl<'a, H: Handler> Serve<'a, H> {
         self
     }
 
-    /// Before each blocking wait, checks the inputs for up to `spin` (at most [`MAX_SPIN`]),
-    /// yielding the CPU between checks, and takes a message that arrives meanwhile at once: it
-    /// spares the wake-up of a message that follows closely (a chain running as fast as possible)
-    /// while a core is free, at the cost of that core held for `spin` after every message. Only
-    /// inputs that can tell without a system call ([`Source::ready`]) are checked. `None` (the
-    /// default) or zero always blocks. Measured (`BENCHMARKS.md`): with a free core it beats
-    /// blocking as fast as possible; with one core for the whole chain the spinners starve the
-    /// process that has work, so a chain sharing cores should block.
+    /// Spins — checks the inputs, yielding the CPU between checks, and takes a message at once —
+    /// for up to `spin` (at most [`MAX_SPIN`]) before each blocking wait, and over a window of
+    /// ± `spin` around the time each input's next message is due by its cadence (the interval
+    /// between its last two sends) and the interval's next tick is due; a one-shot timer wakes the
+    /// loop as the next window opens. So a message that follows closely (a chain as fast as
+    /// possible) and one that comes on schedule (a paced chain: the sensor's frame every 10 ms and
+    /// what each frame causes downstream) find their receiver running, not asleep on a CPU that
+    /// must first wake from idle — 20-60 µs a hop on this machine. The cost: a core held for `spin`
+    /// after every message and for up to twice `spin` per input and period; a window helps only
+    /// when `spin` is wider than a CPU's wake-up. Only inputs that can tell without a system call
+    /// ([`Source::ready`]) are checked. `None` (the default) or zero always blocks. Measured in
+    /// `BENCHMARKS.md`.
     pub fn spin(mut self, spin: Option<Duration>) -> Self {
         self.spin = spin.filter(|d| !d.is_zero()).map(|d| d.min(MAX_SPIN));
         self
@@ -446,6 +591,18 @@ impl<'a, H: Handler> Serve<'a, H> {
             // Nothing can wake the loop: nothing to serve.
             return Ok(Ended::Done);
         }
+        let alarm = self.spin.map(|_| Alarm::new()).transpose()?;
+        let alarming = alarm
+            .as_ref()
+            .map(|a| {
+                waitset
+                    .attach_notification(a)
+                    .map_err(|source| TransportError::Attach {
+                        what: "the spin alarm",
+                        source,
+                    })
+            })
+            .transpose()?;
         let mut probe = self.probe.take();
         let metrics = match probe.as_deref_mut() {
             Some(p) => Some(Recorded::register(p, &self.inputs)?),
@@ -493,27 +650,56 @@ impl<'a, H: Handler> Serve<'a, H> {
                     }
                     Ok(all)
                 };
-            if let Some(limit) = spin_ns {
-                let until = now_ns().saturating_add(limit);
-                while now_ns() < until {
+            let mut ticks = 0;
+            let mut opening: Option<u64> = None;
+            if let Some(spin) = spin_ns {
+                let now = now_ns();
+                let due = self
+                    .inputs
+                    .iter()
+                    .filter_map(|input| input.next_ns())
+                    .chain(ticker.as_ref().map(Ticker::next_due_ns));
+                let windows = Windows::around(due, now, spin);
+                opening = windows.opens;
+                let until = windows.open_until.map_or(now.saturating_add(spin), |t| {
+                    t.max(now.saturating_add(spin))
+                });
+                loop {
+                    let now = now_ns();
+                    if now >= until {
+                        break;
+                    }
                     if self.inputs.iter().any(|i| i.ready()) {
-                        woke_ns = now_ns();
+                        woke_ns = now;
                         outcome = Some(deliver(handler, probe.as_deref_mut()));
                         break;
+                    }
+                    if let Some(ticker) = ticker.as_ref().filter(|t| now >= t.next_due_ns()) {
+                        ticks = ticker.expirations()?;
+                        if ticks > 0 {
+                            woke_ns = now;
+                            outcome = Some(deliver(handler, probe.as_deref_mut()));
+                            break;
+                        }
                     }
                     std::thread::yield_now();
                 }
             }
             if outcome.is_none() {
+                if let (Some(alarm), Some(opens)) = (&alarm, opening) {
+                    alarm.arm(opens)?;
+                }
                 let timeout = silent_until.map_or(Duration::MAX, |t| {
                     Duration::from_nanos(t.saturating_sub(now_ns()))
                 });
+                let mut alarmed = false;
                 let run = waitset
                     .wait_and_process_once_with_timeout(
                         |id| {
                             // The timer is read only when it fired: a read that finds nothing
                             // is a system call per wake-up for nothing.
                             ticked |= ticking.as_ref().is_some_and(|t| id.has_event_from(t));
+                            alarmed |= alarming.as_ref().is_some_and(|a| id.has_event_from(a));
                             if outcome.is_none() {
                                 woke_ns = now_ns();
                                 outcome = Some(deliver(handler, probe.as_deref_mut()));
@@ -529,6 +715,9 @@ impl<'a, H: Handler> Serve<'a, H> {
                 ) {
                     return Ok(Ended::Signal);
                 }
+                if let (Some(alarm), true) = (&alarm, alarmed) {
+                    alarm.clear()?;
+                }
             }
             let delivered = match outcome {
                 Some(delivered) => delivered?,
@@ -538,8 +727,10 @@ impl<'a, H: Handler> Serve<'a, H> {
                 return Ok(Ended::Done);
             }
             let mut cause_ns = delivered.first_sent_ns;
-            if let (Some(ticker), true) = (&ticker, ticked) {
-                let ticks = ticker.expirations()?;
+            if let Some(ticker) = &ticker {
+                if ticked {
+                    ticks += ticker.expirations()?;
+                }
                 if ticks > 0 {
                     let due = ticker.last_due_ns();
                     cause_ns = Some(cause_ns.map_or(due, |t| t.min(due)));
@@ -591,5 +782,103 @@ impl Recorded {
             inputs,
             wake: probe.metric("wake").map_err(TransportError::Probe)?,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cadence_expects_the_next_message_one_interval_after_the_last() {
+        let mut cadence = Cadence::default();
+        assert_eq!(cadence.next_ns(), None);
+        cadence.observe(1_000);
+        assert_eq!(cadence.next_ns(), None, "one message has no interval");
+        cadence.observe(11_000);
+        assert_eq!(cadence.next_ns(), Some(21_000));
+        cadence.observe(20_500);
+        assert_eq!(cadence.next_ns(), Some(30_000));
+        // A stamp that does not move forward keeps the interval it had.
+        cadence.observe(20_500);
+        assert_eq!(cadence.next_ns(), Some(30_000));
+    }
+
+    #[test]
+    fn windows_open_around_each_due_time_and_the_earliest_next_one_is_named() {
+        // Due at 1000 and 5000 with a spin of 100: open over [900, 1100) and [4900, 5100).
+        let at = |now| Windows::around([5_000, 1_000], now, 100);
+        assert_eq!(
+            at(0),
+            Windows {
+                open_until: None,
+                opens: Some(900)
+            }
+        );
+        assert_eq!(
+            at(950),
+            Windows {
+                open_until: Some(1_100),
+                opens: Some(4_900)
+            }
+        );
+        assert_eq!(
+            at(1_100),
+            Windows {
+                open_until: None,
+                opens: Some(4_900)
+            }
+        );
+        assert_eq!(at(6_000), Windows::default(), "every window has passed");
+        // Overlapping windows: spin to the later close.
+        assert_eq!(
+            Windows::around([1_000, 1_150], 1_060, 100).open_until,
+            Some(1_250)
+        );
+    }
+
+    /// Whether anything woke `waitset` within `timeout`.
+    fn woken(waitset: &WaitSet<ipc::Service>, timeout: Duration) -> bool {
+        let mut woken = false;
+        waitset
+            .wait_and_process_once_with_timeout(
+                |_| {
+                    woken = true;
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .unwrap();
+        woken
+    }
+
+    #[test]
+    fn an_alarm_wakes_a_waitset_at_its_time_and_a_cleared_one_does_not() {
+        let waitset = WaitSetBuilder::new().create::<ipc::Service>().unwrap();
+        let alarm = Alarm::new().unwrap();
+        let _guard = waitset.attach_notification(&alarm).unwrap();
+        let started = now_ns();
+        alarm.arm(started + 3_000_000).unwrap();
+        assert!(
+            woken(&waitset, Duration::from_secs(2)),
+            "the alarm did not wake the waitset"
+        );
+        let woke = now_ns();
+        assert!(
+            woke >= started + 3_000_000,
+            "woke {} ns early",
+            started + 3_000_000 - woke
+        );
+        assert!(
+            woke < started + 1_000_000_000,
+            "woke only after {} ns",
+            woke - started
+        );
+        // Cleared, it no longer wakes: the next wait runs to its timeout.
+        alarm.clear().unwrap();
+        assert!(
+            !woken(&waitset, Duration::from_millis(20)),
+            "a cleared alarm woke the waitset"
+        );
     }
 }

@@ -145,9 +145,9 @@ impl Receive<SensorFrame> for Recorder {
     }
 }
 
-/// Serves a [`Recorder`] with a 10 ms interval and a 50 ms deadline while another thread sends 3
-/// frames, then 5 more after 150 ms of silence.
-fn serve_a_burst_a_silence_and_a_burst<S: Service>(isolation: &Isolation)
+/// Serves a [`Recorder`] with a 10 ms interval and a 50 ms deadline, spinning for `spin` if given,
+/// while another thread sends 3 frames, then 5 more after 150 ms of silence.
+fn serve_a_burst_a_silence_and_a_burst<S: Service>(isolation: &Isolation, spin: Option<Duration>)
 where
     iceoryx2::port::listener::Listener<S>: SynchronousMultiplexing,
 {
@@ -194,6 +194,7 @@ where
         .input(&frames)
         .interval(Duration::from_millis(10))
         .deadline(Duration::from_millis(50))
+        .spin(spin)
         .run(&mut recorder)
         .unwrap();
     let elapsed = started.elapsed();
@@ -226,11 +227,18 @@ where
 
 #[test]
 fn the_serve_loop_delivers_ticks_and_silences_over_ipc_and_local_services() {
-    isolated(
-        "serveipc",
-        serve_a_burst_a_silence_and_a_burst::<ipc::Service>,
-    );
+    isolated("serveipc", |isolation| {
+        serve_a_burst_a_silence_and_a_burst::<ipc::Service>(isolation, None)
+    });
+    // Spinning around the ticks and the frames' cadence changes when the loop runs, not what it
+    // delivers: the same ticks on schedule, the same silences, every frame once.
+    isolated("servespin", |isolation| {
+        serve_a_burst_a_silence_and_a_burst::<ipc::Service>(
+            isolation,
+            Some(Duration::from_micros(300)),
+        )
+    });
     let claim = Isolation::private("servelocal").claim().unwrap();
-    serve_a_burst_a_silence_and_a_burst::<local::Service>(claim.isolation());
+    serve_a_burst_a_silence_and_a_burst::<local::Service>(claim.isolation(), None);
     assert_eq!(claim.release().unwrap(), Default::default());
 }
