@@ -1,0 +1,167 @@
+//! A fake UR controller that speaks the controller's own protocols on its own ports — RTDE
+//! (30004) and the dashboard server (29999) — over one modelled robot: what the driver is tested
+//! against, and what a third-party client (ur-rtde) holds it to. [`Fake::start`] binds every port
+//! on one address, so several fakes run side by side on 127.0.0.N.
+
+pub mod dashboard;
+pub mod robot;
+pub mod rtde_server;
+
+use std::net::{IpAddr, SocketAddr, TcpListener};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crate::rtde::ControllerVersion;
+use robot::Robot;
+
+/// Which controller generation the fake is: its software version and RTDE's top rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Series {
+    /// CB3, software 3.15: RTDE at up to 125 Hz.
+    Cb3,
+    /// e-Series, software 5.11: RTDE at up to 500 Hz.
+    E,
+}
+
+impl Series {
+    /// The software version it reports.
+    pub fn version(self) -> ControllerVersion {
+        match self {
+            Self::Cb3 => ControllerVersion {
+                major: 3,
+                minor: 15,
+                bugfix: 7,
+                build: 106_331,
+            },
+            Self::E => ControllerVersion {
+                major: 5,
+                minor: 11,
+                bugfix: 6,
+                build: 1_097_032,
+            },
+        }
+    }
+
+    /// RTDE's top output rate, Hz.
+    pub fn max_hz(self) -> f64 {
+        match self {
+            Self::Cb3 => 125.0,
+            Self::E => 500.0,
+        }
+    }
+}
+
+/// Where a fake listens.
+#[derive(Debug, Clone, Copy)]
+pub struct Ports {
+    /// RTDE.
+    pub rtde: u16,
+    /// Dashboard server.
+    pub dashboard: u16,
+}
+
+impl Default for Ports {
+    fn default() -> Self {
+        Self {
+            rtde: crate::rtde::PORT,
+            dashboard: 29999,
+        }
+    }
+}
+
+/// A running fake; dropping it stops its servers.
+#[derive(Debug)]
+pub struct Fake {
+    robot: Arc<Mutex<Robot>>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    /// The addresses it listens on: RTDE, then dashboard.
+    pub addresses: [SocketAddr; 2],
+}
+
+impl Fake {
+    /// Binds RTDE and the dashboard on `host` and serves `robot` there, each client in a thread.
+    pub fn start(
+        host: IpAddr,
+        ports: Ports,
+        series: Series,
+        robot: Robot,
+    ) -> std::io::Result<Self> {
+        let robot = Arc::new(Mutex::new(robot));
+        let stop = Arc::new(AtomicBool::new(false));
+        let rtde = TcpListener::bind((host, ports.rtde))?;
+        let dashboard = TcpListener::bind((host, ports.dashboard))?;
+        let addresses = [rtde.local_addr()?, dashboard.local_addr()?];
+        let threads = vec![
+            accept(rtde, &robot, &stop, move |stream, robot, stop| {
+                if let Err(e) = rtde_server::serve(stream, robot, series, stop) {
+                    eprintln!("fake-ur: {e}");
+                }
+            })?,
+            accept(dashboard, &robot, &stop, |stream, robot, stop| {
+                if let Err(e) = dashboard::serve(stream, robot, stop) {
+                    eprintln!("fake-ur: dashboard connection: {e}");
+                }
+            })?,
+        ];
+        Ok(Self {
+            robot,
+            stop,
+            threads,
+            addresses,
+        })
+    }
+
+    /// Changes the robot, as a fault or a motion would.
+    pub fn with_robot<T>(&self, change: impl FnOnce(&mut Robot) -> T) -> T {
+        change(&mut self.robot.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+}
+
+impl Drop for Fake {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// A thread that accepts clients on `listener` until `stop`, serving each in a thread of its own.
+fn accept(
+    listener: TcpListener,
+    robot: &Arc<Mutex<Robot>>,
+    stop: &Arc<AtomicBool>,
+    serve: impl Fn(std::net::TcpStream, &Mutex<Robot>, &AtomicBool) + Send + Sync + Copy + 'static,
+) -> std::io::Result<JoinHandle<()>> {
+    listener.set_nonblocking(true)?;
+    let (robot, stop) = (Arc::clone(robot), Arc::clone(stop));
+    Ok(std::thread::spawn(move || {
+        let mut clients = Vec::new();
+        while !stop.load(Ordering::Relaxed) {
+            match listener.accept() {
+                Ok((stream, _)) => {
+                    let (robot, stop) = (Arc::clone(&robot), Arc::clone(&stop));
+                    clients.push(std::thread::spawn(move || {
+                        if stream.set_nonblocking(false).is_ok() {
+                            let _ = stream.set_nodelay(true);
+                            serve(stream, &robot, &stop);
+                        }
+                    }));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(e) => {
+                    eprintln!("fake-ur: accepting on {:?}: {e}", listener.local_addr());
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+            }
+        }
+        for client in clients {
+            let _ = client.join();
+        }
+    }))
+}
