@@ -1,0 +1,64 @@
+//! The URScript programs the driver sends over the controller's secondary interface: one small
+//! named program per command, which moves to a taught pose with `movej` and then writes the
+//! command's id to an output integer register — so RTDE tells the driver which command arrived —
+//! and one that stops the arm. A program can only be made for a taught pose, at the taught speed
+//! and acceleration: nothing else can reach the robot.
+
+use crate::poses::{TaughtPoses, Which};
+
+/// The output integer register a program writes its command's id to, when done: 24-47 are free
+/// for users since software 3.4 and 5.0 (0-23 before).
+pub const DEFAULT_REGISTER: u8 = 24;
+
+/// Why a program cannot be made.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ScriptError {
+    /// The pose was not taught.
+    #[error("{0} was not taught")]
+    Untaught(Which),
+    /// A register the controller does not have.
+    #[error("output integer register {0} is not 0-47")]
+    Register(u8),
+}
+
+/// The program that takes the arm to taught pose `pose` and then writes `id` to output integer
+/// register `register`. Its name carries the id, so a newer command's program replaces a running
+/// one (the controller aborts a running program when a new `def` arrives).
+pub fn goto(
+    poses: &TaughtPoses,
+    pose: Which,
+    id: u32,
+    register: u8,
+) -> Result<String, ScriptError> {
+    let q = poses.joints(pose).ok_or(ScriptError::Untaught(pose))?;
+    if usize::from(register) >= crate::variables::REGISTERS {
+        return Err(ScriptError::Register(register));
+    }
+    let joints: Vec<String> = q.iter().map(|&x| number(x)).collect();
+    Ok(format!(
+        "def reachcast_goto_{id}():\n  movej([{}], a={}, v={})\n  write_output_integer_register({register}, {id})\nend\n",
+        joints.join(", "),
+        number(poses.acceleration),
+        number(poses.speed),
+    ))
+}
+
+/// The program that stops the arm at the taught acceleration (`stopj`), replacing any running
+/// motion: what the driver sends when the FSM's heartbeat goes stale or the driver stops.
+pub fn stop(poses: &TaughtPoses) -> String {
+    format!(
+        "def reachcast_stop():\n  stopj({})\nend\n",
+        number(poses.acceleration)
+    )
+}
+
+/// `x` as a URScript float: every digit that makes it round-trip, never an exponent, always a
+/// decimal point. Only finite values reach here: [`TaughtPoses::validate`] refuses the others.
+fn number(x: f64) -> String {
+    let text = x.to_string();
+    if text.contains('.') {
+        text
+    } else {
+        format!("{text}.0")
+    }
+}
