@@ -22,7 +22,7 @@ use std::os::fd::{AsFd, AsRawFd};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2::waitset::{WaitSetGuard, WaitSetRunResult};
 
 use crate::probe::{Metric, Probe, ProbeError};
 use nix::sys::time::TimeSpec;
@@ -324,22 +324,61 @@ pub enum Ended {
     Signal,
 }
 
-/// A non-blocking CLOCK_MONOTONIC timer, with the descriptor a WaitSet attaches.
-fn timer_fd() -> Result<(TimerFd, FileDescriptor), TransportError> {
-    let timer = TimerFd::new(
-        ClockId::CLOCK_MONOTONIC,
-        TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
-    )
-    .map_err(TransportError::Timer)?;
-    let fd = FileDescriptor::non_owning_new(timer.as_fd().as_raw_fd())
-        .ok_or(TransportError::Timer(nix::Error::EBADF))?;
-    Ok((timer, fd))
-}
-
-/// A periodic CLOCK_MONOTONIC timer as a WaitSet attachment.
-struct Ticker {
+/// A non-blocking CLOCK_MONOTONIC timer as a WaitSet attachment: what both the interval
+/// ([`Ticker`]) and the spin's windows ([`Alarm`]) wait on.
+struct Timer {
     timer: TimerFd,
     fd: FileDescriptor,
+}
+
+impl Timer {
+    fn new() -> Result<Self, TransportError> {
+        let timer = TimerFd::new(
+            ClockId::CLOCK_MONOTONIC,
+            TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
+        )
+        .map_err(TransportError::Timer)?;
+        let fd = FileDescriptor::non_owning_new(timer.as_fd().as_raw_fd())
+            .ok_or(TransportError::Timer(nix::Error::EBADF))?;
+        Ok(Self { timer, fd })
+    }
+
+    /// Sets it to expire at absolute CLOCK_MONOTONIC times.
+    fn set(&self, expiration: Expiration) -> Result<(), TransportError> {
+        self.timer
+            .set(expiration, TimerSetTimeFlags::TFD_TIMER_ABSTIME)
+            .map_err(TransportError::Timer)
+    }
+
+    /// Expirations since the last read (0 if none): reading them is what re-arms the wake-up.
+    fn read(&self) -> Result<u64, TransportError> {
+        let mut count = [0u8; 8];
+        match nix::unistd::read(self.timer.as_fd(), &mut count) {
+            Ok(8) => Ok(u64::from_ne_bytes(count)),
+            Ok(_) | Err(nix::Error::EAGAIN) => Ok(0),
+            Err(e) => Err(TransportError::Timer(e)),
+        }
+    }
+}
+
+impl core::fmt::Debug for Timer {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Timer").field("timer", &self.timer).finish()
+    }
+}
+
+impl FileDescriptorBased for Timer {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for Timer {}
+
+/// The interval: a periodic timer that keeps count of its expirations, so it knows when each was
+/// and the next is due.
+struct Ticker {
+    timer: Timer,
     first_ns: u64,
     interval_ns: u64,
     expired: core::cell::Cell<u64>,
@@ -348,32 +387,24 @@ struct Ticker {
 impl Ticker {
     /// Expires every `interval`, first at once.
     fn every(interval: Duration) -> Result<Self, TransportError> {
-        let (timer, fd) = timer_fd()?;
+        let timer = Timer::new()?;
         let first_ns = now_ns();
         let first = TimeSpec::from_duration(Duration::from_nanos(first_ns));
-        timer
-            .set(
-                Expiration::IntervalDelayed(first, TimeSpec::from_duration(interval)),
-                TimerSetTimeFlags::TFD_TIMER_ABSTIME,
-            )
-            .map_err(TransportError::Timer)?;
+        timer.set(Expiration::IntervalDelayed(
+            first,
+            TimeSpec::from_duration(interval),
+        ))?;
         Ok(Self {
             timer,
-            fd,
             first_ns,
             interval_ns: u64::try_from(interval.as_nanos()).unwrap_or(u64::MAX),
             expired: core::cell::Cell::new(0),
         })
     }
 
-    /// Expirations since the last call (0 if none): reading them is what re-arms the wake-up.
+    /// Expirations since the last call (0 if none).
     fn expirations(&self) -> Result<u64, TransportError> {
-        let mut count = [0u8; 8];
-        let n = match nix::unistd::read(self.timer.as_fd(), &mut count) {
-            Ok(8) => u64::from_ne_bytes(count),
-            Ok(_) | Err(nix::Error::EAGAIN) => 0,
-            Err(e) => return Err(TransportError::Timer(e)),
-        };
+        let n = self.timer.read()?;
         self.expired.set(self.expired.get() + n);
         Ok(n)
     }
@@ -392,36 +423,17 @@ impl Ticker {
     }
 }
 
-impl core::fmt::Debug for Ticker {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Ticker")
-            .field("timer", &self.timer)
-            .finish()
-    }
-}
-
-impl FileDescriptorBased for Ticker {
-    fn file_descriptor(&self) -> &FileDescriptor {
-        &self.fd
-    }
-}
-
-impl SynchronousMultiplexing for Ticker {}
-
-/// A one-shot CLOCK_MONOTONIC timer as a WaitSet attachment: what wakes a spinning loop when its
-/// next window opens, to the microsecond — a WaitSet's own timeout rounds up to the millisecond.
+/// A one-shot timer that wakes a spinning loop when its next window opens, to the microsecond —
+/// a WaitSet's own timeout rounds up to the millisecond.
 struct Alarm {
-    timer: TimerFd,
-    fd: FileDescriptor,
+    timer: Timer,
     armed_ns: core::cell::Cell<Option<u64>>,
 }
 
 impl Alarm {
     fn new() -> Result<Self, TransportError> {
-        let (timer, fd) = timer_fd()?;
         Ok(Self {
-            timer,
-            fd,
+            timer: Timer::new()?,
             armed_ns: core::cell::Cell::new(None),
         })
     }
@@ -430,12 +442,7 @@ impl Alarm {
     fn arm(&self, at_ns: u64) -> Result<(), TransportError> {
         if self.armed_ns.get() != Some(at_ns) {
             let at = TimeSpec::from_duration(Duration::from_nanos(at_ns));
-            self.timer
-                .set(
-                    Expiration::OneShot(at),
-                    TimerSetTimeFlags::TFD_TIMER_ABSTIME,
-                )
-                .map_err(TransportError::Timer)?;
+            self.timer.set(Expiration::OneShot(at))?;
             self.armed_ns.set(Some(at_ns));
         }
         Ok(())
@@ -443,32 +450,11 @@ impl Alarm {
 
     /// Takes a firing, so it no longer wakes the WaitSet.
     fn clear(&self) -> Result<(), TransportError> {
-        let mut count = [0u8; 8];
-        match nix::unistd::read(self.timer.as_fd(), &mut count) {
-            Ok(_) | Err(nix::Error::EAGAIN) => {
-                self.armed_ns.set(None);
-                Ok(())
-            }
-            Err(e) => Err(TransportError::Timer(e)),
-        }
+        self.timer.read()?;
+        self.armed_ns.set(None);
+        Ok(())
     }
 }
-
-impl core::fmt::Debug for Alarm {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Alarm")
-            .field("armed_ns", &self.armed_ns.get())
-            .finish()
-    }
-}
-
-impl FileDescriptorBased for Alarm {
-    fn file_descriptor(&self) -> &FileDescriptor {
-        &self.fd
-    }
-}
-
-impl SynchronousMultiplexing for Alarm {}
 
 /// A handler's inputs, interval and deadline; [`run`](Self::run) serves them until the handler
 /// stops or a signal comes.
@@ -566,26 +552,12 @@ impl<'a, H: Handler> Serve<'a, H> {
         let _listening = self
             .inputs
             .iter()
-            .map(|input| {
-                waitset
-                    .attach_notification(input.attachment())
-                    .map_err(|source| TransportError::Attach {
-                        what: "an input",
-                        source,
-                    })
-            })
+            .map(|input| attach(&waitset, input.attachment(), "an input"))
             .collect::<Result<Vec<_>, _>>()?;
         let ticker = self.interval.map(Ticker::every).transpose()?;
         let ticking = ticker
             .as_ref()
-            .map(|t| {
-                waitset
-                    .attach_notification(t)
-                    .map_err(|source| TransportError::Attach {
-                        what: "the interval timer",
-                        source,
-                    })
-            })
+            .map(|t| attach(&waitset, &t.timer, "the interval timer"))
             .transpose()?;
         if waitset.is_empty() {
             // Nothing can wake the loop: nothing to serve.
@@ -594,14 +566,7 @@ impl<'a, H: Handler> Serve<'a, H> {
         let alarm = self.spin.map(|_| Alarm::new()).transpose()?;
         let alarming = alarm
             .as_ref()
-            .map(|a| {
-                waitset
-                    .attach_notification(a)
-                    .map_err(|source| TransportError::Attach {
-                        what: "the spin alarm",
-                        source,
-                    })
-            })
+            .map(|a| attach(&waitset, &a.timer, "the spin alarm"))
             .transpose()?;
         let mut probe = self.probe.take();
         let metrics = match probe.as_deref_mut() {
@@ -762,6 +727,17 @@ impl<'a, H: Handler> Serve<'a, H> {
     }
 }
 
+/// Attaches `attachment` to `waitset`; an error names `what` it was.
+fn attach<'w, 'a>(
+    waitset: &'w WaitSet<ipc::Service>,
+    attachment: &'a dyn Attachment,
+    what: &'static str,
+) -> Result<WaitSetGuard<'w, 'a, ipc::Service>, TransportError> {
+    waitset
+        .attach_notification(attachment)
+        .map_err(|source| TransportError::Attach { what, source })
+}
+
 /// The metrics a serve loop records in its probe.
 struct Recorded {
     inputs: Vec<InputMetrics>,
@@ -856,7 +832,7 @@ mod tests {
     fn an_alarm_wakes_a_waitset_at_its_time_and_a_cleared_one_does_not() {
         let waitset = WaitSetBuilder::new().create::<ipc::Service>().unwrap();
         let alarm = Alarm::new().unwrap();
-        let _guard = waitset.attach_notification(&alarm).unwrap();
+        let _guard = waitset.attach_notification(&alarm.timer).unwrap();
         let started = now_ns();
         alarm.arm(started + 3_000_000).unwrap();
         assert!(

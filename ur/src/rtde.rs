@@ -280,11 +280,7 @@ impl Value {
 
     fn read(t: VariableType, r: &mut Reader<'_>) -> Result<Self, RtdeError> {
         Ok(match t {
-            VariableType::Bool => match r.u8()? {
-                0 => Self::Bool(false),
-                1 => Self::Bool(true),
-                b => return Err(RtdeError::Bool(b)),
-            },
+            VariableType::Bool => Self::Bool(r.bool()?),
             VariableType::Uint8 => Self::Uint8(r.u8()?),
             VariableType::Uint32 => Self::Uint32(r.u32()?),
             VariableType::Uint64 => Self::Uint64(r.u64()?),
@@ -621,12 +617,9 @@ impl Reply {
         let p = package.payload;
         let accepted = |what| -> Result<bool, RtdeError> {
             let mut r = Reader::new(what, p);
-            let b = r.u8()?;
+            let b = r.bool()?;
             r.finish()?;
-            match b {
-                0 | 1 => Ok(b == 1),
-                b => Err(RtdeError::Bool(b)),
-            }
+            Ok(b)
         };
         Ok(match package.kind {
             kind::PROTOCOL_VERSION => Self::ProtocolVersion {
@@ -811,6 +804,15 @@ impl<'a> Reader<'a> {
 
     fn u8(&mut self) -> Result<u8, RtdeError> {
         Ok(self.fixed::<1>()?[0])
+    }
+
+    /// A boolean byte: 0 or 1, nothing else.
+    fn bool(&mut self) -> Result<bool, RtdeError> {
+        match self.u8()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            b => Err(RtdeError::Bool(b)),
+        }
     }
 
     fn u16(&mut self) -> Result<u16, RtdeError> {
