@@ -36,6 +36,12 @@ fn stage<'a>(run: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
         .unwrap_or_else(|| panic!("{}: no stage {name}", run["name"]))
 }
 
+/// The budget the smoke run verifies against. The 3 ms bring-up budget is a release-build
+/// check on a quiet control PC (`./launch.sh verify`); here the processes are debug builds
+/// sharing two cores with the rest of the test suite, where one descheduled step of a hundred
+/// is the p99.9. The check still runs and must report; its failing path is tested below.
+const SMOKE_BUDGET: &str = "100ms";
+
 #[test]
 fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
     let out = scratch("compare");
@@ -50,6 +56,7 @@ fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
             "--spin-us",
             "20",
             "--verify",
+            SMOKE_BUDGET,
             "--quiet",
         ],
     );
@@ -57,7 +64,7 @@ fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
     let stderr = String::from_utf8_lossy(&ran.stderr);
     assert!(ran.status.success(), "{stdout}\n{stderr}");
     assert!(
-        stdout.contains("verify: every per-step p99.9 within 3.000 ms"),
+        stdout.contains("verify: every per-step p99.9 within 100.000 ms"),
         "{stdout}"
     );
 
