@@ -4,8 +4,12 @@
 //! the URScript programs the driver sends ([`urscript`]). Over
 //! TCP: a fake controller ([`fake`], the `fake-ur` binary) that the driver is tested against.
 
+pub mod cell;
+pub mod dashboard;
+pub mod driver;
 pub mod fake;
 pub mod kinematics;
+pub mod modes;
 pub mod poses;
 pub mod rtde;
 pub mod urscript;

@@ -4,7 +4,12 @@
 //! and one that stops the arm. A program can only be made for a taught pose, at the taught speed
 //! and acceleration: nothing else can reach the robot.
 
+use crate::dashboard::PROGRAM_PREFIX;
 use crate::poses::{TaughtPoses, Which};
+
+/// The secondary interface's port, where URScript is sent (30002 on CB3 and e-Series; the
+/// e-Series also takes it on the primary, 30001).
+pub const SECONDARY_PORT: u16 = 30002;
 
 /// The output integer register a program writes its command's id to, when done: 24-47 are free
 /// for users since software 3.4 and 5.0 (0-23 before).
@@ -36,7 +41,7 @@ pub fn goto(
     }
     let joints: Vec<String> = q.iter().map(|&x| number(x)).collect();
     Ok(format!(
-        "def reachcast_goto_{id}():\n  movej([{}], a={}, v={})\n  write_output_integer_register({register}, {id})\nend\n",
+        "def {PROGRAM_PREFIX}goto_{id}():\n  movej([{}], a={}, v={})\n  write_output_integer_register({register}, {id})\nend\n",
         joints.join(", "),
         number(poses.acceleration),
         number(poses.speed),
@@ -47,7 +52,7 @@ pub fn goto(
 /// motion: what the driver sends when the FSM's heartbeat goes stale or the driver stops.
 pub fn stop(poses: &TaughtPoses) -> String {
     format!(
-        "def reachcast_stop():\n  stopj({})\nend\n",
+        "def {PROGRAM_PREFIX}stop():\n  stopj({})\nend\n",
         number(poses.acceleration)
     )
 }

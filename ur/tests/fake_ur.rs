@@ -6,10 +6,12 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{IpAddr, TcpStream};
 use std::time::Duration;
 
-use reachcast_ur::fake::dashboard;
-use reachcast_ur::fake::robot::{Robot, robot_mode, safety_mode};
-use reachcast_ur::fake::{Fake, Ports, Series};
+use reachcast_ur::cell::Ports;
+use reachcast_ur::dashboard;
+use reachcast_ur::fake::robot::Robot;
+use reachcast_ur::fake::{Fake, Series};
 use reachcast_ur::kinematics::{Joints, forward};
+use reachcast_ur::modes::{robot_mode, safety_mode};
 use reachcast_ur::rtde::{
     ControllerVersion, Recipe, Reply, Request, Setup, Slot, Value, VariableType, split,
 };
@@ -20,6 +22,7 @@ const Q: Joints = [0.1, -1.2, 1.3, -1.4, -1.5, 0.6];
 fn fake(host: &str, series: Series) -> Fake {
     let ports = Ports {
         rtde: 0,
+        secondary: 0,
         dashboard: 0,
     };
     Fake::start(host.parse().unwrap(), ports, series, Robot::at(Q)).unwrap()
@@ -209,7 +212,7 @@ fn what_the_fake_does_not_have_is_refused_as_a_controller_would() {
 #[test]
 fn the_dashboard_answers_and_changes_the_robot() {
     let fake = fake("127.0.0.1", Series::Cb3);
-    let stream = TcpStream::connect(fake.addresses[1]).unwrap();
+    let stream = TcpStream::connect(fake.addresses[2]).unwrap();
     stream
         .set_read_timeout(Some(Duration::from_secs(2)))
         .unwrap();
@@ -287,5 +290,5 @@ fn ur_rtde_reads_what_the_fake_sent() {
     assert_eq!(dashboard["robotmode"], "Robotmode: RUNNING");
     assert_eq!(dashboard["safetystatus"], "Safetystatus: NORMAL");
     assert_eq!(dashboard["remote"], true);
-    assert_eq!(dashboard["program"], "STOPPED reachcast");
+    assert_eq!(dashboard["program"], "STOPPED <unnamed>");
 }

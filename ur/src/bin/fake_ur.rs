@@ -1,18 +1,25 @@
-//! `fake-ur`: a fake UR10 controller on one address — RTDE and the dashboard server on their
-//! standard ports — for the driver's tests and a bring-up without a robot.
+//! `fake-ur`: a fake UR10 controller on one address — RTDE, the secondary interface and the
+//! dashboard server on their standard ports — that runs the driver's URScript, for the driver's
+//! tests and a bring-up without a robot; and the faults of a real cell, on request.
 //!
 //! ```text
-//! fake-ur                                  # 127.0.0.1:30004 and :29999, a CB3 at 125 Hz
+//! fake-ur                                  # 127.0.0.1:30004, :30002 and :29999, a CB3 at 125 Hz
 //! fake-ur --host 127.0.0.9 --series e      # an e-Series (500 Hz) on its own loopback address
+//! fake-ur --protective-stop-after 0.5      # a protective stop half a second into the motion
 //! ```
 
 use std::net::IpAddr;
 use std::process::ExitCode;
 use std::sync::mpsc;
 
+use std::time::Duration;
+
 use clap::Parser;
-use reachcast_ur::fake::{Fake, Ports, Series, robot::Robot};
+use reachcast_ur::cell::Ports;
+use reachcast_ur::fake::robot::{Faults, Robot};
+use reachcast_ur::fake::{Fake, Series};
 use reachcast_ur::kinematics::{Joints, forward};
+use reachcast_ur::modes::robot_mode;
 
 /// The usual home: upper arm up, forearm level, the wrist down.
 const HOME: [f64; 6] = {
@@ -32,6 +39,9 @@ struct Args {
     /// RTDE's port.
     #[arg(long, default_value_t = Ports::default().rtde)]
     rtde_port: u16,
+    /// The secondary interface's port (URScript).
+    #[arg(long, default_value_t = Ports::default().secondary)]
+    secondary_port: u16,
     /// The dashboard server's port.
     #[arg(long, default_value_t = Ports::default().dashboard)]
     dashboard_port: u16,
@@ -42,6 +52,34 @@ struct Args {
     #[arg(long, value_delimiter = ',', value_name = "Q1,...,Q6", allow_hyphen_values = true,
           default_values_t = HOME)]
     joints: Vec<f64>,
+    /// Fault: the arm is powered off.
+    #[arg(long)]
+    power_off: bool,
+    /// Fault: the pendant has the robot in local control.
+    #[arg(long)]
+    local: bool,
+    /// Fault: a protective stop once the arm has moved this many seconds.
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    protective_stop_after: Option<Duration>,
+    /// Fault: every RTDE connection dropped once it has streamed this many seconds.
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    drop_rtde_after: Option<Duration>,
+    /// Fault: the RTDE setup answers NOT_FOUND to this output (repeatable).
+    #[arg(long, value_name = "OUTPUT")]
+    not_found: Vec<String>,
+    /// Fault: the RTDE setup answers IN_USE to this output (repeatable).
+    #[arg(long, value_name = "OUTPUT")]
+    in_use: Vec<String>,
+    /// Fault: every RTDE package this many seconds late.
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    slow: Option<Duration>,
+}
+
+fn seconds(text: &str) -> Result<Duration, String> {
+    text.parse::<f64>()
+        .ok()
+        .and_then(|s| Duration::try_from_secs_f64(s).ok())
+        .ok_or_else(|| format!("{text:?} is not a number of seconds"))
 }
 
 fn main() -> ExitCode {
@@ -56,19 +94,32 @@ fn main() -> ExitCode {
     }
     let ports = Ports {
         rtde: args.rtde_port,
+        secondary: args.secondary_port,
         dashboard: args.dashboard_port,
     };
-    let fake = match Fake::start(args.host, ports, args.series, Robot::at(q)) {
+    let mut robot = Robot::at(q);
+    if args.power_off {
+        robot.robot_mode = robot_mode::POWER_OFF;
+    }
+    robot.remote_control = !args.local;
+    robot.faults = Faults {
+        protective_stop_after: args.protective_stop_after,
+        drop_rtde_after: args.drop_rtde_after,
+        not_found: args.not_found,
+        in_use: args.in_use,
+        slow: args.slow,
+    };
+    let fake = match Fake::start(args.host, ports, args.series, robot) {
         Ok(fake) => fake,
         Err(e) => {
             eprintln!("fake-ur: cannot listen on {}: {e}", args.host);
             return ExitCode::FAILURE;
         }
     };
-    let [rtde, dashboard] = fake.addresses;
+    let [rtde, secondary, dashboard] = fake.addresses;
     let flange = forward(&q);
     println!(
-        "fake-ur: UR10 ({:?}, RTDE up to {} Hz): RTDE on {rtde}, dashboard on {dashboard}; joints {q:?}, flange at {:?} m",
+        "fake-ur: UR10 ({:?}, RTDE up to {} Hz): RTDE on {rtde}, URScript on {secondary}, dashboard on {dashboard}; joints {q:?}, flange at {:?} m",
         args.series,
         args.series.max_hz(),
         flange.position.to_array()

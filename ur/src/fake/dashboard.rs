@@ -7,10 +7,9 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use super::robot::{Robot, robot_mode, runtime_state, safety_mode};
-
-/// What the dashboard says first.
-pub const GREETING: &str = "Connected: Universal Robots Dashboard Server";
+use super::robot::Robot;
+use crate::dashboard::GREETING;
+use crate::modes::{robot_mode, runtime_state, safety_mode};
 
 /// The answer to command `line`, and whether the connection then closes.
 pub fn answer(line: &str, robot: &mut Robot) -> (String, bool) {
@@ -19,9 +18,9 @@ pub fn answer(line: &str, robot: &mut Robot) -> (String, bool) {
         "robotmode" => format!("Robotmode: {}", robot_mode::name(robot.robot_mode)),
         "safetymode" => format!("Safetymode: {}", safety_mode::name(robot.safety_mode)),
         "safetystatus" => format!("Safetystatus: {}", safety_mode::name(robot.safety_mode)),
-        "programState" => match robot.runtime_state {
-            runtime_state::PLAYING => "PLAYING reachcast".into(),
-            _ => "STOPPED reachcast".into(),
+        "programState" => match (robot.runtime_state, robot.program()) {
+            (runtime_state::PLAYING, Some(name)) => format!("PLAYING {name}"),
+            _ => "STOPPED <unnamed>".into(),
         },
         "running" => format!(
             "Program running: {}",
@@ -53,7 +52,7 @@ pub fn answer(line: &str, robot: &mut Robot) -> (String, bool) {
             "Protective stop releasing".into()
         }
         "stop" => {
-            robot.runtime_state = runtime_state::STOPPED;
+            robot.abort();
             "Stopped".into()
         }
         "quit" => return ("Disconnected".into(), true),
@@ -84,6 +83,7 @@ pub fn serve(stream: TcpStream, robot: &Mutex<Robot>, stop: &AtomicBool) -> std:
                 }
             }
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(e) if e.kind() == ErrorKind::ConnectionReset => return Ok(()),
             Err(e) => return Err(e),
         }
     }

@@ -1,11 +1,14 @@
 //! A fake UR controller that speaks the controller's own protocols on its own ports — RTDE
-//! (30004) and the dashboard server (29999) — over one modelled robot: what the driver is tested
-//! against, and what a third-party client (ur-rtde) holds it to. [`Fake::start`] binds every port
-//! on one address, so several fakes run side by side on 127.0.0.N.
+//! (30004), the secondary interface (30002) and the dashboard server (29999) — over one modelled
+//! robot that runs the driver's URScript: what the driver is tested against, and what a
+//! third-party client (ur-rtde) holds it to. [`Fake::start`] binds every port on one address, so
+//! several fakes run side by side on 127.0.0.N.
 
 pub mod dashboard;
 pub mod robot;
 pub mod rtde_server;
+pub mod script;
+pub mod secondary;
 
 use std::net::{IpAddr, SocketAddr, TcpListener};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -13,6 +16,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use crate::cell::Ports;
 use crate::rtde::ControllerVersion;
 use robot::Robot;
 
@@ -53,23 +57,8 @@ impl Series {
     }
 }
 
-/// Where a fake listens.
-#[derive(Debug, Clone, Copy)]
-pub struct Ports {
-    /// RTDE.
-    pub rtde: u16,
-    /// Dashboard server.
-    pub dashboard: u16,
-}
-
-impl Default for Ports {
-    fn default() -> Self {
-        Self {
-            rtde: crate::rtde::PORT,
-            dashboard: 29999,
-        }
-    }
-}
+/// How often the fake advances its arm: the e-Series' control rate.
+pub const MOTION_PERIOD: Duration = Duration::from_millis(2);
 
 /// A running fake; dropping it stops its servers.
 #[derive(Debug)]
@@ -77,12 +66,13 @@ pub struct Fake {
     robot: Arc<Mutex<Robot>>,
     stop: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
-    /// The addresses it listens on: RTDE, then dashboard.
-    pub addresses: [SocketAddr; 2],
+    /// The addresses it listens on: RTDE, secondary, dashboard.
+    pub addresses: [SocketAddr; 3],
 }
 
 impl Fake {
-    /// Binds RTDE and the dashboard on `host` and serves `robot` there, each client in a thread.
+    /// Binds RTDE, the secondary interface and the dashboard on `host` and serves `robot` there,
+    /// each client in a thread, and moves the arm in another.
     pub fn start(
         host: IpAddr,
         ports: Ports,
@@ -92,12 +82,23 @@ impl Fake {
         let robot = Arc::new(Mutex::new(robot));
         let stop = Arc::new(AtomicBool::new(false));
         let rtde = TcpListener::bind((host, ports.rtde))?;
+        let secondary = TcpListener::bind((host, ports.secondary))?;
         let dashboard = TcpListener::bind((host, ports.dashboard))?;
-        let addresses = [rtde.local_addr()?, dashboard.local_addr()?];
+        let addresses = [
+            rtde.local_addr()?,
+            secondary.local_addr()?,
+            dashboard.local_addr()?,
+        ];
         let threads = vec![
+            motion(&robot, &stop),
             accept(rtde, &robot, &stop, move |stream, robot, stop| {
                 if let Err(e) = rtde_server::serve(stream, robot, series, stop) {
                     eprintln!("fake-ur: {e}");
+                }
+            })?,
+            accept(secondary, &robot, &stop, |stream, robot, stop| {
+                if let Err(e) = secondary::serve(stream, robot, stop) {
+                    eprintln!("fake-ur: secondary connection: {e}");
                 }
             })?,
             accept(dashboard, &robot, &stop, |stream, robot, stop| {
@@ -127,6 +128,23 @@ impl Drop for Fake {
             let _ = thread.join();
         }
     }
+}
+
+/// The thread that moves the arm every [`MOTION_PERIOD`], by the time that really passed.
+fn motion(robot: &Arc<Mutex<Robot>>, stop: &Arc<AtomicBool>) -> JoinHandle<()> {
+    let (robot, stop) = (Arc::clone(robot), Arc::clone(stop));
+    std::thread::spawn(move || {
+        let mut last = std::time::Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(MOTION_PERIOD);
+            let now = std::time::Instant::now();
+            robot
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .step(now - last);
+            last = now;
+        }
+    })
 }
 
 /// A thread that accepts clients on `listener` until `stop`, serving each in a thread of its own.

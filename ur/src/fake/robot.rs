@@ -1,68 +1,115 @@
-//! The fake controller's robot: its joints, its modes and its registers, which every server of the
-//! fake reads and the faults it is told to inject change.
+//! The fake controller's robot: its joints, its modes, its registers and the program it runs,
+//! which every server of the fake reads, the motion thread advances and the faults it is told to
+//! inject change.
 
-use std::time::Instant;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
+use super::script::{Program, Statement};
 use crate::kinematics::{Joints, forward};
+use crate::modes::{robot_mode, runtime_state, safety_mode};
 use crate::rtde::{Value, VariableType};
 use crate::variables::{REGISTERS, Register};
 
-/// `robot_mode` values (RTDE guide).
-pub mod robot_mode {
-    /// Powered off.
-    pub const POWER_OFF: i32 = 3;
-    /// Powered, brakes engaged.
-    pub const IDLE: i32 = 5;
-    /// Ready to move.
-    pub const RUNNING: i32 = 7;
-
-    /// The dashboard's name of mode `m`.
-    pub fn name(m: i32) -> &'static str {
-        match m {
-            -1 => "NO_CONTROLLER",
-            0 => "DISCONNECTED",
-            1 => "CONFIRM_SAFETY",
-            2 => "BOOTING",
-            POWER_OFF => "POWER_OFF",
-            4 => "POWER_ON",
-            IDLE => "IDLE",
-            6 => "BACKDRIVE",
-            RUNNING => "RUNNING",
-            _ => "UNKNOWN",
-        }
-    }
+/// Faults the fake injects when told to: each a way a real cell goes wrong.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Faults {
+    /// A protective stop once the arm has moved this much longer (once).
+    pub protective_stop_after: Option<Duration>,
+    /// Every RTDE connection closed once it has streamed this long (once per connection).
+    pub drop_rtde_after: Option<Duration>,
+    /// Output variables the RTDE setup answers `NOT_FOUND` to, though they exist.
+    pub not_found: Vec<String>,
+    /// Output variables the RTDE setup answers `IN_USE` to.
+    pub in_use: Vec<String>,
+    /// Every RTDE package is sent this late: a controller too loaded to keep its rate.
+    pub slow: Option<Duration>,
 }
 
-/// `safety_mode` values (RTDE guide).
-pub mod safety_mode {
-    /// Normal operation.
-    pub const NORMAL: i32 = 1;
-    /// Stopped by a protective stop.
-    pub const PROTECTIVE_STOP: i32 = 3;
-
-    /// The dashboard's name of mode `m`.
-    pub fn name(m: i32) -> &'static str {
-        match m {
-            NORMAL => "NORMAL",
-            2 => "REDUCED",
-            PROTECTIVE_STOP => "PROTECTIVE_STOP",
-            4 => "RECOVERY",
-            5 => "SAFEGUARD_STOP",
-            6 => "SYSTEM_EMERGENCY_STOP",
-            7 => "ROBOT_EMERGENCY_STOP",
-            8 => "VIOLATION",
-            9 => "FAULT",
-            _ => "UNKNOWN",
-        }
-    }
+/// Why a program did not start.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// The arm is not powered with its brakes released.
+    #[error("program {program} not started: robot mode is {mode}")]
+    NotRunning {
+        /// The program.
+        program: String,
+        /// The robot mode's name.
+        mode: &'static str,
+    },
+    /// A safety stop holds the arm.
+    #[error("program {program} not started: safety mode is {mode}")]
+    Safety {
+        /// The program.
+        program: String,
+        /// The safety mode's name.
+        mode: &'static str,
+    },
 }
 
-/// `runtime_state` values (RTDE guide): the program's state.
-pub mod runtime_state {
-    /// No program runs.
-    pub const STOPPED: u32 = 1;
-    /// A program runs.
-    pub const PLAYING: u32 = 2;
+/// A program being run.
+#[derive(Debug, Clone)]
+struct Running {
+    name: String,
+    body: VecDeque<Statement>,
+    segment: Option<Segment>,
+}
+
+/// One `movej`: the joints follow a trapezoidal profile of the leading joint's speed (a triangle
+/// when the move is too short to reach `v`), every joint arriving at once, as the controller's
+/// own joint-space interpolation does.
+#[derive(Debug, Clone)]
+struct Segment {
+    from: Joints,
+    to: Joints,
+    duration: f64,
+    ramp: f64,
+    elapsed: f64,
+}
+
+impl Segment {
+    fn new(from: Joints, to: Joints, a: f64, v: f64) -> Self {
+        let distance = from
+            .iter()
+            .zip(&to)
+            .map(|(f, t)| (t - f).abs())
+            .fold(0.0, f64::max);
+        let (ramp, duration) = if distance * a < v * v {
+            let ramp = (distance / a).sqrt();
+            (ramp, 2.0 * ramp)
+        } else {
+            (v / a, distance / v + v / a)
+        };
+        Self {
+            from,
+            to,
+            duration,
+            ramp,
+            elapsed: 0.0,
+        }
+    }
+
+    /// How far along it is, 0 to 1, at `t` seconds.
+    fn fraction(&self, t: f64) -> f64 {
+        if self.duration <= 0.0 || t >= self.duration {
+            return 1.0;
+        }
+        let t = t.max(0.0);
+        let peak = 1.0 / (self.duration - self.ramp);
+        if t < self.ramp {
+            0.5 * peak / self.ramp * t * t
+        } else if t <= self.duration - self.ramp {
+            peak * (t - 0.5 * self.ramp)
+        } else {
+            let left = self.duration - t;
+            1.0 - 0.5 * peak / self.ramp * left * left
+        }
+    }
+
+    fn at(&self, t: f64) -> Joints {
+        let s = self.fraction(t);
+        core::array::from_fn(|j| self.from[j] + (self.to[j] - self.from[j]) * s)
+    }
 }
 
 /// The fake robot.
@@ -85,6 +132,9 @@ pub struct Robot {
     pub int_registers: [i32; REGISTERS],
     /// `output_double_register_N`.
     pub double_registers: [f64; REGISTERS],
+    /// What to break, and when.
+    pub faults: Faults,
+    program: Option<Running>,
 }
 
 impl Robot {
@@ -100,6 +150,95 @@ impl Robot {
             remote_control: true,
             int_registers: [0; REGISTERS],
             double_registers: [0.0; REGISTERS],
+            faults: Faults::default(),
+            program: None,
+        }
+    }
+
+    /// The name of the program running, if one is.
+    pub fn program(&self) -> Option<&str> {
+        self.program.as_ref().map(|p| p.name.as_str())
+    }
+
+    /// Runs `program`, aborting the one running (as the controller does when a new `def` arrives
+    /// on its secondary interface), unless the arm cannot move.
+    pub fn run(&mut self, program: Program) -> Result<(), Refusal> {
+        if self.robot_mode != robot_mode::RUNNING {
+            return Err(Refusal::NotRunning {
+                program: program.name,
+                mode: robot_mode::name(self.robot_mode),
+            });
+        }
+        if self.safety_mode != safety_mode::NORMAL {
+            return Err(Refusal::Safety {
+                program: program.name,
+                mode: safety_mode::name(self.safety_mode),
+            });
+        }
+        self.program = Some(Running {
+            name: program.name,
+            body: program.body.into(),
+            segment: None,
+        });
+        self.runtime_state = runtime_state::PLAYING;
+        Ok(())
+    }
+
+    /// Stops the program where the arm is.
+    pub fn abort(&mut self) {
+        self.program = None;
+        self.qd = [0.0; 6];
+        self.runtime_state = runtime_state::STOPPED;
+    }
+
+    /// Advances the program by `dt`: the arm along its `movej`, registers written as reached;
+    /// a safety stop or a loss of power aborts it.
+    pub fn step(&mut self, dt: Duration) {
+        if self.program.is_some()
+            && (self.robot_mode != robot_mode::RUNNING || self.safety_mode != safety_mode::NORMAL)
+        {
+            self.abort();
+        }
+        let Some(program) = self.program.as_mut() else {
+            return;
+        };
+        loop {
+            if let Some(segment) = program.segment.as_mut() {
+                let before = self.q;
+                segment.elapsed += dt.as_secs_f64();
+                self.q = segment.at(segment.elapsed);
+                self.qd = core::array::from_fn(|j| (self.q[j] - before[j]) / dt.as_secs_f64());
+                if let Some(left) = self.faults.protective_stop_after.as_mut() {
+                    *left = left.saturating_sub(dt);
+                }
+                if segment.elapsed < segment.duration {
+                    break;
+                }
+                program.segment = None;
+                self.qd = [0.0; 6];
+            }
+            match program.body.pop_front() {
+                Some(Statement::MoveJ { q, a, v }) => {
+                    program.segment = Some(Segment::new(self.q, q, a, v));
+                    // Its first step comes with the next tick.
+                    break;
+                }
+                Some(Statement::WriteRegister { register, value }) => {
+                    self.int_registers[register] = value;
+                }
+                Some(Statement::StopJ { .. }) => {
+                    program.body.clear();
+                }
+                None => {
+                    self.abort();
+                    return;
+                }
+            }
+        }
+        if self.faults.protective_stop_after == Some(Duration::ZERO) {
+            self.faults.protective_stop_after = None;
+            self.safety_mode = safety_mode::PROTECTIVE_STOP;
+            self.abort();
         }
     }
 

@@ -8,7 +8,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::{Series, robot::Robot};
+use super::Series;
+use super::robot::{Faults, Robot};
 use crate::rtde::{
     Level, PROTOCOL_VERSION, Recipe, Reply, Request, RtdeError, Setup, Slot, TextMessage, split,
 };
@@ -103,6 +104,12 @@ fn stream_outputs(
 ) -> Result<(), ServeError> {
     let mut outputs: Vec<Output> = Vec::new();
     let mut streaming = false;
+    let mut since: Option<Instant> = None;
+    let faults = || {
+        robot
+            .lock()
+            .map_or_else(|e| e.into_inner().faults.clone(), |r| r.faults.clone())
+    };
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         let wait = outputs
@@ -113,7 +120,12 @@ fn stream_outputs(
             .unwrap_or(Duration::from_millis(100));
         match incoming.recv_timeout(wait) {
             Ok(Incoming::Request(request)) => {
-                if let Some(reply) = answer(request, &mut outputs, &mut streaming, series) {
+                let faults = faults();
+                if let Some(reply) = answer(request, &mut outputs, &mut streaming, series, &faults)
+                {
+                    if let Some(late) = faults.slow {
+                        std::thread::sleep(late);
+                    }
                     stream.write_all(&reply.encode()?)?;
                 }
             }
@@ -121,25 +133,39 @@ fn stream_outputs(
             Ok(Incoming::Failed(e)) => return Err(e),
             Err(mpsc::RecvTimeoutError::Timeout) => {}
         }
-        if streaming {
-            let now = Instant::now();
-            let state = robot
-                .lock()
-                .map_or_else(|e| e.into_inner().clone(), |r| r.clone());
-            for output in outputs.iter_mut().filter(|o| o.next <= now) {
-                let values: Vec<_> = output
-                    .names
-                    .iter()
-                    .zip(&output.recipe.types)
-                    .map(|(name, &t)| state.value(name, t))
-                    .collect();
-                let data = output.recipe.write(&values)?;
-                stream.write_all(&Reply::Data(data).encode()?)?;
-                output.next += output.period;
-                if output.next < now {
-                    // Fell behind (a slow client or a loaded machine): keep the rate, not the debt.
-                    output.next = now + output.period;
-                }
+        if !streaming {
+            since = None;
+            continue;
+        }
+        let started = *since.get_or_insert_with(Instant::now);
+        let now = Instant::now();
+        let state = robot
+            .lock()
+            .map_or_else(|e| e.into_inner().clone(), |r| r.clone());
+        if state
+            .faults
+            .drop_rtde_after
+            .is_some_and(|after| now - started >= after)
+        {
+            // As a cable pulled: the connection ends without a word.
+            return Ok(());
+        }
+        for output in outputs.iter_mut().filter(|o| o.next <= now) {
+            let values: Vec<_> = output
+                .names
+                .iter()
+                .zip(&output.recipe.types)
+                .map(|(name, &t)| state.value(name, t))
+                .collect();
+            let data = output.recipe.write(&values)?;
+            if let Some(late) = state.faults.slow {
+                std::thread::sleep(late);
+            }
+            stream.write_all(&Reply::Data(data).encode()?)?;
+            output.next += output.period;
+            if output.next < now {
+                // Fell behind (a slow client or a loaded machine): keep the rate, not the debt.
+                output.next = now + output.period;
             }
         }
     }
@@ -152,6 +178,7 @@ fn answer(
     outputs: &mut Vec<Output>,
     streaming: &mut bool,
     series: Series,
+    faults: &Faults,
 ) -> Option<Reply> {
     match request {
         Request::ProtocolVersion(v) => Some(Reply::ProtocolVersion {
@@ -161,7 +188,15 @@ fn answer(
         Request::SetupOutputs { frequency, names } => {
             let slots: Vec<Slot> = names
                 .iter()
-                .map(|n| output_type(n).map_or(Slot::NotFound, Slot::Type))
+                .map(|n| {
+                    if faults.in_use.contains(n) {
+                        Slot::InUse
+                    } else if faults.not_found.contains(n) {
+                        Slot::NotFound
+                    } else {
+                        output_type(n).map_or(Slot::NotFound, Slot::Type)
+                    }
+                })
                 .collect();
             let valid = frequency > 0.0 && frequency <= series.max_hz();
             if !valid {
