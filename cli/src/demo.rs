@@ -15,7 +15,22 @@ use reachcast_shared_types::seam::{Pose, RobotState};
 use reachcast_subscribers::pipeline::Seen;
 use reachcast_subscribers::supervisor::Event;
 
-use crate::replay::{FaultArgs, replay};
+use reachcast_subscribers::launch::{LaunchConfig, write_robot};
+use reachcast_ur::fake::robot::Robot;
+use reachcast_ur::fake::{Fake, Series};
+
+use crate::replay::{DriveUr, FaultArgs, replay};
+
+/// The robot a demo drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DemoRobot {
+    /// The kinematic stand-in.
+    Sim,
+    /// A UR10 with the taught poses of config/ur10.toml, on a fake controller the demo starts on
+    /// a loopback address of its own; the robot-driver drives it over RTDE, URScript and the
+    /// dashboard as it would a real one.
+    Ur,
+}
 
 /// Options of `reachcast demo`.
 #[derive(Debug, Args)]
@@ -41,8 +56,28 @@ pub struct DemoArgs {
     /// Print only the summary, not every transition.
     #[arg(long)]
     quiet: bool,
+    /// The robot: the stand-in, or a UR10 on a fake controller.
+    #[arg(long, value_enum, default_value_t = DemoRobot::Sim)]
+    robot: DemoRobot,
     #[command(flatten)]
     faults: FaultArgs,
+}
+
+/// A fake UR10 controller, at home, on a loopback address of its own, and the cell of
+/// config/ur10.toml (which teaches 4 directions) written into `out` for the driver.
+fn fake_ur(out: &std::path::Path, classes: usize) -> Result<Fake, Box<dyn std::error::Error>> {
+    let cell = LaunchConfig::ur10()
+        .robot
+        .ok_or("config/ur10.toml has no [robot] table")?;
+    cell.validate(classes)
+        .map_err(|e| format!("config/ur10.toml: {e}; run the UR demo with --classes 4"))?;
+    write_robot(&out.join("cell.toml"), &cell)?;
+    let fake = Fake::on_free_loopback(Series::Cb3, Robot::at(cell.poses.home))?;
+    println!(
+        "fake UR10 controller on {} (RTDE 30004, URScript 30002, dashboard 29999), the arm at home",
+        fake.host()
+    );
+    Ok(fake)
 }
 
 /// Runs the demo.
@@ -100,6 +135,15 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .filter_map(|t| t.forward.clone().map(|r| (r, t.class)))
         .collect();
+    let fake = match args.robot {
+        DemoRobot::Sim => None,
+        DemoRobot::Ur => Some(fake_ur(&args.out, args.classes)?),
+    };
+    let cell_file = args.out.join("cell.toml");
+    let ur = fake.as_ref().map(|fake| DriveUr {
+        host: fake.host(),
+        cell: &cell_file,
+    });
     let quiet = args.quiet;
     let mut commands: Vec<(usize, usize)> = Vec::new();
     let replayed = replay(
@@ -107,6 +151,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
         &model_path,
         &args.out,
         !args.as_fast_as_possible,
+        ur,
         |seen| match seen {
             Seen::Process(Event::Exited { name, status, .. }) if !quiet => {
                 println!("            [{name} exited: {status}]")
@@ -157,6 +202,10 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
                 };
                 println!("            robot at {pose}");
             }
+            Seen::Robot {
+                state: RobotState::Faulted,
+                ..
+            } => println!("            robot faulted: it takes no command"),
             _ => {}
         },
     )?;
@@ -179,6 +228,13 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("  time from movement onset to command: {mean:.0} ± {sd:.0} ms");
     println!("  {}", replayed.faults);
+    if let Some(fake) = &fake {
+        let (programs, q) = fake.with_robot(|r| (r.history.len(), r.q));
+        println!(
+            "  UR10 (fake controller at {}): {programs} URScript programs run; the arm ends at {q:.3?} rad",
+            fake.host()
+        );
+    }
     let observed = &replayed.observed;
     let summary = |pairs: &mut dyn Iterator<Item = (u64, u64)>| {
         let mut latency = Latency::new();

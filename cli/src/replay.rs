@@ -1,6 +1,7 @@
 //! Replaying sessions through the four processes, and turning what they said into the live record
 //! and the run's faults.
 
+use std::net::IpAddr;
 use std::path::Path;
 use std::time::Duration;
 
@@ -36,13 +37,24 @@ pub struct DiedMidSession {
     frames: usize,
 }
 
+/// A UR controller for the robot-driver to drive, instead of the stand-in: its address, and a
+/// file with the cell's `[robot]` table.
+#[derive(Debug, Clone, Copy)]
+pub struct DriveUr<'a> {
+    /// The controller's address.
+    pub host: IpAddr,
+    /// The cell's file.
+    pub cell: &'a Path,
+}
+
 /// Writes `session` into `dir` and replays it through the processes of the pipeline's launch with
-/// `model`.
+/// `model`, driving the stand-in or the UR of `ur`.
 pub fn replay(
     session: &Session,
     model: &Path,
     dir: &Path,
     paced: bool,
+    ur: Option<DriveUr<'_>>,
     seen: impl FnMut(Seen<'_>),
 ) -> Result<Replayed, Box<dyn std::error::Error>> {
     std::fs::create_dir_all(dir)?;
@@ -57,7 +69,10 @@ pub fn replay(
         "--path".into(),
         file.display().to_string(),
     ];
-    let config = session_launch(model, source, !paced, &Isolation::private("replay"))?;
+    let mut config = session_launch(model, source, !paced, &Isolation::private("replay"))?;
+    if let Some(ur) = ur {
+        config.drive_ur(ur.host, ur.cell)?;
+    }
     // Paced, a session takes its own duration; as fast as possible, a few seconds.
     let timeout =
         Duration::from_secs_f64(session.duration_s() * if paced { 1.5 } else { 0.5 } + 60.0);

@@ -46,7 +46,7 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
                     session.frames.len()
                 );
             }
-            let replayed = replay(session, &args.model, &scratch, args.paced, |_| {})?;
+            let replayed = replay(session, &args.model, &scratch, args.paced, None, |_| {})?;
             if !args.json && !replayed.faults.clean {
                 eprintln!("  {}", replayed.faults);
             }

@@ -116,8 +116,8 @@ pub struct RobotStatus {
     pub(crate) commanded: u32,
     pub(crate) state: u32,
     pub(crate) pose: u32,
-    /// Zero: spells out the padding to 8 bytes, so the struct is plain bytes.
-    pub(crate) reserved: u32,
+    /// Why the robot is faulted; 0 when it is not.
+    pub(crate) fault: u32,
 }
 
 // Fixed sizes: a change here changes every process's shared memory layout.

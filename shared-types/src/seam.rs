@@ -89,6 +89,26 @@ pub enum RobotState {
     Moving,
     /// Stopped where it was, short of its pose: commands or FSM heartbeats are stale.
     Holding,
+    /// Stopped by a fault of the robot's ([`RobotFault`]): no command is taken until a person
+    /// has cleared it and restarted the driver.
+    Faulted,
+}
+
+/// Why a robot is faulted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RobotFault {
+    /// A protective stop.
+    ProtectiveStop,
+    /// An emergency stop.
+    EmergencyStop,
+    /// Another safety stop.
+    Safety,
+    /// The arm lost power or its brakes engaged.
+    Power,
+    /// A connection to the controller ended.
+    Disconnected,
+    /// The controller's state stream went silent.
+    Timeout,
 }
 
 /// What a [`RobotStatus`] says about the last command the robot took.
@@ -144,6 +164,16 @@ code_table!(robot_state_code, RobotState {
     RobotState::AtPose = 0,
     RobotState::Moving = 1,
     RobotState::Holding = 2,
+    RobotState::Faulted = 3,
+});
+
+code_table!(fault_code, RobotFault {
+    RobotFault::ProtectiveStop = 1,
+    RobotFault::EmergencyStop = 2,
+    RobotFault::Safety = 3,
+    RobotFault::Power = 4,
+    RobotFault::Disconnected = 5,
+    RobotFault::Timeout = 6,
 });
 
 fn unknown(message: &'static str, field: &'static str, code: u32) -> WireError {
@@ -364,7 +394,25 @@ impl RobotStatus {
             commanded: u32::from(taken.is_some()),
             state: robot_state_code::encode(state),
             pose: pose_code(pose),
-            reserved: 0,
+            fault: 0,
+        }
+    }
+
+    /// The robot stopped by `fault`, at or short of `pose`.
+    pub fn faulted(command: Option<(&RobotCommand, u64)>, fault: RobotFault, pose: Pose) -> Self {
+        Self {
+            fault: fault_code::encode(fault),
+            ..Self::new(command, RobotState::Faulted, pose)
+        }
+    }
+
+    /// Why it is faulted, when its state is [`RobotState::Faulted`].
+    pub fn fault(&self) -> Result<Option<RobotFault>, WireError> {
+        match self.fault {
+            0 => Ok(None),
+            code => fault_code::decode(code)
+                .map(Some)
+                .ok_or_else(|| unknown("RobotStatus", "fault", code)),
         }
     }
 
@@ -442,7 +490,12 @@ mod tests {
             assert_eq!(command.origin(), AT);
         }
         let command = RobotCommand::new(AT, Action::GoTo { target: 2 });
-        for state in [RobotState::AtPose, RobotState::Moving, RobotState::Holding] {
+        for state in [
+            RobotState::AtPose,
+            RobotState::Moving,
+            RobotState::Holding,
+            RobotState::Faulted,
+        ] {
             for pose in [Pose::Home, Pose::Target(0), Pose::Target(15)] {
                 let status = RobotStatus::new(Some((&command, 5)), state, pose);
                 assert_eq!((status.state(), status.pose()), (Ok(state), Ok(pose)));
@@ -460,6 +513,27 @@ mod tests {
             RobotStatus::new(None, RobotState::AtPose, Pose::Home).last_command(),
             None
         );
+        assert_eq!(
+            status_fault(&RobotStatus::new(None, RobotState::Holding, Pose::Home)),
+            None
+        );
+        for fault in [
+            RobotFault::ProtectiveStop,
+            RobotFault::EmergencyStop,
+            RobotFault::Safety,
+            RobotFault::Power,
+            RobotFault::Disconnected,
+            RobotFault::Timeout,
+        ] {
+            let status = RobotStatus::faulted(Some((&command, 5)), fault, Pose::Target(2));
+            assert_eq!(status.state(), Ok(RobotState::Faulted));
+            assert_eq!(status_fault(&status), Some(fault));
+            assert_eq!(status.last_command().map(|c| c.seq), Some(42));
+        }
+    }
+
+    fn status_fault(status: &RobotStatus) -> Option<RobotFault> {
+        status.fault().unwrap()
     }
 
     #[test]
@@ -537,6 +611,7 @@ mod tests {
         let mut robot = RobotStatus::new(None, RobotState::AtPose, Pose::Home);
         robot.state = 9;
         robot.pose = 16;
-        assert!(robot.state().is_err() && robot.pose().is_err());
+        robot.fault = 7;
+        assert!(robot.state().is_err() && robot.pose().is_err() && robot.fault().is_err());
     }
 }

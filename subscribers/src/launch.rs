@@ -19,6 +19,14 @@
 //! max_backoff_ms = 2000       # up to this (≤ 60000)
 //! max_start_failures = 5      # the same early exit this often in a row ends the launch
 //!
+//! [robot]                     # optional: the cell's UR arm (`reachcast_ur::cell`), read by
+//! register = 24               # robot-driver --robot ur --cell {launch_file}; `{launch_file}`
+//! [robot.poses]               # is every loaded launch file's own path
+//! home = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+//! targets = [[0.5, -1.3, 1.5, -1.8, -1.5708, 0.0]]
+//! speed = 0.5
+//! acceleration = 1.0
+//!
 //! [[process]]
 //! name = "predictor"
 //! program = "predictor"       # optional, default: the name. Without a folder: the workspace's
@@ -37,13 +45,54 @@
 //! read, so a typo never silently changes the launch.
 
 use std::collections::BTreeMap;
+use std::net::IpAddr;
 use std::path::{Path, PathBuf};
 
 use reachcast_shared_types::isolation::{Isolation, IsolationError};
 use reachcast_shared_types::transport::TOPICS;
+use reachcast_ur::cell::{Cell, CellError};
 
 /// The pipeline's launch file, `config/pipeline.toml`.
 pub const PIPELINE: &str = include_str!("../../config/pipeline.toml");
+
+/// The launch file of a cell with a UR10, `config/ur10.toml`.
+pub const UR10: &str = include_str!("../../config/ur10.toml");
+
+/// The variable every loaded launch file sets to its own path (unless its `[vars]` do), so a
+/// process can read a table of it: `--cell {launch_file}`.
+pub const LAUNCH_FILE: &str = "launch_file";
+
+/// A file with only a `[robot]` table.
+#[derive(serde::Deserialize, serde::Serialize)]
+struct WithRobot {
+    robot: Option<Cell>,
+}
+
+/// Writes `cell` as the `[robot]` table of a file at `path`, for `robot-driver --cell`.
+pub fn write_robot(path: &Path, cell: &Cell) -> Result<(), LaunchError> {
+    let text = toml::to_string(&WithRobot {
+        robot: Some(cell.clone()),
+    })
+    .expect("cells serialise");
+    std::fs::write(path, text).map_err(|source| LaunchError::Read {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// The `[robot]` table of the file at `path` — a launch file, or any TOML file with one.
+pub fn robot_of(path: &Path) -> Result<Cell, LaunchError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| LaunchError::Read {
+        path: origin.clone(),
+        source,
+    })?;
+    let parsed: WithRobot = toml::from_str(&text).map_err(|source| LaunchError::Parse {
+        origin: origin.clone(),
+        source,
+    })?;
+    parsed.robot.ok_or(LaunchError::NoRobot(origin))
+}
 
 /// The shortest first back-off a launch file may set: below it a process that cannot start would
 /// be restarted hundreds of times a second.
@@ -112,7 +161,7 @@ fn yes() -> bool {
 }
 
 /// A launch file.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaunchConfig {
     /// Values of the `{var}`s in arguments.
@@ -124,6 +173,10 @@ pub struct LaunchConfig {
     /// Restart policy.
     #[serde(default)]
     pub restart: RestartPolicy,
+    /// The cell's robot, for `robot-driver --robot ur --cell FILE`, which reads this table of
+    /// the file; checked with the launch, before anything starts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<Cell>,
     /// The processes, in start order.
     pub process: Vec<ProcessConfig>,
     /// The launch file's folder: where programs with a folder are found.
@@ -208,6 +261,18 @@ pub enum LaunchError {
         /// The variable.
         var: String,
     },
+    /// The `[robot]` table is not a cell that can be driven.
+    #[error("{origin}: {source}")]
+    Cell {
+        /// The file.
+        origin: String,
+        /// What is wrong.
+        #[source]
+        source: CellError,
+    },
+    /// A file without the `[robot]` table asked for.
+    #[error("{0} has no [robot] table: the cell's taught poses and ports go there")]
+    NoRobot(String),
     /// The isolation is not valid, or cannot be claimed.
     #[error(transparent)]
     Isolation(#[from] IsolationError),
@@ -297,12 +362,35 @@ impl LaunchConfig {
         })?;
         let mut config = Self::parse(&text, &path.display().to_string())?;
         config.base = Some(path.parent().unwrap_or(Path::new(".")).to_path_buf());
+        if !config.vars.contains_key(LAUNCH_FILE) {
+            config.set_var(LAUNCH_FILE, path.display().to_string());
+        }
         Ok(config)
     }
 
     /// The launch as a launch file.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("launch configurations serialise")
+    }
+
+    /// `config/ur10.toml` as compiled in.
+    pub fn ur10() -> Self {
+        Self::parse(UR10, "config/ur10.toml").expect("config/ur10.toml is a launch file")
+    }
+
+    /// Has the robot-driver drive the UR at `host`, with the cell of the `[robot]` table in
+    /// `cell_file`, instead of the stand-in.
+    pub fn drive_ur(&mut self, host: IpAddr, cell_file: &Path) -> Result<(), LaunchError> {
+        let driver = self.process_mut("robot-driver")?;
+        driver.args.extend([
+            "--robot".into(),
+            "ur".into(),
+            "--host".into(),
+            host.to_string(),
+            "--cell".into(),
+            cell_file.display().to_string(),
+        ]);
+        Ok(())
     }
 
     /// The process called `name`, to override its settings.
@@ -341,6 +429,14 @@ impl LaunchConfig {
         }
         if let Some(isolation) = &self.isolation {
             isolation.validate()?;
+        }
+        if let Some(cell) = &self.robot {
+            // The target count is checked against the model by the driver.
+            cell.validate(cell.poses.targets.len())
+                .map_err(|source| LaunchError::Cell {
+                    origin: "[robot]".into(),
+                    source,
+                })?;
         }
         let r = self.restart;
         if !(MIN_BACKOFF_MS <= r.initial_backoff_ms

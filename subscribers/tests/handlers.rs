@@ -9,10 +9,10 @@ use reachcast_motion::online::{OnlineChain, Stamp};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, SensorFrame};
-use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotState};
+use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotFault, RobotState};
 use reachcast_shared_types::serve::{Handler, Receive};
 use reachcast_subscribers::handlers::{FsmHandler, PredictorHandler, RobotDriverHandler};
-use reachcast_subscribers::robot::SimRobot;
+use reachcast_subscribers::robot::{CommandError, Event, Robot, SimRobot};
 use reachcast_tests::{resting_step, trained_on_simulation};
 
 const MS: u64 = 1_000_000;
@@ -232,4 +232,78 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     }
     assert_eq!(sut.robot().position(), position, "moved while holding");
     assert_eq!(sut.output().len(), 4);
+}
+
+/// A robot that takes one command, then stops on a protective stop at its next tick, as a UR arm
+/// does when it hits something; faulted, it refuses every command.
+#[derive(Debug, Default)]
+struct StopsOnFirstTick {
+    goal: Option<Pose>,
+    faulted: bool,
+}
+
+impl Robot for StopsOnFirstTick {
+    fn go(&mut self, pose: Pose) -> Result<(), CommandError> {
+        if self.faulted {
+            return Err(CommandError::Faulted("protective stop".into()));
+        }
+        self.goal = Some(pose);
+        Ok(())
+    }
+
+    fn hold(&mut self) {
+        self.goal = None;
+    }
+
+    fn goal(&self) -> Option<Pose> {
+        self.goal
+    }
+
+    fn tick(&mut self, _dt: f64) -> Option<Event> {
+        self.goal.take().map(|_| {
+            self.faulted = true;
+            Event::Fault {
+                fault: RobotFault::ProtectiveStop,
+                why: "protective stop".into(),
+            }
+        })
+    }
+}
+
+#[test]
+fn a_robot_fault_is_published_with_its_kind_and_every_later_command_refused() {
+    let beat = heartbeat();
+    let mut sut = RobotDriverHandler::new(
+        StopsOnFirstTick::default(),
+        Duration::from_millis(200),
+        Vec::new(),
+    );
+    let t0 = 1_000 * MS;
+    sut.start(t0).unwrap();
+    sut.receive(&beat, t0).unwrap();
+    sut.receive(&command(1, t0, Action::GoTo { target: 2 }), t0)
+        .unwrap();
+    sut.tick(t0 + 10 * MS).unwrap();
+    let [moving, faulted] = sut.output()[..] else {
+        panic!("{:?}", sut.output());
+    };
+    assert_eq!(moving.state(), Ok(RobotState::Moving));
+    assert_eq!(
+        (faulted.state(), faulted.fault(), faulted.pose()),
+        (
+            Ok(RobotState::Faulted),
+            Ok(Some(RobotFault::ProtectiveStop)),
+            Ok(Pose::Target(2))
+        )
+    );
+    assert_eq!(faulted.last_command().map(|c| c.seq), Some(1));
+
+    for seq in 2..5 {
+        let t = t0 + seq * 20 * MS;
+        sut.receive(&beat, t).unwrap();
+        sut.receive(&command(seq, t, Action::GoHome), t).unwrap();
+        sut.tick(t + MS).unwrap();
+    }
+    assert_eq!(sut.refused(), 3);
+    assert_eq!(sut.output().len(), 2, "nothing after the fault");
 }

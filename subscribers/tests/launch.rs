@@ -1,5 +1,6 @@
 //! The launch file says what the processes do: each process's topics in `config/pipeline.toml`
-//! are the ones its handler publishes and subscribes to.
+//! are the ones its handler publishes and subscribes to, and `config/ur10.toml` is that pipeline
+//! driving a cell of its own.
 
 use reachcast_publishers::SensorHandler;
 use reachcast_shared_types::messages::{
@@ -7,7 +8,7 @@ use reachcast_shared_types::messages::{
 };
 use reachcast_shared_types::serve::Ports;
 use reachcast_subscribers::handlers::{FsmHandler, PredictorHandler, RobotDriverHandler};
-use reachcast_subscribers::launch::LaunchConfig;
+use reachcast_subscribers::launch::{LaunchConfig, LaunchError, robot_of};
 
 fn ports<P: Ports>() -> (Vec<String>, Vec<String>) {
     let names = |topics: &[&str]| {
@@ -46,4 +47,49 @@ fn every_process_of_the_launch_file_declares_its_handlers_topics() {
         ports::<RobotDriverHandler<Vec<RobotStatus>>>()
     );
     assert_eq!(pipeline.process.len(), 4);
+}
+
+#[test]
+fn the_ur10_launch_file_is_the_pipeline_driving_its_own_cell() {
+    let dir = std::env::temp_dir().join(format!("reachcast-ur10-launch-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("cell.toml");
+    std::fs::write(&file, reachcast_subscribers::launch::UR10).unwrap();
+    let launch = LaunchConfig::load(&file).unwrap();
+    launch.check().unwrap();
+    let pipeline = LaunchConfig::pipeline();
+    let topics = |l: &LaunchConfig| -> Vec<_> {
+        l.process
+            .iter()
+            .map(|p| (p.name.clone(), p.publishes.clone(), p.subscribes.clone()))
+            .collect()
+    };
+    assert_eq!(topics(&launch), topics(&pipeline));
+
+    // The driver reads the launch file's own [robot] table, and connects to its one host.
+    let driver = launch
+        .process
+        .iter()
+        .find(|p| p.name == "robot-driver")
+        .unwrap();
+    let args = launch.args(driver).unwrap();
+    let after = |flag: &str| args[args.iter().position(|a| a == flag).unwrap() + 1].clone();
+    assert_eq!(after("--robot"), "ur");
+    assert_eq!(after("--host"), launch.vars["robot_host"]);
+    assert_eq!(after("--cell"), file.display().to_string());
+    let cell = robot_of(&file).unwrap();
+    assert_eq!(Some(&cell), launch.robot.as_ref());
+    cell.validate(4).unwrap();
+    assert_eq!(cell.poses.targets.len(), 4);
+
+    // A [robot] table that cannot be driven stops the launch before anything starts.
+    let mut fast = launch.clone();
+    fast.robot.as_mut().unwrap().poses.speed = 5.0;
+    let refused = fast.check().unwrap_err().to_string();
+    assert!(refused.contains("speed 5 is not in (0, 2.09"), "{refused}");
+    let typo = reachcast_subscribers::launch::UR10.replace("joint_tolerance", "joint_tolerence");
+    assert!(LaunchConfig::parse(&typo, "typo.toml").is_err());
+    std::fs::write(&file, "[vars]\n").unwrap();
+    assert!(matches!(robot_of(&file), Err(LaunchError::NoRobot(_))));
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -48,6 +48,15 @@ pub fn goto(
     ))
 }
 
+/// The id of a program [`goto`] made, read from its name (`reachcast_goto_<id>`): how a new
+/// driver tells which command a program a previous driver left running was.
+pub fn goto_id(name: &str) -> Option<u32> {
+    name.strip_prefix(PROGRAM_PREFIX)?
+        .strip_prefix("goto_")?
+        .parse()
+        .ok()
+}
+
 /// The program that stops the arm at the taught acceleration (`stopj`), replacing any running
 /// motion: what the driver sends when the FSM's heartbeat goes stale or the driver stops.
 pub fn stop(poses: &TaughtPoses) -> String {

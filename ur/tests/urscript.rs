@@ -2,7 +2,7 @@
 //! nothing for a pose that was not taught.
 
 use reachcast_ur::poses::{TaughtPoses, Which};
-use reachcast_ur::urscript::{DEFAULT_REGISTER, ScriptError, goto, stop};
+use reachcast_ur::urscript::{DEFAULT_REGISTER, ScriptError, goto, goto_id, stop};
 
 fn taught() -> TaughtPoses {
     TaughtPoses {
@@ -16,6 +16,13 @@ fn taught() -> TaughtPoses {
 #[test]
 fn a_goto_program_moves_to_the_taught_pose_then_writes_its_id() {
     let program = goto(&taught(), Which::Home, 17, DEFAULT_REGISTER).unwrap();
+    let name = program
+        .strip_prefix("def ")
+        .and_then(|p| p.split_once("()"))
+        .unwrap()
+        .0;
+    assert_eq!(goto_id(name), Some(17));
+    assert_eq!(goto_id("reachcast_stop"), None);
     assert_eq!(
         program,
         "def reachcast_goto_17():\n  movej([0.0, -1.25, 1.5, -1.75, -1.5, 0.0], a=1.4, v=1.05)\n  \

@@ -5,11 +5,11 @@ use core::time::Duration;
 use reachcast_motion::fsm::Action;
 use reachcast_shared_types::messages::{FsmStatus, RobotCommand, RobotStatus};
 use reachcast_shared_types::process::Throttle;
-use reachcast_shared_types::seam::{Pose, RobotState};
+use reachcast_shared_types::seam::{Pose, RobotFault, RobotState};
 use reachcast_shared_types::serve::{Flow, Handler, Ports, Publish, Receive, Serve, Source};
 use reachcast_shared_types::transport::{Topic, TransportError};
 
-use crate::robot::{CommandError, SimRobot};
+use crate::robot::{CommandError, Event, Robot, SimRobot};
 
 /// Period of the robot driver's motion and watchdog tick.
 pub const ROBOT_TICK: Duration = Duration::from_millis(10);
@@ -30,14 +30,15 @@ pub fn robot_driver_loop<'a, H: Receive<FsmStatus> + Receive<RobotCommand>>(
 /// CLOCK_MONOTONIC, so anything beyond a reading's jitter is a corrupt or foreign stamp.
 const CLOCK_SLACK_NS: u64 = 1_000_000;
 
-/// Drives the kinematic stand-in robot. It refuses a command that cannot be read, names a target
-/// that is not taught, is older than the deadline (counted from its frame's `t_sensor_ns`) or
-/// stamped in the future, or comes while the FSM's heartbeat (its status, every frame) is older
-/// than the deadline; and it holds position when the heartbeat gets older than the deadline while
-/// it moves. Every taken command and every change of state is published.
+/// Drives a robot: the kinematic stand-in by default, or a UR arm. It refuses a command that
+/// cannot be read, names a target that is not taught, is older than the deadline (counted from
+/// its frame's `t_sensor_ns`) or stamped in the future, or comes while the FSM's heartbeat (its
+/// status, every frame) is older than the deadline or the robot is faulted; and it holds position
+/// when the heartbeat gets older than the deadline while it moves. Every taken command, every
+/// change of state and every fault is published.
 #[derive(Debug)]
-pub struct RobotDriverHandler<R> {
-    robot: SimRobot,
+pub struct RobotDriverHandler<R, B = SimRobot> {
+    robot: B,
     deadline_ns: u64,
     last_heartbeat_ns: Option<u64>,
     last_tick_ns: Option<u64>,
@@ -47,9 +48,9 @@ pub struct RobotDriverHandler<R> {
     out: R,
 }
 
-impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
+impl<R: Publish<RobotStatus>, B: Robot> RobotDriverHandler<R, B> {
     /// A driver of `robot`, at home, with a `deadline` for commands and heartbeats.
-    pub fn new(robot: SimRobot, deadline: Duration, out: R) -> Self {
+    pub fn new(robot: B, deadline: Duration, out: R) -> Self {
         Self {
             robot,
             deadline_ns: u64::try_from(deadline.as_nanos()).unwrap_or(u64::MAX),
@@ -68,7 +69,7 @@ impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
     }
 
     /// The robot.
-    pub fn robot(&self) -> &SimRobot {
+    pub fn robot(&self) -> &B {
         &self.robot
     }
 
@@ -81,6 +82,12 @@ impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
         self.pose = pose;
         let taken = self.taken.as_ref().map(|(c, t)| (c, *t));
         self.out.publish(RobotStatus::new(taken, state, pose))
+    }
+
+    fn publish_fault(&mut self, fault: RobotFault) -> Result<(), TransportError> {
+        let taken = self.taken.as_ref().map(|(c, t)| (c, *t));
+        self.out
+            .publish(RobotStatus::faulted(taken, fault, self.pose))
     }
 
     /// Whether the last heartbeat is older than the deadline (or there was none).
@@ -107,25 +114,21 @@ impl<R: Publish<RobotStatus>> RobotDriverHandler<R> {
                 deadline_ms: self.deadline_ns / 1_000_000,
             });
         }
-        match Action::try_from(command)? {
-            Action::GoTo { target } => {
-                self.robot.go_to(target)?;
-                Ok(Pose::Target(target))
-            }
-            Action::GoHome => {
-                self.robot.go_home();
-                Ok(Pose::Home)
-            }
-        }
+        let pose = match Action::try_from(command)? {
+            Action::GoTo { target } => Pose::Target(target),
+            Action::GoHome => Pose::Home,
+        };
+        self.robot.go(pose)?;
+        Ok(pose)
     }
 }
 
-impl<R> Ports for RobotDriverHandler<R> {
+impl<R, B> Ports for RobotDriverHandler<R, B> {
     const PUBLISHES: &'static [&'static str] = &[RobotStatus::NAME];
     const SUBSCRIBES: &'static [&'static str] = &[FsmStatus::NAME, RobotCommand::NAME];
 }
 
-impl<R: Publish<RobotStatus>> Handler for RobotDriverHandler<R> {
+impl<R: Publish<RobotStatus>, B: Robot> Handler for RobotDriverHandler<R, B> {
     fn start(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
         self.last_tick_ns = Some(now_ns);
         Ok(Flow::Continue)
@@ -142,21 +145,30 @@ impl<R: Publish<RobotStatus>> Handler for RobotDriverHandler<R> {
                 self.deadline_ns / 1_000_000
             );
             self.publish(RobotState::Holding, self.pose)?;
-        } else if let Some(reached) = self.robot.tick(dt) {
-            self.publish(RobotState::AtPose, reached)?;
+        } else {
+            match self.robot.tick(dt) {
+                Some(Event::Reached(pose)) => self.publish(RobotState::AtPose, pose)?,
+                Some(Event::Fault { fault, why }) => {
+                    eprintln!(
+                        "robot-driver: robot fault: {why}; the arm is stopped and takes no command until the fault is cleared and the driver restarted"
+                    );
+                    self.publish_fault(fault)?;
+                }
+                None => {}
+            }
         }
         Ok(Flow::Continue)
     }
 }
 
-impl<R: Publish<RobotStatus>> Receive<FsmStatus> for RobotDriverHandler<R> {
+impl<R: Publish<RobotStatus>, B: Robot> Receive<FsmStatus> for RobotDriverHandler<R, B> {
     fn receive(&mut self, _heartbeat: &FsmStatus, now_ns: u64) -> Result<Flow, TransportError> {
         self.last_heartbeat_ns = Some(now_ns);
         Ok(Flow::Continue)
     }
 }
 
-impl<R: Publish<RobotStatus>> Receive<RobotCommand> for RobotDriverHandler<R> {
+impl<R: Publish<RobotStatus>, B: Robot> Receive<RobotCommand> for RobotDriverHandler<R, B> {
     fn receive(&mut self, command: &RobotCommand, now_ns: u64) -> Result<Flow, TransportError> {
         match self.take(command, now_ns) {
             Ok(pose) => {

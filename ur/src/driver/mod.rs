@@ -21,7 +21,7 @@ use crate::kinematics::Joints;
 use crate::modes::{robot_mode, runtime_state, safety_mode};
 use crate::poses::Which;
 use crate::rtde::{ControllerVersion, RtdeError};
-use crate::urscript::{ScriptError, goto, stop};
+use crate::urscript::{ScriptError, goto, goto_id, stop};
 use rtde_link::{Latest, Link, lock};
 
 /// How long the driver waits for a connection or a reply at bring-up.
@@ -224,9 +224,16 @@ impl Ur {
             script,
             script_closed,
             draining: Some(draining),
-            // Ids follow what the register holds, so no arrival of an earlier driver's command
-            // is ever taken for one of this driver's.
-            next_id: state.register.wrapping_add(1).max(1),
+            // Ids follow what the register holds and what an orphan was sent as, so no arrival
+            // of an earlier driver's command is ever taken for one of this driver's.
+            next_id: readiness
+                .orphan
+                .as_deref()
+                .and_then(goto_id)
+                .map_or(state.register, |id| (id as i32).max(state.register))
+                .checked_add(1)
+                .unwrap_or(1)
+                .max(1),
             sent: false,
         };
         let stopped_orphan = match readiness.orphan {

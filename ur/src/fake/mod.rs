@@ -115,6 +115,27 @@ impl Fake {
         })
     }
 
+    /// A fake on the standard ports of the first loopback address from 127.0.0.2 on where they
+    /// are free: each fake its own controller address, as each cell has, so several run side by
+    /// side (tests, demos) and a driver dials the ports a real controller has.
+    pub fn on_free_loopback(series: Series, robot: Robot) -> std::io::Result<Self> {
+        let mut last = None;
+        for n in 2..=254u8 {
+            let host = IpAddr::from([127, 0, 0, n]);
+            match Self::start(host, Ports::default(), series, robot.clone()) {
+                Ok(fake) => return Ok(fake),
+                Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => last = Some(e),
+                Err(e) => return Err(e),
+            }
+        }
+        Err(last.unwrap_or_else(|| std::io::Error::other("no loopback address")))
+    }
+
+    /// The address it listens on.
+    pub fn host(&self) -> IpAddr {
+        self.addresses[0].ip()
+    }
+
     /// Changes the robot, as a fault or a motion would.
     pub fn with_robot<T>(&self, change: impl FnOnce(&mut Robot) -> T) -> T {
         change(&mut self.robot.lock().unwrap_or_else(|e| e.into_inner()))

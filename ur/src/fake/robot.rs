@@ -134,8 +134,13 @@ pub struct Robot {
     pub double_registers: [f64; REGISTERS],
     /// What to break, and when.
     pub faults: Faults,
+    /// The names of the last [`HISTORY`] programs it started, oldest first.
+    pub history: VecDeque<String>,
     program: Option<Running>,
 }
+
+/// How many program names [`Robot::history`] keeps.
+pub const HISTORY: usize = 1000;
 
 impl Robot {
     /// A robot at `q`, powered, running, in remote control, no program playing.
@@ -151,6 +156,7 @@ impl Robot {
             int_registers: [0; REGISTERS],
             double_registers: [0.0; REGISTERS],
             faults: Faults::default(),
+            history: VecDeque::new(),
             program: None,
         }
     }
@@ -175,6 +181,10 @@ impl Robot {
                 mode: safety_mode::name(self.safety_mode),
             });
         }
+        if self.history.len() == HISTORY {
+            self.history.pop_front();
+        }
+        self.history.push_back(program.name.clone());
         self.program = Some(Running {
             name: program.name,
             body: program.body.into(),

@@ -1,45 +1,11 @@
 //! The kinematic stand-in for a robot: taught poses, motion at a fixed speed, arrival, holding.
 
-use reachcast_shared_types::seam::{Pose, WireError};
+use reachcast_shared_types::seam::Pose;
+
+use super::{CommandError, Event, Robot};
 
 /// Tool speed of the stand-in, m/s.
 pub const SPEED_M_S: f64 = 0.5;
-
-/// Why a command was refused.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum CommandError {
-    /// The command does not decode.
-    #[error("unreadable command: {0}")]
-    Unreadable(#[from] WireError),
-    /// The target is not one of the taught poses.
-    #[error("target {target} is not a taught pose ({taught} are)")]
-    UnknownTarget {
-        /// Asked for.
-        target: usize,
-        /// Taught target poses.
-        taught: usize,
-    },
-    /// The command says it was triggered later than now: a clock that cannot be this machine's.
-    #[error("command is stamped {ahead_us} µs in the future")]
-    FromTheFuture {
-        /// How far ahead.
-        ahead_us: u64,
-    },
-    /// No FSM heartbeat within the deadline: nothing supervises the command.
-    #[error("no FSM heartbeat within the last {deadline_ms} ms")]
-    Unsupervised {
-        /// The deadline.
-        deadline_ms: u64,
-    },
-    /// The command is older than the driver's deadline.
-    #[error("command is {age_ms} ms old, beyond the {deadline_ms} ms deadline")]
-    Stale {
-        /// Its age.
-        age_ms: u64,
-        /// The deadline.
-        deadline_ms: u64,
-    },
-}
 
 /// Where the robot is and where it goes.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,6 +88,30 @@ impl SimRobot {
             ];
             None
         }
+    }
+}
+
+impl Robot for SimRobot {
+    fn go(&mut self, pose: Pose) -> Result<(), CommandError> {
+        match pose {
+            Pose::Home => {
+                self.go_home();
+                Ok(())
+            }
+            Pose::Target(target) => self.go_to(target),
+        }
+    }
+
+    fn hold(&mut self) {
+        SimRobot::hold(self);
+    }
+
+    fn goal(&self) -> Option<Pose> {
+        SimRobot::goal(self)
+    }
+
+    fn tick(&mut self, dt: f64) -> Option<Event> {
+        SimRobot::tick(self, dt).map(Event::Reached)
     }
 }
 
