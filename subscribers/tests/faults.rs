@@ -201,8 +201,9 @@ fn the_robot_refuses_stale_and_unknown_commands_and_holds_without_heartbeats() {
     commands.send(order(2, 1, 500)).unwrap(); // stale
     let mut seen = Vec::new();
     assert!(
-        !wait_for(&status, &mut seen, Duration::from_millis(300), |s| !s
-            .is_empty()),
+        !wait_for(&status, &mut seen, Duration::from_millis(300), |s| s
+            .iter()
+            .any(|s| s.state() == Ok(RobotState::Moving))),
         "moved on a refused command: {seen:?}"
     );
 

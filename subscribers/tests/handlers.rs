@@ -8,7 +8,9 @@ use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::online::{OnlineChain, Stamp};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::reduce::ReducerKind;
-use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, SensorFrame};
+use reachcast_shared_types::messages::{
+    FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame,
+};
 use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotFault, RobotState};
 use reachcast_shared_types::serve::{Handler, Receive};
 use reachcast_subscribers::handlers::{FsmHandler, PredictorHandler, RobotDriverHandler};
@@ -167,6 +169,12 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     );
     let t0 = 1_000 * MS;
     sut.start(t0).unwrap();
+    // It says where it is first, so a restarted driver is heard.
+    let home = sut.output()[0];
+    assert_eq!(
+        (home.state(), home.pose(), home.last_command()),
+        (Ok(RobotState::AtPose), Ok(Pose::Home), None)
+    );
     // No heartbeat yet: nothing supervises a command.
     sut.receive(&command(0, t0, Action::GoTo { target: 1 }), t0)
         .unwrap();
@@ -179,12 +187,12 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     sut.receive(&command(2, t0 + 50 * MS, Action::GoTo { target: 1 }), t0)
         .unwrap();
     assert_eq!(sut.refused(), 4);
-    assert!(sut.output().is_empty() && sut.robot().goal().is_none());
+    assert!(sut.output().len() == 1 && sut.robot().goal().is_none());
 
     // A fresh command with live heartbeats: it moves, and arrives 15 cm away at 0.5 m/s.
     sut.receive(&command(3, t0, Action::GoTo { target: 1 }), t0 + MS)
         .unwrap();
-    let moving = sut.output()[0];
+    let moving = sut.output()[1];
     assert_eq!(
         (moving.state(), moving.pose()),
         (Ok(RobotState::Moving), Ok(Pose::Target(1)))
@@ -192,12 +200,12 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     let taken = moving.last_command().unwrap();
     assert_eq!((taken.seq, taken.t_received_ns), (3, t0 + MS));
     let mut t = t0;
-    while sut.output().len() < 2 && t < t0 + 1_000 * MS {
+    while sut.output().len() < 3 && t < t0 + 1_000 * MS {
         t += 10 * MS;
         sut.receive(&beat, t).unwrap();
         sut.tick(t).unwrap();
     }
-    let arrived = sut.output()[1];
+    let arrived = sut.output()[2];
     assert_eq!(
         (arrived.state(), arrived.pose(), arrived.last_command()),
         (
@@ -215,11 +223,11 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
     // Going home, the heartbeats stop: it holds at the first tick past the deadline.
     sut.receive(&command(4, t, Action::GoHome), t).unwrap();
     let last_beat = t;
-    while sut.output().len() < 4 {
+    while sut.output().len() < 5 {
         t += 10 * MS;
         sut.tick(t).unwrap();
     }
-    let held = sut.output()[3];
+    let held = sut.output()[4];
     assert_eq!(
         (held.state(), held.pose()),
         (Ok(RobotState::Holding), Ok(Pose::Home))
@@ -231,7 +239,7 @@ fn the_robot_driver_refuses_bad_commands_moves_on_good_ones_and_holds_without_he
         sut.tick(t).unwrap();
     }
     assert_eq!(sut.robot().position(), position, "moved while holding");
-    assert_eq!(sut.output().len(), 4);
+    assert_eq!(sut.output().len(), 5);
 }
 
 /// A robot that takes one command, then stops on a protective stop at its next tick, as a UR arm
@@ -259,6 +267,10 @@ impl Robot for StopsOnFirstTick {
         self.goal
     }
 
+    fn at(&self) -> Option<Pose> {
+        None
+    }
+
     fn tick(&mut self, _dt: f64) -> Option<Event> {
         self.goal.take().map(|_| {
             self.faulted = true;
@@ -284,9 +296,14 @@ fn a_robot_fault_is_published_with_its_kind_and_every_later_command_refused() {
     sut.receive(&command(1, t0, Action::GoTo { target: 2 }), t0)
         .unwrap();
     sut.tick(t0 + 10 * MS).unwrap();
-    let [moving, faulted] = sut.output()[..] else {
+    let [holding, moving, faulted] = sut.output()[..] else {
         panic!("{:?}", sut.output());
     };
+    assert_eq!(
+        (holding.state(), holding.pose()),
+        (Ok(RobotState::Holding), Ok(Pose::Home)),
+        "not at a taught pose at its start"
+    );
     assert_eq!(moving.state(), Ok(RobotState::Moving));
     assert_eq!(
         (faulted.state(), faulted.fault(), faulted.pose()),
@@ -305,5 +322,44 @@ fn a_robot_fault_is_published_with_its_kind_and_every_later_command_refused() {
         sut.tick(t + MS).unwrap();
     }
     assert_eq!(sut.refused(), 3);
-    assert_eq!(sut.output().len(), 2, "nothing after the fault");
+    assert_eq!(sut.output().len(), 3, "nothing after the fault");
+}
+
+#[test]
+fn the_fsm_withholds_commands_while_the_robot_is_faulted_and_sends_them_once_it_is_back() {
+    let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 3);
+    let mut predictor = PredictorHandler::new(&model, 1, Vec::new());
+    for (i, values) in session.frames.iter().enumerate() {
+        predictor.receive(&frame(5, i, *values), 0).unwrap();
+    }
+    let predictions = predictor.output();
+    let mut free = FsmHandler::new(&model, Vec::new(), Vec::new());
+    let mut sut = FsmHandler::new(&model, Vec::new(), Vec::new());
+    let stopped = RobotStatus::faulted(None, RobotFault::ProtectiveStop, Pose::Target(0));
+    let back = RobotStatus::new(None, RobotState::AtPose, Pose::Home);
+    let half = predictions.len() / 2;
+    sut.receive(&stopped, 0).unwrap();
+    assert_eq!(sut.robot_fault(), Some(RobotFault::ProtectiveStop));
+    for (i, p) in predictions.iter().enumerate() {
+        if i == half {
+            sut.receive(&back, 0).unwrap();
+        }
+        free.receive(p, 0).unwrap();
+        sut.receive(p, 0).unwrap();
+    }
+    // The decisions are the same; only the commands of the first half are held back.
+    assert_eq!(sut.statuses(), free.statuses());
+    let second_half: Vec<_> = free
+        .commands()
+        .iter()
+        .filter(|c| c.seq >= half as u64)
+        .copied()
+        .collect();
+    assert!(!second_half.is_empty() && second_half.len() < free.commands().len());
+    assert_eq!(sut.commands(), &second_half);
+    assert_eq!(
+        sut.withheld() as usize,
+        free.commands().len() - second_half.len()
+    );
+    assert_eq!(sut.robot_fault(), None);
 }

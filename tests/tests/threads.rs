@@ -15,7 +15,7 @@ use reachcast_motion::model::Model;
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_publishers::{Pacing, SensorHandler, sensor_loop, wait_for_chain};
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
+use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
 use reachcast_shared_types::seam::RobotState;
 use reachcast_shared_types::serve::{Flow, Handler, Publish, Receive};
 use reachcast_shared_types::transport::{
@@ -124,6 +124,7 @@ where
     let fsm = std::thread::spawn(move || {
         let node = node::<S>("fsm", &iso).unwrap();
         let predictions = receiver::<_, Prediction>(&node).unwrap();
+        let robot_status = receiver::<_, RobotStatus>(&node).unwrap();
         let fsm = FsmHandler::new(
             &m,
             Tee::new(sender(&node).unwrap()),
@@ -134,7 +135,7 @@ where
             stop: stopping,
         };
         // Lock-step has no deadline of silence; the test's own looks at the stop flag.
-        fsm_loop(&predictions, true)
+        fsm_loop(&predictions, &robot_status, true)
             .deadline(Duration::from_millis(20))
             .run(&mut handler)
             .unwrap();

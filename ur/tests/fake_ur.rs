@@ -88,15 +88,8 @@ fn the_rtde_stream_reads_back_the_robot_and_follows_its_faults() {
         client.ask(Request::ControllerVersion),
         Reply::ControllerVersion(Series::Cb3.version())
     );
-    let outputs = names(&[
-        "timestamp",
-        "actual_q",
-        "actual_TCP_pose",
-        "runtime_state",
-        "robot_mode",
-        "safety_mode",
-        "output_int_register_24",
-    ]);
+    // What the driver asks for.
+    let outputs = reachcast_ur::driver::outputs(24);
     let Reply::SetupOutputs(setup) = client.ask(Request::SetupOutputs {
         frequency: 125.0,
         names: outputs,

@@ -1,10 +1,10 @@
-//! `fsm`: predictions in, FSM statuses and robot commands out.
+//! `fsm`: predictions and robot statuses in, FSM statuses and robot commands out.
 
 use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand};
+use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
 use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::transport::{Wire, node};
 use reachcast_shared_types::uds::Uds;
@@ -41,12 +41,13 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
 
 fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn core::error::Error>> {
     let predictions = wire.receiver::<Prediction>()?;
+    let robot = wire.receiver::<RobotStatus>()?;
     let mut handler = FsmHandler::new(
         model,
         wire.sender::<FsmStatus>()?,
         wire.sender::<RobotCommand>()?,
     );
-    let serve = fsm_loop(&predictions, args.lock_step);
+    let serve = fsm_loop(&predictions, &robot, args.lock_step);
     args.wire.run("fsm", serve, &mut handler)?;
     Ok(())
 }

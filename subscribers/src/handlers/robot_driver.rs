@@ -129,8 +129,14 @@ impl<R, B> Ports for RobotDriverHandler<R, B> {
 }
 
 impl<R: Publish<RobotStatus>, B: Robot> Handler for RobotDriverHandler<R, B> {
+    /// Says where the robot is, so a driver that restarts (after a fault was cleared, say) is
+    /// heard: at its taught pose, or holding short of home.
     fn start(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
         self.last_tick_ns = Some(now_ns);
+        match self.robot.at() {
+            Some(pose) => self.publish(RobotState::AtPose, pose)?,
+            None => self.publish(RobotState::Holding, Pose::Home)?,
+        }
         Ok(Flow::Continue)
     }
 

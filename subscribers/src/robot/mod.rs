@@ -72,6 +72,8 @@ pub trait Robot {
     fn hold(&mut self);
     /// Where it is going; `None` when still.
     fn goal(&self) -> Option<Pose>;
+    /// The taught pose it is still at, if it is at one.
+    fn at(&self) -> Option<Pose>;
     /// Advances by `dt` seconds (the stand-in) or reads the arm's state (a real robot): what
     /// happened since the last tick.
     fn tick(&mut self, dt: f64) -> Option<Event>;

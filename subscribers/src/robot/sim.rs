@@ -110,6 +110,21 @@ impl Robot for SimRobot {
         SimRobot::goal(self)
     }
 
+    fn at(&self) -> Option<Pose> {
+        if self.goal.is_some() {
+            return None;
+        }
+        core::iter::once((Pose::Home, self.home))
+            .chain(
+                self.targets
+                    .iter()
+                    .enumerate()
+                    .map(|(t, &p)| (Pose::Target(t), p)),
+            )
+            .find(|(_, p)| *p == self.position)
+            .map(|(pose, _)| pose)
+    }
+
     fn tick(&mut self, dt: f64) -> Option<Event> {
         SimRobot::tick(self, dt).map(Event::Reached)
     }

@@ -112,6 +112,24 @@ impl Robot for UrRobot {
         self.goal.map(|(pose, _)| pose)
     }
 
+    fn at(&self) -> Option<Pose> {
+        let state = self.ur.observe().ok().filter(|_| self.goal.is_none())?;
+        let tolerance = self.ur.cell().joint_tolerance;
+        self.ur
+            .cell()
+            .poses
+            .each()
+            .find(|(_, q)| {
+                q.iter()
+                    .zip(&state.q)
+                    .all(|(a, b)| (a - b).abs() <= tolerance)
+            })
+            .map(|(which, _)| match which {
+                Which::Home => Pose::Home,
+                Which::Target(t) => Pose::Target(t),
+            })
+    }
+
     fn tick(&mut self, _dt: f64) -> Option<Event> {
         if self.fault.is_some() {
             return self.unreported.take();
