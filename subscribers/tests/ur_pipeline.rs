@@ -50,6 +50,8 @@ impl UrRun {
         let mut cell = LaunchConfig::ur10().robot.unwrap();
         cell.poses.speed = 0.15;
         cell.poses.acceleration = 0.5;
+        // The fake's threads share two cores with the pipeline and the rest of the suite.
+        cell.timeout_ms = 500;
         cell.validate(4).unwrap();
         write_robot(&dir.join("cell.toml"), &cell).unwrap();
         let mut arm = Robot::at(cell.poses.home);

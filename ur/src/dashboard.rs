@@ -29,7 +29,7 @@ pub enum NotReady {
     /// The pendant has it in local control.
     #[error("the robot is in local control: switch the pendant to remote control")]
     Local,
-    /// A program of the pendant's runs: the driver would abort it.
+    /// A program of the pendant's runs or is paused: the driver would abort it.
     #[error("program {0:?} is running on the controller: stop it on the pendant")]
     Busy(String),
     /// An answer the driver cannot read.
@@ -81,10 +81,11 @@ impl Readiness {
             r => return Err(unreadable(QUESTIONS[3], r)),
         }
         let (state, name) = program.split_once(' ').unwrap_or((program, ""));
+        // A paused program would be aborted by the driver's first one, as a playing one would.
         let orphan = match state {
-            "STOPPED" | "PAUSED" => None,
-            "PLAYING" if name.starts_with(PROGRAM_PREFIX) => Some(name.to_string()),
-            "PLAYING" => return Err(NotReady::Busy(name.into())),
+            "STOPPED" => None,
+            "PLAYING" | "PAUSED" if name.starts_with(PROGRAM_PREFIX) => Some(name.to_string()),
+            "PLAYING" | "PAUSED" => return Err(NotReady::Busy(name.into())),
             _ => return Err(unreadable(QUESTIONS[2], program)),
         };
         Ok(Self { orphan })

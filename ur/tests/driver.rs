@@ -46,7 +46,8 @@ fn cell_with(robot: Robot) -> (Fake, Cell) {
         },
         register: 24,
         frequency_hz: 125.0,
-        timeout_ms: 100,
+        // Looser than a cell's 100 ms: the fake's threads share two cores with the test suite.
+        timeout_ms: 250,
         joint_tolerance: 0.005,
         poses: poses(),
     };
@@ -215,14 +216,14 @@ fn a_dropped_stream_and_a_slow_controller_are_faults() {
 
     fake.with_robot(|r| {
         r.faults = Faults {
-            slow: Some(Duration::from_millis(300)),
+            slow: Some(Duration::from_millis(600)),
             ..Faults::default()
         }
     });
-    // The handshake's replies come within the bring-up timeout; the stream does not keep 100 ms.
+    // The handshake's replies come within the bring-up timeout; the stream does not keep 250 ms.
     let (ur, _) = Ur::connect(host(), cell).unwrap();
     let late = until(&ur, Duration::from_secs(3), |_| false).unwrap_err();
-    assert!(matches!(late, Fault::Timeout(ms) if ms > 100), "{late}");
+    assert!(matches!(late, Fault::Timeout(ms) if ms > 250), "{late}");
 }
 
 #[test]

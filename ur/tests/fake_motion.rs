@@ -6,7 +6,7 @@ use std::time::Duration;
 use reachcast_ur::fake::robot::{Faults, Refusal, Robot};
 use reachcast_ur::fake::script::{Program, Statement, SyntaxError, complete, parse};
 use reachcast_ur::modes::{robot_mode, runtime_state, safety_mode};
-use reachcast_ur::poses::{TaughtPoses, Which};
+use reachcast_ur::poses::{JOINT_RANGE, MAX_ACCELERATION, MAX_SPEED, TaughtPoses, Which};
 use reachcast_ur::urscript::{DEFAULT_REGISTER, goto, stop};
 
 const TICK: Duration = Duration::from_millis(2);
@@ -182,4 +182,41 @@ fn a_protective_stop_or_no_power_stops_the_arm_and_refuses_programs() {
             ..
         })
     ));
+}
+
+proptest::proptest! {
+    /// Every program the driver can make parses back to its pose, limits, register and id.
+    #[test]
+    fn every_goto_program_parses_back_to_what_it_was_made_of(
+        q in proptest::array::uniform6(-JOINT_RANGE..JOINT_RANGE),
+        speed in 0.01..MAX_SPEED,
+        acceleration in 0.01..MAX_ACCELERATION,
+        id in 1u32..=i32::MAX as u32,
+        register in 0u8..48,
+    ) {
+        let poses = TaughtPoses { home: q, targets: vec![q], speed, acceleration };
+        let program = parse(&goto(&poses, Which::Home, id, register).unwrap()).unwrap();
+        proptest::prop_assert_eq!(program.name, format!("reachcast_goto_{id}"));
+        proptest::prop_assert_eq!(program.body, vec![
+            Statement::MoveJ { q, a: acceleration, v: speed },
+            Statement::WriteRegister { register: usize::from(register), value: id as i32 },
+        ]);
+    }
+
+    /// Any text, cut anywhere, is a program or an error with a line; never a panic.
+    #[test]
+    fn garbage_and_cut_programs_never_panic(
+        text in "(def [a-z_0-9]{0,8}\\(\\):\n|  movej\\(\\[[-0-9., e]{0,30}\\][, av=0-9.]{0,12}\\)\n|  stopj\\([0-9.]{0,4}\\)\n|  write_output_integer_register\\([0-9, -]{0,8}\\)\n|end\n|[^\n]{0,20}\n){0,6}",
+        cut in 0usize..200,
+    ) {
+        let cut = text.char_indices().map(|(i, _)| i).find(|&i| i >= cut).unwrap_or(text.len());
+        for piece in [&text[..], &text[..cut]] {
+            if let Err(e) = parse(piece) {
+                proptest::prop_assert!(e.line >= 1);
+            }
+            if let Some(end) = complete(piece) {
+                proptest::prop_assert!(end <= piece.len());
+            }
+        }
+    }
 }

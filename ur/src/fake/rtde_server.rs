@@ -108,7 +108,9 @@ fn stream_outputs(
     let faults = || {
         robot
             .lock()
-            .map_or_else(|e| e.into_inner().faults.clone(), |r| r.faults.clone())
+            .unwrap_or_else(|e| e.into_inner())
+            .faults
+            .clone()
     };
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
@@ -139,34 +141,39 @@ fn stream_outputs(
         }
         let started = *since.get_or_insert_with(Instant::now);
         let now = Instant::now();
-        let state = robot
-            .lock()
-            .map_or_else(|e| e.into_inner().clone(), |r| r.clone());
-        if state
-            .faults
-            .drop_rtde_after
-            .is_some_and(|after| now - started >= after)
-        {
-            // As a cable pulled: the connection ends without a word.
-            return Ok(());
-        }
-        for output in outputs.iter_mut().filter(|o| o.next <= now) {
-            let values: Vec<_> = output
-                .names
-                .iter()
-                .zip(&output.recipe.types)
-                .map(|(name, &t)| state.value(name, t))
-                .collect();
-            let data = output.recipe.write(&values)?;
-            if let Some(late) = state.faults.slow {
+        // The values are read under the lock, the packages written after it.
+        let (packages, late) = {
+            let state = robot.lock().unwrap_or_else(|e| e.into_inner());
+            if state
+                .faults
+                .drop_rtde_after
+                .is_some_and(|after| now - started >= after)
+            {
+                // As a cable pulled: the connection ends without a word.
+                return Ok(());
+            }
+            let mut packages = Vec::new();
+            for output in outputs.iter_mut().filter(|o| o.next <= now) {
+                let values: Vec<_> = output
+                    .names
+                    .iter()
+                    .zip(&output.recipe.types)
+                    .map(|(name, &t)| state.value(name, t))
+                    .collect();
+                packages.push(output.recipe.write(&values)?);
+                output.next += output.period;
+                if output.next < now {
+                    // Fell behind (a slow client or a loaded machine): keep the rate, not the debt.
+                    output.next = now + output.period;
+                }
+            }
+            (packages, state.faults.slow)
+        };
+        for data in packages {
+            if let Some(late) = late {
                 std::thread::sleep(late);
             }
             stream.write_all(&Reply::Data(data).encode()?)?;
-            output.next += output.period;
-            if output.next < now {
-                // Fell behind (a slow client or a loaded machine): keep the rate, not the debt.
-                output.next = now + output.period;
-            }
         }
     }
     Ok(())
