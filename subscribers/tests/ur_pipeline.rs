@@ -18,7 +18,6 @@ use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 use reachcast_ur::fake::robot::Robot;
 use reachcast_ur::fake::{Fake, Series};
-use reachcast_ur::modes::runtime_state;
 use reachcast_ur::urscript::goto_id;
 
 /// The deadline of the pipeline's robot-driver.
@@ -28,8 +27,9 @@ const DEADLINE: Duration = Duration::from_millis(200);
 /// its robot-driver driving a fake UR10 with the cell of config/ur10.toml, slowed so a motion
 /// lasts about two seconds; and what the test saw of it.
 struct UrRun {
-    fake: Fake,
+    // Dropped first, when a test fails: the launch stops before its controller does.
     supervisor: Supervisor,
+    fake: Fake,
     events: Vec<(Instant, Event)>,
     statuses: Receiver<ipc::Service, RobotStatus>,
     commands: Receiver<ipc::Service, RobotCommand>,
@@ -199,16 +199,10 @@ fn a_driver_killed_mid_move_is_restarted_stops_the_orphaned_motion_first_and_mov
         "back after {:?}",
         back - killed
     );
+    // The stop ran (a new command may already follow it), and the orphan never arrived.
     assert_eq!(first_after(&run).as_deref(), Some("reachcast_stop"));
-    std::thread::sleep(Duration::from_millis(50));
-    let (state, register) = run
-        .fake
-        .with_robot(|r| (r.runtime_state, r.int_registers[24]));
-    assert_eq!(state, runtime_state::STOPPED);
-    assert_ne!(
-        register, killed_id as i32,
-        "the orphaned motion never arrived"
-    );
+    let register = run.fake.with_robot(|r| r.int_registers[24]);
+    assert_ne!(register, killed_id as i32, "the orphaned motion arrived");
 
     // Then it moves again, on fresh commands only, with ids after the killed one's (the status
     // is published as the program is sent; the fake runs it a moment later).

@@ -38,6 +38,19 @@ fn fake() -> (Fake, Cell) {
     (fake, cell)
 }
 
+/// Whether the fake's program ends within a second (the stop is sent as the fault is seen; the
+/// fake runs it a moment later).
+fn stops(fake: &Fake) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(1) {
+        if fake.with_robot(|r| r.runtime_state) == runtime_state::STOPPED {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    false
+}
+
 /// Ticks `robot` every 10 ms until it reports something, for at most `within`.
 fn next_event(robot: &mut UrRobot, within: Duration) -> Option<Event> {
     let start = Instant::now();
@@ -78,9 +91,8 @@ fn a_move_is_reached_and_a_dropped_stream_mid_move_stops_the_arm_for_good() {
         panic!("no fault");
     };
     assert_eq!(fault, RobotFault::Disconnected, "{why}");
-    std::thread::sleep(Duration::from_millis(50));
-    let (state, q) = fake.with_robot(|r| (r.runtime_state, r.q));
-    assert_eq!(state, runtime_state::STOPPED, "the arm was stopped");
+    assert!(stops(&fake), "the arm was not stopped");
+    let q = fake.with_robot(|r| r.q);
     assert_ne!(
         q,
         LaunchConfig::ur10().robot.unwrap().poses.home,

@@ -57,12 +57,18 @@ pub fn goto_id(name: &str) -> Option<u32> {
         .ok()
 }
 
-/// The program that stops the arm at the taught acceleration (`stopj`), replacing any running
-/// motion: what the driver sends when the FSM's heartbeat goes stale or the driver stops.
+/// The least deceleration of a stop, rad/s²: a stop brakes at least this hard whatever the
+/// taught acceleration, so the arm comes to rest within v²/(2·4) — 0.55 rad at the UR10's top
+/// speed, 0.125 rad at 1 rad/s — however gently the cell's motions start.
+pub const STOP_ACCELERATION: f64 = 4.0;
+
+/// The program that stops the arm (`stopj`), at the taught acceleration or
+/// [`STOP_ACCELERATION`], whichever is harder, replacing any running motion: what the driver
+/// sends when the FSM's heartbeat goes stale, the robot faults or the driver stops.
 pub fn stop(poses: &TaughtPoses) -> String {
     format!(
         "def {PROGRAM_PREFIX}stop():\n  stopj({})\nend\n",
-        number(poses.acceleration)
+        number(poses.acceleration.max(STOP_ACCELERATION))
     )
 }
 

@@ -24,8 +24,9 @@ fn poses() -> TaughtPoses {
             [0.4, -1.3, 1.4, -1.6, -1.5, 0.0],
             [-0.4, -1.3, 1.4, -1.6, -1.5, 0.0],
         ],
-        speed: 1.0,
-        acceleration: 4.0,
+        // Slow, so every motion outlasts what a test does during it by a second or more.
+        speed: 0.3,
+        acceleration: 1.0,
     }
 }
 
@@ -85,7 +86,7 @@ fn a_command_reaches_its_taught_pose_and_is_recognised_on_arrival() {
     })
     .unwrap();
     assert!(!ur.arrived(&moving, Which::Target(1), id));
-    let there = until(&ur, Duration::from_secs(3), |s| {
+    let there = until(&ur, Duration::from_secs(6), |s| {
         ur.arrived(s, Which::Target(1), id)
     })
     .unwrap();
@@ -245,4 +246,74 @@ fn a_driver_that_died_mid_move_leaves_a_program_the_next_one_stops_first() {
     .unwrap();
     assert!(stopped.q[0] < 0.39, "stopped short: {:?}", stopped.q);
     assert_ne!(stopped.register, id);
+}
+
+#[test]
+fn an_emergency_stop_or_a_loss_of_power_mid_move_is_a_fault() {
+    for (stop, expected) in [
+        (
+            (|r: &mut Robot| r.safety_mode = safety_mode::ROBOT_EMERGENCY_STOP) as fn(&mut Robot),
+            Fault::EmergencyStop("ROBOT_EMERGENCY_STOP"),
+        ),
+        (
+            |r: &mut Robot| r.robot_mode = robot_mode::IDLE,
+            Fault::Power("IDLE"),
+        ),
+    ] {
+        let (fake, cell) = cell_with(Robot::at(poses().home));
+        let (mut ur, _) = Ur::connect(host(), cell).unwrap();
+        ur.go(Which::Target(0)).unwrap();
+        until(&ur, Duration::from_secs(2), |s| s.q[0] > 0.05).unwrap();
+        fake.with_robot(stop);
+        assert_eq!(
+            until(&ur, Duration::from_secs(2), |_| false).unwrap_err(),
+            expected
+        );
+        assert_eq!(fake.with_robot(|r| r.program().map(String::from)), None);
+    }
+}
+
+#[test]
+fn a_driver_that_stops_stops_the_arm_it_moved() {
+    let (fake, cell) = cell_with(Robot::at(poses().home));
+    let (mut ur, _) = Ur::connect(host(), cell).unwrap();
+    ur.go(Which::Target(0)).unwrap();
+    until(&ur, Duration::from_secs(2), |s| s.q[0] > 0.05).unwrap();
+    drop(ur);
+    // The drop waited for RTDE to show the arm stopped.
+    let (state, q, last) = fake.with_robot(|r| {
+        (
+            r.runtime_state,
+            r.q,
+            r.history.back().cloned().unwrap_or_default(),
+        )
+    });
+    assert_eq!(state, runtime_state::STOPPED);
+    assert_eq!(last, "reachcast_stop");
+    assert!(q[0] < 0.39, "short of the pose: {q:?}");
+}
+
+#[test]
+fn a_dropped_secondary_interface_is_a_fault_and_the_dashboard_stops_the_arm() {
+    let (fake, cell) = cell_with(Robot::at(poses().home));
+    let (mut ur, _) = Ur::connect(host(), cell).unwrap();
+    ur.go(Which::Target(0)).unwrap();
+    until(&ur, Duration::from_secs(2), |s| s.q[0] > 0.05).unwrap();
+    fake.with_robot(|r| r.faults.drop_secondary_after = Some(Duration::ZERO));
+    let lost = until(&ur, Duration::from_secs(2), |_| false).unwrap_err();
+    assert!(
+        matches!(lost, Fault::Disconnected(ref why) if why.contains("secondary")),
+        "{lost}"
+    );
+    let programs = fake.with_robot(|r| r.history.len());
+    ur.stop().unwrap();
+    let (state, q) = fake.with_robot(|r| (r.runtime_state, r.q));
+    assert_eq!(state, runtime_state::STOPPED, "the dashboard's stop");
+    assert!(q[0] < 0.39, "short of the pose: {q:?}");
+    assert_eq!(
+        fake.with_robot(|r| r.history.len()),
+        programs,
+        "no program sent"
+    );
+    assert!(matches!(ur.go(Which::Home), Err(DriverError::Fault(_))));
 }

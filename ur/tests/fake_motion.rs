@@ -59,7 +59,7 @@ fn the_driver_s_programs_parse_to_what_they_say() {
     );
     assert_eq!(
         parse(&stop(&poses)).unwrap().body,
-        vec![Statement::StopJ { a: 1.0 }]
+        vec![Statement::StopJ { a: 4.0 }]
     );
     let two = format!("{}{}", stop(&poses), "def half");
     assert_eq!(complete(&two), Some(stop(&poses).len()));

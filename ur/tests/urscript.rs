@@ -55,8 +55,14 @@ fn only_taught_poses_and_real_registers_make_a_program() {
         goto(&taught(), Which::Home, 1, 48),
         Err(ScriptError::Register(48))
     );
+    // A stop brakes at least at STOP_ACCELERATION, however gently the motions start.
     assert_eq!(
         stop(&taught()),
-        "def reachcast_stop():\n  stopj(1.4)\nend\n"
+        "def reachcast_stop():\n  stopj(4.0)\nend\n"
     );
+    let hard = TaughtPoses {
+        acceleration: 6.5,
+        ..taught()
+    };
+    assert_eq!(stop(&hard), "def reachcast_stop():\n  stopj(6.5)\nend\n");
 }

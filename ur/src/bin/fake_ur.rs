@@ -64,6 +64,10 @@ struct Args {
     /// Fault: every RTDE connection dropped once it has streamed this many seconds.
     #[arg(long, value_name = "SECONDS", value_parser = seconds)]
     drop_rtde_after: Option<Duration>,
+    /// Fault: every secondary-interface (URScript) connection dropped once it is this many
+    /// seconds old.
+    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    drop_secondary_after: Option<Duration>,
     /// Fault: the RTDE setup answers NOT_FOUND to this output (repeatable).
     #[arg(long, value_name = "OUTPUT")]
     not_found: Vec<String>,
@@ -105,6 +109,7 @@ fn main() -> ExitCode {
     robot.faults = Faults {
         protective_stop_after: args.protective_stop_after,
         drop_rtde_after: args.drop_rtde_after,
+        drop_secondary_after: args.drop_secondary_after,
         not_found: args.not_found,
         in_use: args.in_use,
         slow: args.slow,

@@ -163,12 +163,15 @@ impl DriverError {
 #[derive(Debug)]
 pub struct Ur {
     cell: Cell,
+    host: IpAddr,
     version: ControllerVersion,
     latest: Arc<Mutex<Latest>>,
     stop: Arc<AtomicBool>,
     rtde: TcpStream,
     streaming: Option<JoinHandle<()>>,
-    script: TcpStream,
+    /// `None` once a write failed: a program cut short must never be followed by more text,
+    /// which the controller would read as one broken program.
+    script: Option<TcpStream>,
     script_closed: Arc<AtomicBool>,
     draining: Option<JoinHandle<()>>,
     next_id: i32,
@@ -200,30 +203,24 @@ impl Ur {
         if let Some(fault) = Fault::of(&state) {
             return Err(fault.into());
         }
-        let address = SocketAddr::new(host, ports.secondary);
-        let script = TcpStream::connect_timeout(&address, BRING_UP_TIMEOUT)
-            .map_err(|e| DriverError::connect("secondary interface", address, e))?;
-        script.set_nodelay(true)?;
-        script.set_write_timeout(Some(cell.timeout()))?;
-        let script_closed = Arc::new(AtomicBool::new(false));
-        let draining = drain(script.try_clone()?, Arc::clone(&script_closed));
-
         let latest = Arc::new(Mutex::new(Latest {
             state: Some((state, Instant::now())),
             ended: None,
         }));
         let stop = Arc::new(AtomicBool::new(false));
         let (rtde, streaming) = link.stream(recipe, Arc::clone(&latest), Arc::clone(&stop))?;
+        // From here on, an error drops `ur`, which ends its threads and connections.
         let mut ur = Self {
             cell,
+            host,
             version,
             latest,
             stop,
             rtde,
             streaming: Some(streaming),
-            script,
-            script_closed,
-            draining: Some(draining),
+            script: None,
+            script_closed: Arc::new(AtomicBool::new(false)),
+            draining: None,
             // Ids follow what the register holds and what an orphan was sent as, so no arrival
             // of an earlier driver's command is ever taken for one of this driver's.
             next_id: readiness
@@ -236,12 +233,20 @@ impl Ur {
                 .max(1),
             sent: false,
         };
+        let address = SocketAddr::new(host, ports.secondary);
+        let script = TcpStream::connect_timeout(&address, BRING_UP_TIMEOUT)
+            .map_err(|e| DriverError::connect("secondary interface", address, e))?;
+        script.set_nodelay(true)?;
+        script.set_write_timeout(Some(ur.cell.timeout()))?;
+        ur.draining = Some(drain(script.try_clone()?, Arc::clone(&ur.script_closed)));
+        ur.script = Some(script);
         let stopped_orphan = match readiness.orphan {
             Some(name) => {
                 ur.stop()?;
                 Some(name)
             }
-            None if state.runtime_state == runtime_state::PLAYING => {
+            // Playing, pausing, paused or resuming: the driver's first program would abort it.
+            None if state.runtime_state != runtime_state::STOPPED => {
                 return Err(NotReady::Busy("<unnamed>".into()).into());
             }
             None => None,
@@ -297,10 +302,18 @@ impl Ur {
         Ok(id)
     }
 
-    /// Stops the arm (`stopj` at the taught acceleration), replacing any running program.
+    /// Stops the arm (`stopj`, [`crate::urscript::stop`]), replacing any running program; when
+    /// the secondary interface cannot take it, the dashboard's `stop` ends the program instead.
     pub fn stop(&mut self) -> Result<(), DriverError> {
         let program = stop(&self.cell.poses);
-        self.send(&program)
+        self.send(&program).or_else(|script| {
+            let dashboard = SocketAddr::new(self.host, self.cell.ports.dashboard);
+            bring_up::stop(dashboard, BRING_UP_TIMEOUT).map_err(|e| {
+                DriverError::Controller(format!(
+                    "the stop reached neither the secondary interface ({script}) nor the dashboard ({e})"
+                ))
+            })
+        })
     }
 
     /// Whether the command `id` to `pose` has arrived in `state`: its program wrote `id` and
@@ -317,21 +330,49 @@ impl Ur {
     }
 
     fn send(&mut self, program: &str) -> Result<(), DriverError> {
+        if self.script_closed.load(Ordering::Relaxed)
+            && let Some(script) = self.script.take()
+        {
+            let _ = script.shutdown(Shutdown::Both);
+        }
+        let script = self
+            .script
+            .as_mut()
+            .ok_or(DriverError::Closed("secondary interface"))?;
         self.sent = true;
-        self.script.write_all(program.as_bytes())?;
+        if let Err(e) = script.write_all(program.as_bytes()) {
+            // Part of the program may be out: nothing more goes on this connection.
+            let _ = script.shutdown(Shutdown::Both);
+            self.script = None;
+            return Err(e.into());
+        }
         Ok(())
+    }
+
+    /// Waits, up to `within`, while RTDE shows a program running.
+    fn await_stopped(&self, within: Duration) {
+        let deadline = Instant::now() + within;
+        while Instant::now() < deadline
+            && matches!(self.observe(), Ok(s) if s.runtime_state != runtime_state::STOPPED)
+        {
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 }
 
 impl Drop for Ur {
-    /// Stops the arm if this driver moved it, then closes every connection.
+    /// Stops the arm if this driver moved it, and waits for RTDE to show it stopped (a close
+    /// could otherwise reset the connection before the controller read the stop), then closes
+    /// every connection.
     fn drop(&mut self) {
-        if self.sent {
-            let _ = self.stop();
+        if self.sent && self.stop().is_ok() {
+            self.await_stopped(BRING_UP_TIMEOUT);
         }
         self.stop.store(true, Ordering::Relaxed);
         let _ = self.rtde.shutdown(Shutdown::Both);
-        let _ = self.script.shutdown(Shutdown::Both);
+        if let Some(script) = &self.script {
+            let _ = script.shutdown(Shutdown::Both);
+        }
         for thread in [self.streaming.take(), self.draining.take()]
             .into_iter()
             .flatten()

@@ -18,6 +18,8 @@ pub struct Faults {
     pub protective_stop_after: Option<Duration>,
     /// Every RTDE connection closed once it has streamed this long (once per connection).
     pub drop_rtde_after: Option<Duration>,
+    /// Every secondary-interface connection closed once it is this old.
+    pub drop_secondary_after: Option<Duration>,
     /// Output variables the RTDE setup answers `NOT_FOUND` to, though they exist.
     pub not_found: Vec<String>,
     /// Output variables the RTDE setup answers `IN_USE` to.
@@ -201,9 +203,19 @@ impl Robot {
         self.runtime_state = runtime_state::STOPPED;
     }
 
-    /// Advances the program by `dt`: the arm along its `movej`, registers written as reached;
-    /// a safety stop or a loss of power aborts it.
+    /// Advances the program by `dt`, in ticks of at most [`super::MOTION_PERIOD`] (a late call
+    /// never jumps the arm): the arm along its `movej`, registers written as reached; a safety
+    /// stop or a loss of power aborts it.
     pub fn step(&mut self, dt: Duration) {
+        let mut left = dt;
+        while !left.is_zero() {
+            let tick = left.min(super::MOTION_PERIOD);
+            left -= tick;
+            self.tick(tick);
+        }
+    }
+
+    fn tick(&mut self, dt: Duration) {
         if self.program.is_some()
             && (self.robot_mode != robot_mode::RUNNING || self.safety_mode != safety_mode::NORMAL)
         {
@@ -212,43 +224,45 @@ impl Robot {
         let Some(program) = self.program.as_mut() else {
             return;
         };
-        loop {
-            if let Some(segment) = program.segment.as_mut() {
-                let before = self.q;
-                segment.elapsed += dt.as_secs_f64();
-                self.q = segment.at(segment.elapsed);
-                self.qd = core::array::from_fn(|j| (self.q[j] - before[j]) / dt.as_secs_f64());
-                if let Some(left) = self.faults.protective_stop_after.as_mut() {
-                    *left = left.saturating_sub(dt);
+        if let Some(segment) = program.segment.as_mut() {
+            let before = self.q;
+            segment.elapsed += dt.as_secs_f64();
+            self.q = segment.at(segment.elapsed);
+            self.qd = core::array::from_fn(|j| (self.q[j] - before[j]) / dt.as_secs_f64());
+            let done = segment.elapsed >= segment.duration;
+            if let Some(left) = self.faults.protective_stop_after.as_mut() {
+                *left = left.saturating_sub(dt);
+                if left.is_zero() {
+                    // Before anything after the motion runs: a stopped program writes nothing.
+                    self.faults.protective_stop_after = None;
+                    self.safety_mode = safety_mode::PROTECTIVE_STOP;
+                    self.abort();
+                    return;
                 }
-                if segment.elapsed < segment.duration {
-                    break;
-                }
-                program.segment = None;
-                self.qd = [0.0; 6];
             }
+            if !done {
+                return;
+            }
+            program.segment = None;
+            self.qd = [0.0; 6];
+        }
+        loop {
             match program.body.pop_front() {
                 Some(Statement::MoveJ { q, a, v }) => {
+                    // Its first motion comes with the next tick.
                     program.segment = Some(Segment::new(self.q, q, a, v));
-                    // Its first step comes with the next tick.
-                    break;
+                    return;
                 }
                 Some(Statement::WriteRegister { register, value }) => {
                     self.int_registers[register] = value;
                 }
-                Some(Statement::StopJ { .. }) => {
-                    program.body.clear();
-                }
+                // The fake stops the arm where it is; a real one brakes at the given deceleration.
+                Some(Statement::StopJ { .. }) => program.body.clear(),
                 None => {
                     self.abort();
                     return;
                 }
             }
-        }
-        if self.faults.protective_stop_after == Some(Duration::ZERO) {
-            self.faults.protective_stop_after = None;
-            self.safety_mode = safety_mode::PROTECTIVE_STOP;
-            self.abort();
         }
     }
 

@@ -17,7 +17,7 @@ pub enum Statement {
         /// rad/s.
         v: f64,
     },
-    /// `stopj(a)`: stop the arm, decelerating at `a`.
+    /// `stopj(a)`: stop the arm, decelerating at `a` (the fake stops it at once).
     StopJ {
         /// rad/s².
         a: f64,

@@ -7,7 +7,7 @@ use std::io::{ErrorKind, Read};
 use std::net::TcpStream;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use super::robot::Robot;
 use super::script::{complete, parse};
@@ -25,7 +25,17 @@ pub fn serve(
     stream.set_read_timeout(Some(Duration::from_millis(100)))?;
     let mut pending = Vec::new();
     let mut chunk = [0u8; 4096];
+    let connected = Instant::now();
     while !stop.load(Ordering::Relaxed) {
+        let dropped = robot
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .faults
+            .drop_secondary_after
+            .is_some_and(|after| connected.elapsed() >= after);
+        if dropped {
+            return Ok(());
+        }
         match stream.read(&mut chunk) {
             Ok(0) => return Ok(()),
             Ok(n) => pending.extend_from_slice(&chunk[..n]),
