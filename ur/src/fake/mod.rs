@@ -57,6 +57,9 @@ impl Series {
     }
 }
 
+/// How long a write to a client may block.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(1);
+
 /// How often the fake advances its arm: the e-Series' control rate.
 pub const MOTION_PERIOD: Duration = Duration::from_millis(2);
 
@@ -184,7 +187,11 @@ fn accept(
                 Ok((stream, _)) => {
                     let (robot, stop) = (Arc::clone(&robot), Arc::clone(&stop));
                     clients.push(std::thread::spawn(move || {
-                        if stream.set_nonblocking(false).is_ok() {
+                        // A client that stops reading fails a write within a second, so
+                        // its server thread, and the fake's drop, never hang on it.
+                        if stream.set_nonblocking(false).is_ok()
+                            && stream.set_write_timeout(Some(WRITE_TIMEOUT)).is_ok()
+                        {
                             let _ = stream.set_nodelay(true);
                             serve(stream, &robot, &stop);
                         }
