@@ -10,6 +10,11 @@
 //! and resamples all four streams by linear interpolation onto one 100 Hz grid spanning the time
 //! that all four cover. Consecutive stamps up to 100 ms apart are interpolated across; a longer gap,
 //! or time going backwards, is an error naming the file and line.
+//!
+//! [`ble`] is the armbands' own Bluetooth protocol, for a live source: what they send, in the same
+//! units.
+
+pub mod ble;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
