@@ -6,23 +6,24 @@
 //! (notifications of two samples share one stamp). Every movement of task k goes to direction k:
 //! 0°, 45°, 90°, 135°, 180° counter-clockwise from the subject's right (E, NE, N, NW, W).
 //!
-//! Loading converts deg/s to rad/s, turns raw sEMG into envelopes at the raw rate ([`Envelope`]),
-//! and resamples all four streams by linear interpolation onto one 100 Hz grid spanning the time
-//! that all four cover. Consecutive stamps up to 100 ms apart are interpolated across; a longer gap,
+//! Loading converts deg/s to rad/s, turns raw sEMG into envelopes at the raw rate, and resamples
+//! all four streams by linear interpolation onto one 100 Hz grid spanning the time that all four
+//! cover — sample by sample, through [`frames`], the code path a live source shares. Consecutive stamps up to 100 ms apart are interpolated across; a longer gap,
 //! or time going backwards, is an error naming the file and line.
 //!
 //! [`ble`] is the armbands' own Bluetooth protocol, for a live source: what they send, in the same
 //! units.
 
 pub mod ble;
+pub mod frames;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use reachcast_motion::{Armband, CHANNELS};
+use reachcast_motion::Armband;
 
-use crate::emg::Envelope;
 use crate::session::Session;
+use frames::FrameAssembler;
 
 /// The frame rate loaded sessions are resampled to, Hz.
 pub const FRAME_RATE_HZ: f64 = 100.0;
@@ -401,36 +402,6 @@ pub fn parse_emg(input: impl Read, name: &str) -> Result<Stream<8>, MyoError> {
     })
 }
 
-/// Notifications carry two samples 5 ms apart under one stamp: spread each pair so that sample
-/// times increase.
-fn spread_pairs(t: &mut [f64]) {
-    let period = 1.0 / EMG_RATE_HZ;
-    for i in 1..t.len() {
-        if t[i] - t[i - 1] < 0.5 * period {
-            t[i - 1] = t[i] - period;
-        }
-    }
-}
-
-/// Linear interpolation of a stamped series at increasing times `grid`.
-fn resample<const N: usize>(t: &[f64], values: &[[f64; N]], grid: &[f64]) -> Vec<[f64; N]> {
-    let mut j = 0;
-    grid.iter()
-        .map(|&g| {
-            while j + 2 < t.len() && t[j + 1] < g {
-                j += 1;
-            }
-            let (t0, t1) = (t[j], t[j + 1]);
-            let w = if t1 > t0 {
-                ((g - t0) / (t1 - t0)).clamp(0.0, 1.0)
-            } else {
-                1.0
-            };
-            std::array::from_fn(|k| values[j][k] * (1.0 - w) + values[j + 1][k] * w)
-        })
-        .collect()
-}
-
 /// The sample rates of a task's streams, Hz: `[[IMU, EMG] of the upper arm, [IMU, EMG] of the
 /// forearm]`, as rows per second of recording (the Myo streams IMU at 50 Hz and two 8-value EMG
 /// samples per notification at 200 Hz; an EMG row is one sample).
@@ -470,56 +441,30 @@ pub fn load_task(
     let mut emg = Vec::with_capacity(2);
     for [imu_path, emg_path] in &task.files {
         imu.push(read_file(imu_path, parse_imu)?);
-        let mut raw = read_file(emg_path, parse_emg)?;
-        spread_pairs(&mut raw.t);
-        let mut envelopes: [Envelope; 8] = std::array::from_fn(|_| Envelope::new(EMG_RATE_HZ));
-        for v in &mut raw.values {
-            for (x, e) in v.iter_mut().zip(&mut envelopes) {
-                *x = e.step(*x);
-            }
-        }
-        emg.push(raw);
+        emg.push(read_file(emg_path, parse_emg)?);
     }
-    let starts = imu
-        .iter()
-        .map(|s| s.t.first())
-        .chain(emg.iter().map(|s| s.t.first()));
-    let ends = imu
-        .iter()
-        .map(|s| s.t.last())
-        .chain(emg.iter().map(|s| s.t.last()));
-    let too_short = || MyoError::NoOverlap {
-        task: task.task,
-        reason: "a stream has fewer than two rows".into(),
-    };
-    let start = starts
-        .map(|t| t.copied().ok_or_else(too_short))
-        .try_fold(f64::MIN, |a, t| t.map(|t| a.max(t)))?;
-    let end = ends
-        .map(|t| t.copied().ok_or_else(too_short))
-        .try_fold(f64::MAX, |a, t| t.map(|t| a.min(t)))?;
     if imu.iter().any(|s| s.t.len() < 2) || emg.iter().any(|s| s.t.len() < 2) {
-        return Err(too_short());
+        return Err(MyoError::NoOverlap {
+            task: task.task,
+            reason: "a stream has fewer than two rows".into(),
+        });
     }
-    if end <= start {
+    // The rows go through the frames' one code path, as live samples do.
+    let mut assembler = FrameAssembler::new();
+    for (band, (imu, emg)) in Armband::ALL.into_iter().zip(imu.iter().zip(&emg)) {
+        for (&t, &v) in imu.t.iter().zip(&imu.values) {
+            assembler.imu(band, t, v);
+        }
+        for (&t, &v) in emg.t.iter().zip(&emg.values) {
+            assembler.emg(band, t, v);
+        }
+    }
+    let frames = assembler.finish();
+    if assembler.span().is_none_or(|(start, end)| end <= start) {
         return Err(MyoError::NoOverlap {
             task: task.task,
             reason: "the four streams share no time span".into(),
         });
-    }
-    let count = ((end - start) * FRAME_RATE_HZ).floor() as usize + 1;
-    let grid: Vec<f64> = (0..count)
-        .map(|i| start + i as f64 / FRAME_RATE_HZ)
-        .collect();
-    let mut frames = vec![[0.0; CHANNELS]; count];
-    for (b, band) in Armband::ALL.iter().enumerate() {
-        let inertial = resample(&imu[b].t, &imu[b].values, &grid);
-        let envelope = resample(&emg[b].t, &emg[b].values, &grid);
-        for (frame, (i, e)) in frames.iter_mut().zip(inertial.iter().zip(&envelope)) {
-            frame[band.gyro()].copy_from_slice(&i[..3]);
-            frame[band.accel()].copy_from_slice(&i[3..]);
-            frame[band.emg()].copy_from_slice(e);
-        }
     }
     Ok(Session {
         subject: subject.into(),
@@ -564,17 +509,5 @@ mod tests {
                 .starts_with("task_1-RU_myo-emg.csv:2: column \"time\":"),
             "{err}"
         );
-    }
-
-    #[test]
-    fn stamp_pairs_are_spread_a_period_apart_and_resampling_interpolates() {
-        let mut t = vec![0.0, 0.00002, 0.01, 0.01002];
-        spread_pairs(&mut t);
-        assert!(
-            (t[0] - (0.00002 - 0.005)).abs() < 1e-12 && (t[2] - (0.01002 - 0.005)).abs() < 1e-12
-        );
-        let values = [[0.0], [1.0], [2.0]];
-        let out = resample(&[0.0, 1.0, 2.0], &values, &[0.0, 0.25, 1.5, 2.0]);
-        assert_eq!(out, vec![[0.0], [0.25], [1.5], [2.0]]);
     }
 }

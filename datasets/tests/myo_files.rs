@@ -1,9 +1,11 @@
 //! The two-Myo loader: on the shared real recordings (skipped, with a message, when they are not
-//! there) and on small hand-made files with one defect each.
+//! there) and on small hand-made files with one defect each; and the same recordings fed sample by
+//! sample, as a live source feeds them, giving the loader's frames.
 
 use std::path::{Path, PathBuf};
 
-use reachcast_datasets::myo::{find_tasks, stream_rates};
+use reachcast_datasets::myo::frames::FrameAssembler;
+use reachcast_datasets::myo::{MyoTask, find_tasks, parse_emg, parse_imu, stream_rates};
 use reachcast_datasets::{OpenError, RecordingFormat, open};
 use reachcast_motion::Armband;
 use reachcast_motion::features::gyro_speed;
@@ -260,4 +262,69 @@ fn defective_files_fail_naming_file_line_and_column() {
     std::fs::create_dir_all(&empty).unwrap();
     assert!(matches!(open(&empty), Err(OpenError::Empty { .. })));
     std::fs::remove_dir_all(&empty).unwrap();
+}
+
+/// Every sample of `task`'s four files in arrival order — by stamp, IMU before EMG at one stamp —
+/// as a live source would hand them on.
+fn in_arrival_order(task: &MyoTask) -> Vec<(f64, Armband, Sample)> {
+    let mut samples = Vec::new();
+    for (band, [imu, emg]) in Armband::ALL.into_iter().zip(&task.files) {
+        let open = |p: &PathBuf| std::fs::File::open(p).unwrap();
+        let imu = parse_imu(open(imu), "imu").unwrap();
+        let emg = parse_emg(open(emg), "emg").unwrap();
+        samples.extend(
+            imu.t
+                .iter()
+                .zip(imu.values)
+                .map(|(&t, v)| (t, band, Sample::Imu(v))),
+        );
+        samples.extend(
+            emg.t
+                .iter()
+                .zip(emg.values)
+                .map(|(&t, v)| (t, band, Sample::Emg(v))),
+        );
+    }
+    // Stable: each stream keeps its order.
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    samples
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Sample {
+    Imu([f64; 6]),
+    Emg([f64; 8]),
+}
+
+#[test]
+fn a_live_feed_of_the_recordings_gives_the_frames_of_the_loader_as_they_become_due() {
+    let Some(dir) = shared_recordings() else {
+        return;
+    };
+    let loaded = open(&dir).unwrap();
+    for (task, session) in find_tasks(&dir).unwrap().iter().zip(&loaded.sessions) {
+        let mut live = FrameAssembler::new();
+        let mut frames = Vec::new();
+        let mut most_behind = 0.0f64;
+        for (t, band, sample) in in_arrival_order(task) {
+            match sample {
+                Sample::Imu(v) => live.imu(band, t, v),
+                Sample::Emg(v) => live.emg(band, t, v),
+            }
+            let ready = live.ready();
+            if let (false, Some((start, _))) = (ready.is_empty(), live.span()) {
+                let newest = start + (frames.len() + ready.len() - 1) as f64 / 100.0;
+                most_behind = most_behind.max(t - newest);
+            }
+            frames.extend(ready);
+        }
+        frames.extend(live.finish());
+        assert_eq!(frames, session.frames, "task {}", task.task);
+        // A frame is out as soon as its last stream covers it: within an IMU period and a gap.
+        assert!(
+            most_behind < 0.1,
+            "task {}: {most_behind} s behind",
+            task.task
+        );
+    }
 }
