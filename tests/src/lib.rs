@@ -59,8 +59,11 @@ pub fn resting_step() -> DecisionStep {
 /// The folder of the workspace's process binaries (`sensor`, `predictor`, `fsm`, `robot-driver`,
 /// `supervisor`) for tests that start real processes, brought up to date once per test binary:
 /// `cargo test` builds a package's binaries only for that package's own tests, so another
-/// package's could be missing or older than the code under test. Built with the test profile,
-/// the one `cargo test` builds them with, so the two never rebuild each other's.
+/// package's could be missing or older than the code under test. Built as `cargo test
+/// --workspace` builds them — the test profile, every package's bins and tests, so the same
+/// features — which then finds them fresh and builds nothing; a build of only the process
+/// packages would resolve other features and rebuild the libraries under them, minutes on two
+/// cores.
 pub fn process_binaries() -> PathBuf {
     static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     BUILT
@@ -76,11 +79,9 @@ pub fn process_binaries() -> PathBuf {
                     "build",
                     "--profile",
                     "test",
+                    "--workspace",
                     "--bins",
-                    "-p",
-                    "reachcast-publishers",
-                    "-p",
-                    "reachcast-subscribers",
+                    "--tests",
                 ])
                 .status()
                 .expect("cargo runs");
