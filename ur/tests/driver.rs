@@ -224,7 +224,8 @@ fn a_dropped_stream_and_a_slow_controller_are_faults() {
     // The handshake's replies come within the bring-up timeout; the stream does not keep 250 ms.
     let (ur, _) = Ur::connect(host(), cell).unwrap();
     let late = until(&ur, Duration::from_secs(3), |_| false).unwrap_err();
-    assert!(matches!(late, Fault::Timeout(ms) if ms > 250), "{late}");
+    // Whole milliseconds of an age past 250 ms: 250 or more.
+    assert!(matches!(late, Fault::Timeout(ms) if ms >= 250), "{late}");
 }
 
 #[test]
