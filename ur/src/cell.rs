@@ -21,7 +21,8 @@
 //! targets = [[...], ...]    # one per direction, in the model's class order
 //! ```
 
-use crate::poses::{PoseError, TaughtPoses};
+use crate::kinematics::Joints;
+use crate::poses::{PoseError, TaughtPoses, Which};
 use crate::variables::REGISTERS;
 
 /// The controller's ports.
@@ -137,6 +138,23 @@ impl Cell {
             return Err(CellError::Tolerance(self.joint_tolerance));
         }
         Ok(())
+    }
+
+    /// Whether the arm at `q` is at taught pose `pose`: every joint within the tolerance.
+    pub fn is_at(&self, pose: Which, q: &Joints) -> bool {
+        self.poses.joints(pose).is_some_and(|goal| {
+            goal.iter()
+                .zip(q)
+                .all(|(goal, at)| (goal - at).abs() <= self.joint_tolerance)
+        })
+    }
+
+    /// The taught pose the arm at `q` is at, if any.
+    pub fn pose_at(&self, q: &Joints) -> Option<Which> {
+        self.poses
+            .each()
+            .map(|(pose, _)| pose)
+            .find(|&pose| self.is_at(pose, q))
     }
 
     /// The RTDE silence after which the arm is stopped.

@@ -161,19 +161,19 @@ impl FrameAssembler {
         .try_fold(f64::MAX, |a, t| t.map(|t| a.min(t)))
     }
 
-    /// Every frame whose time all four streams now cover, in order.
-    pub fn ready(&mut self) -> Vec<[f64; CHANNELS]> {
+    /// The next frame whose time all four streams now cover, if there is one: what a live
+    /// source asks after each sample, without allocating.
+    pub fn next_frame(&mut self) -> Option<[f64; CHANNELS]> {
         if self.start.is_none() {
             self.start = self.tracks_first();
         }
-        let mut frames = Vec::new();
-        while let (Some(t), Some(last)) = (self.time(self.next), self.tracks_last()) {
-            if t > last || self.too_short() {
-                break;
-            }
-            frames.push(self.frame(t));
-        }
-        frames
+        let t = self.time(self.next)?;
+        (t <= self.tracks_last()? && !self.too_short()).then(|| self.frame(t))
+    }
+
+    /// Every frame whose time all four streams now cover, in order.
+    pub fn ready(&mut self) -> Vec<[f64; CHANNELS]> {
+        core::iter::from_fn(|| self.next_frame()).collect()
     }
 
     /// The frames still due at the end of a recording: its held samples released, and every

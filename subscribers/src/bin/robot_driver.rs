@@ -21,8 +21,8 @@ use reachcast_shared_types::uds::Uds;
 use reachcast_subscribers::handlers::{RobotDriverHandler, robot_driver_loop};
 use reachcast_subscribers::launch::robot_of;
 use reachcast_subscribers::robot::{Robot, SimRobot, UrRobot};
+use reachcast_ur::cell::Cell;
 use reachcast_ur::driver::BroughtUp;
-use reachcast_ur::poses::TaughtPoses;
 
 /// Which robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -74,9 +74,8 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
                 "robot-driver: the cell's taught poses (check them against the pendant):\n{}",
                 cell.poses.table()
             );
-            let poses = cell.poses.clone();
-            let (robot, up) = UrRobot::connect(host, cell)?;
-            println!("{}", brought_up(host, &up, &poses));
+            let (robot, up) = UrRobot::connect(host, cell.clone())?;
+            println!("{}", brought_up(host, &up, &cell));
             on_wire(robot, &args)
         }
         _ => on_wire(SimRobot::taught(model.classes.len(), REACH_M), &args),
@@ -84,15 +83,12 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
 }
 
 /// What the driver found at bring-up, in a line.
-fn brought_up(host: IpAddr, up: &BroughtUp, poses: &TaughtPoses) -> String {
+fn brought_up(host: IpAddr, up: &BroughtUp, cell: &Cell) -> String {
     let v = up.version;
-    let at = poses
-        .each()
-        .find(|(_, q)| q.iter().zip(&up.state.q).all(|(a, b)| (a - b).abs() < 1e-3))
-        .map_or_else(
-            || format!("between poses at {:?}", up.state.q),
-            |(pose, _)| format!("at {pose}"),
-        );
+    let at = cell.pose_at(&up.state.q).map_or_else(
+        || format!("between poses at {:?}", up.state.q),
+        |pose| format!("at {pose}"),
+    );
     let orphan = up.stopped_orphan.as_ref().map_or(String::new(), |name| {
         format!("; stopped {name}, which a previous driver left running")
     });

@@ -80,14 +80,18 @@ impl<R: Publish<RobotStatus>, B: Robot> RobotDriverHandler<R, B> {
 
     fn publish(&mut self, state: RobotState, pose: Pose) -> Result<(), TransportError> {
         self.pose = pose;
-        let taken = self.taken.as_ref().map(|(c, t)| (c, *t));
-        self.out.publish(RobotStatus::new(taken, state, pose))
+        let status = RobotStatus::new(self.taken(), state, pose);
+        self.out.publish(status)
     }
 
     fn publish_fault(&mut self, fault: RobotFault) -> Result<(), TransportError> {
-        let taken = self.taken.as_ref().map(|(c, t)| (c, *t));
-        self.out
-            .publish(RobotStatus::faulted(taken, fault, self.pose))
+        let status = RobotStatus::faulted(self.taken(), fault, self.pose);
+        self.out.publish(status)
+    }
+
+    /// The last command taken, and when.
+    fn taken(&self) -> Option<(&RobotCommand, u64)> {
+        self.taken.as_ref().map(|(c, t)| (c, *t))
     }
 
     /// Whether the last heartbeat is older than the deadline (or there was none).

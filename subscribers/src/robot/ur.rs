@@ -54,6 +54,13 @@ impl UrRobot {
     }
 }
 
+fn pose(which: Which) -> Pose {
+    match which {
+        Which::Home => Pose::Home,
+        Which::Target(t) => Pose::Target(t),
+    }
+}
+
 fn which(pose: Pose) -> Which {
     match pose {
         Pose::Home => Which::Home,
@@ -114,20 +121,7 @@ impl Robot for UrRobot {
 
     fn at(&self) -> Option<Pose> {
         let state = self.ur.observe().ok().filter(|_| self.goal.is_none())?;
-        let tolerance = self.ur.cell().joint_tolerance;
-        self.ur
-            .cell()
-            .poses
-            .each()
-            .find(|(_, q)| {
-                q.iter()
-                    .zip(&state.q)
-                    .all(|(a, b)| (a - b).abs() <= tolerance)
-            })
-            .map(|(which, _)| match which {
-                Which::Home => Pose::Home,
-                Which::Target(t) => Pose::Target(t),
-            })
+        self.ur.cell().pose_at(&state.q).map(pose)
     }
 
     fn tick(&mut self, _dt: f64) -> Option<Event> {

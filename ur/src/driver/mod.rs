@@ -319,14 +319,9 @@ impl Ur {
     /// Whether the command `id` to `pose` has arrived in `state`: its program wrote `id` and
     /// ended, and every joint is within the cell's tolerance of the pose.
     pub fn arrived(&self, state: &State, pose: Which, id: i32) -> bool {
-        let Some(q) = self.cell.poses.joints(pose) else {
-            return false;
-        };
         state.register == id
             && state.runtime_state == runtime_state::STOPPED
-            && q.iter()
-                .zip(&state.q)
-                .all(|(goal, at)| (goal - at).abs() <= self.cell.joint_tolerance)
+            && self.cell.is_at(pose, &state.q)
     }
 
     fn send(&mut self, program: &str) -> Result<(), DriverError> {
