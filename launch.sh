@@ -2,6 +2,8 @@
 # The control PC's launch script. Builds the processes, then:
 #   ./launch.sh demo [options]        the demo on the simulator (the default)
 #   ./launch.sh bench [options]       latency benchmark of the chain (`latency --help`)
+#   ./launch.sh record [options]      cue the operator through a training session and write it
+#                                     (`reachcast record --help`; the simulator follows by default)
 #   ./launch.sh verify [BUDGET]       bring-up check: 3 s of the chain at 100 Hz; exits 1, naming the
 #                                     stage, when a per-step p99.9 exceeds BUDGET (default 3ms)
 #   ./launch.sh config/pipeline.toml  the bring-up check, then the launch file under the supervisor:
@@ -21,6 +23,10 @@ case "${1:-demo}" in
   bench)
     shift
     exec target/release/latency "$@"
+    ;;
+  record)
+    shift
+    exec target/release/reachcast record "$@"
     ;;
   verify)
     shift

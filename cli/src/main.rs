@@ -4,7 +4,9 @@ mod data;
 mod demo;
 mod evaluate;
 mod figures;
+mod monitor;
 mod plot;
+mod record;
 mod replay;
 mod replay_eval;
 mod simulate;
@@ -40,6 +42,12 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Replay recordings through the four live processes and score them as test-model's live block.
     ReplayEval(replay_eval::ReplayEvalArgs),
+    /// Cue an operator through the training protocol (shuffled targets, ~2 s on each, rest) and
+    /// write the session for `train`; with the simulator's subject following the cues by default.
+    Record(record::RecordArgs),
+    /// A live view of a running launch in the terminal: the FSM's state and history, P(MOTION),
+    /// class posteriors, accumulated evidence against the thresholds, the robot and latencies.
+    Monitor(monitor::MonitorArgs),
 }
 
 fn main() -> ExitCode {
@@ -51,6 +59,8 @@ fn main() -> ExitCode {
         Command::TestModel(args) => test_model::run(&args),
         Command::Evaluate(args) => evaluate::run(&args),
         Command::ReplayEval(args) => replay_eval::run(&args),
+        Command::Record(args) => record::run(&args),
+        Command::Monitor(args) => monitor::run(&args),
     };
     // Every error's message already names its cause and place.
     reachcast_shared_types::process::exit_code("reachcast", result)

@@ -11,6 +11,7 @@ pub mod emg;
 pub mod folder;
 pub mod format;
 pub mod myo;
+pub mod record;
 pub mod session;
 pub mod simulate;
 

@@ -12,6 +12,10 @@ pub struct Trial {
     pub forward: Option<Range<usize>>,
     /// Frames of the backward movement, where known.
     pub backward: Option<Range<usize>>,
+    /// Frames from the cue to reach the target to the cue back home, in a recorded session: the
+    /// forward movement lies in it, the operator's reaction time after its start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cued: Option<Range<usize>>,
 }
 
 /// A recording at a fixed frame rate.
@@ -99,6 +103,44 @@ pub enum SessionError {
     },
 }
 
+/// Checks that `span`, field `field` of trial `trial`, is in order, inside `frames` frames and not
+/// before `previous_end`; returns its end.
+fn check_span(
+    trial: usize,
+    field: &'static str,
+    span: &Range<usize>,
+    frames: usize,
+    previous_end: usize,
+) -> Result<usize, SessionError> {
+    let (start, end) = (span.start, span.end);
+    if start > end {
+        return Err(SessionError::Reversed {
+            trial,
+            field,
+            start,
+            end,
+        });
+    }
+    if end > frames {
+        return Err(SessionError::OutsideSession {
+            trial,
+            field,
+            start,
+            end,
+            frames,
+        });
+    }
+    if start < previous_end {
+        return Err(SessionError::OutOfOrder {
+            trial,
+            field,
+            start,
+            previous_end,
+        });
+    }
+    Ok(end)
+}
+
 impl Session {
     /// Checks the protocol against the class names and `frames` frames: `movement_class` and every
     /// trial's class are indices into the class names; every span is in order, inside the session,
@@ -109,7 +151,7 @@ impl Session {
         if let Some(class) = self.movement_class.filter(|&c| c >= classes) {
             return Err(SessionError::MovementClass { class, classes });
         }
-        let mut previous_end = 0;
+        let (mut movements_end, mut cues_end) = (0, 0);
         for (trial, t) in self.trials.iter().enumerate() {
             if t.class >= classes {
                 return Err(SessionError::TrialClass {
@@ -119,34 +161,13 @@ impl Session {
                 });
             }
             for (field, span) in [("forward", &t.forward), ("backward", &t.backward)] {
-                let Some(span) = span else { continue };
-                let (start, end) = (span.start, span.end);
-                if start > end {
-                    return Err(SessionError::Reversed {
-                        trial,
-                        field,
-                        start,
-                        end,
-                    });
+                if let Some(span) = span {
+                    movements_end = check_span(trial, field, span, frames, movements_end)?;
                 }
-                if end > frames {
-                    return Err(SessionError::OutsideSession {
-                        trial,
-                        field,
-                        start,
-                        end,
-                        frames,
-                    });
-                }
-                if start < previous_end {
-                    return Err(SessionError::OutOfOrder {
-                        trial,
-                        field,
-                        start,
-                        previous_end,
-                    });
-                }
-                previous_end = end;
+            }
+            // The cue windows hold the forward movements: in order among themselves.
+            if let Some(span) = &t.cued {
+                cues_end = check_span(trial, "cued", span, frames, cues_end)?;
             }
         }
         Ok(())
@@ -258,5 +279,37 @@ mod tests {
         assert_eq!((err.first_subject.as_str(), err.first_session), ("s1", 0));
         assert_eq!(err.classes.len(), 8);
         assert!(err.to_string().contains("use recordings of one class set"));
+    }
+
+    #[test]
+    fn cue_windows_are_checked_among_themselves_and_not_against_the_movements_inside_them() {
+        let trial = |cued: std::ops::Range<usize>| Trial {
+            class: 1,
+            forward: Some(cued.start + 30..cued.start + 120),
+            backward: Some(cued.end + 30..cued.end + 120),
+            cued: Some(cued),
+        };
+        let mut sut = session("me", 0, 4);
+        sut.trials = vec![trial(100..400), trial(700..1000)];
+        assert_eq!(sut.validate_protocol(1200), Ok(()));
+        sut.trials[1].cued = Some(300..600);
+        assert_eq!(
+            sut.validate_protocol(1200),
+            Err(SessionError::OutOfOrder {
+                trial: 1,
+                field: "cued",
+                start: 300,
+                previous_end: 400
+            })
+        );
+        sut.trials[1].cued = Some(1000..1300);
+        assert!(matches!(
+            sut.validate_protocol(1200),
+            Err(SessionError::OutsideSession {
+                trial: 1,
+                field: "cued",
+                ..
+            })
+        ));
     }
 }

@@ -42,6 +42,7 @@ fn session_text() -> String {
             class: 2,
             forward: Some(1..3),
             backward: Some(4..6),
+            cued: None,
         }],
     };
     let mut out = Vec::new();

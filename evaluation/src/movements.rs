@@ -64,8 +64,9 @@ pub struct Subject {
 /// Labels the MOTION runs of a segmented session.
 ///
 /// - A recording whose every movement has one class (the two-Myo files): every run, that class.
-/// - Trials with known times (simulated sessions): each trial's forward movement is the run that
-///   overlaps its true forward span most; a trial that no run overlaps is missed.
+/// - Trials with known times (simulated sessions) or cue windows (recorded sessions, from the go to
+///   the call back home): each trial's forward movement is the run that overlaps its true forward
+///   span, or else its cue window, most; a trial that no run overlaps is missed.
 /// - Trials without times: the runs alternate forward and backward, so there must be exactly two
 ///   per trial.
 pub fn label(
@@ -84,11 +85,15 @@ pub fn label(
             })
             .collect());
     }
-    if session.trials.iter().all(|t| t.forward.is_some()) {
+    let spans: Option<Vec<Range<usize>>> = session
+        .trials
+        .iter()
+        .map(|t| t.forward.clone().or_else(|| t.cued.clone()))
+        .collect();
+    if let Some(spans) = spans {
         let mut used = vec![false; found.len()];
         let mut movements = Vec::new();
-        for trial in &session.trials {
-            let truth = trial.forward.clone().expect("checked above");
+        for (trial, truth) in session.trials.iter().zip(spans) {
             let overlap = |r: &Range<usize>| {
                 r.end
                     .min(truth.end)

@@ -1,7 +1,9 @@
 //! The training and evaluation procedure on simulated subjects, whose true movement times are known.
 
 use reachcast_datasets::Session;
-use reachcast_datasets::simulate::{SimParams, simulate_subject};
+use reachcast_datasets::record::{Prompt, ProtocolParams, Recorder, Schedule, Timing};
+use reachcast_datasets::simulate::cued::{CuedSubject, Goal, Move};
+use reachcast_datasets::simulate::{FRAME_RATE_HZ, SimParams, simulate_subject};
 use reachcast_evaluation::test::{live, segmented};
 use reachcast_evaluation::timing::FsmTimingParams;
 use reachcast_evaluation::train::{TrainOptions, train};
@@ -52,6 +54,53 @@ fn simulated_movements_are_labelled_with_their_trials() {
     assert_eq!(four.movements.len(), trials / 2);
     assert!(four.movements.iter().all(|m| m.class < 4));
     assert!(sut.restricted(&["N", "X"]).is_none());
+}
+
+/// A session of the cued subject, recorded in one process: each cue goes straight to the subject.
+fn recorded(seed: u64) -> (Session, Vec<Move>) {
+    let params = ProtocolParams {
+        classes: 4,
+        repetitions: 3,
+        seed,
+        timing: Timing::default(),
+    };
+    let mut recorder = Recorder::new(
+        Schedule::new(&params, FRAME_RATE_HZ).unwrap(),
+        FRAME_RATE_HZ,
+    );
+    let mut subject = CuedSubject::new(2, 4).unwrap();
+    while !recorder.is_done() {
+        let goal = match recorder.push(subject.next_frame()).map(|c| c.prompt) {
+            Some(Prompt::Go { target }) => Some(Goal::Target(target)),
+            Some(Prompt::Home) => Some(Goal::Home),
+            _ => None,
+        };
+        if let Some(goal) = goal {
+            subject.cue(goal).unwrap();
+        }
+    }
+    (recorder.session("me", 0), subject.moves().to_vec())
+}
+
+#[test]
+fn recorded_movements_are_labelled_by_their_cue_windows() {
+    let (session, moves) = recorded(6);
+    let sut = Subject::new("me".into(), vec![session], &SegmentationParams::default()).unwrap();
+    let out: Vec<&Move> = moves
+        .iter()
+        .filter(|m| matches!(m.goal, Goal::Target(_)))
+        .collect();
+    assert_eq!(sut.movements.len(), 12);
+    for (found, truth) in sut.movements.iter().zip(out) {
+        assert_eq!(Goal::Target(found.class), truth.goal);
+        assert!(
+            found.frames.start <= truth.frames.start + 5
+                && found.frames.end + 5 >= truth.frames.end,
+            "{:?} vs {:?}",
+            found.frames,
+            truth.frames
+        );
+    }
 }
 
 #[test]

@@ -120,9 +120,26 @@ pub struct RobotStatus {
     pub(crate) fault: u32,
 }
 
+/// A cue of the recording protocol: what the operator is told, and where in the recording. The
+/// recorder publishes it; a simulated subject follows it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Pod, Zeroable)]
+#[repr(C)]
+#[type_name("reachcast::Cue")]
+pub struct Cue {
+    /// When the recorder sent it.
+    pub t_sent_ns: u64,
+    /// Frames recorded when it fell due: its place in the recording.
+    pub frame: u64,
+    pub(crate) trial: u32,
+    pub(crate) prompt: u32,
+    pub(crate) target: u32,
+    pub(crate) seconds: u32,
+}
+
 // Fixed sizes: a change here changes every process's shared memory layout.
 const _: () = assert!(core::mem::size_of::<SensorFrame>() == 32 + 8 * CHANNELS);
 const _: () = assert!(core::mem::size_of::<Prediction>() == 72 + 8 * MAX_CLASSES + 8);
 const _: () = assert!(core::mem::size_of::<FsmStatus>() == 72);
 const _: () = assert!(core::mem::size_of::<RobotCommand>() == 40);
 const _: () = assert!(core::mem::size_of::<RobotStatus>() == 48);
+const _: () = assert!(core::mem::size_of::<Cue>() == 32);

@@ -13,7 +13,9 @@ use reachcast_motion::online::Stamp;
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::{Frame, MAX_CLASSES};
 
-use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
+use reachcast_datasets::record::{Prompt, Scheduled};
+
+use crate::messages::{Cue, FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
 
 /// A message field that does not decode.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -441,9 +443,93 @@ impl RobotStatus {
     }
 }
 
+/// Prompt codes of a [`Cue`].
+const READY: u32 = 1;
+const GO: u32 = 2;
+const BACK_HOME: u32 = 3;
+const DONE: u32 = 4;
+
+impl Cue {
+    /// The cue of `scheduled`.
+    pub fn new(scheduled: &Scheduled) -> Self {
+        let (prompt, target, seconds) = match scheduled.prompt {
+            Prompt::Ready { target, seconds } => (READY, narrow(target), seconds),
+            Prompt::Go { target } => (GO, narrow(target), 0),
+            Prompt::Home => (BACK_HOME, 0, 0),
+            Prompt::Done => (DONE, 0, 0),
+        };
+        Self {
+            t_sent_ns: 0,
+            frame: scheduled.frame as u64,
+            trial: narrow(scheduled.trial),
+            prompt,
+            target,
+            seconds,
+        }
+    }
+}
+
+impl TryFrom<&Cue> for Scheduled {
+    type Error = WireError;
+
+    fn try_from(c: &Cue) -> Result<Self, WireError> {
+        let target = c.target as usize;
+        if matches!(c.prompt, READY | GO) && target >= MAX_CLASSES {
+            return Err(unknown("Cue", "target", c.target));
+        }
+        let prompt = match c.prompt {
+            READY => Prompt::Ready {
+                target,
+                seconds: c.seconds,
+            },
+            GO => Prompt::Go { target },
+            BACK_HOME => Prompt::Home,
+            DONE => Prompt::Done,
+            code => return Err(unknown("Cue", "prompt", code)),
+        };
+        Ok(Self {
+            frame: usize::try_from(c.frame).unwrap_or(usize::MAX),
+            trial: c.trial as usize,
+            prompt,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_cue_survives_the_wire_and_an_unknown_prompt_or_target_is_refused() {
+        for prompt in [
+            Prompt::Ready {
+                target: 7,
+                seconds: 2,
+            },
+            Prompt::Go { target: 3 },
+            Prompt::Home,
+            Prompt::Done,
+        ] {
+            let scheduled = Scheduled {
+                frame: 1234,
+                trial: 5,
+                prompt,
+            };
+            assert_eq!(Scheduled::try_from(&Cue::new(&scheduled)), Ok(scheduled));
+        }
+        let mut cue = Cue::new(&Scheduled {
+            frame: 0,
+            trial: 0,
+            prompt: Prompt::Go { target: 1 },
+        });
+        cue.target = MAX_CLASSES as u32;
+        assert_eq!(
+            Scheduled::try_from(&cue),
+            Err(unknown("Cue", "target", MAX_CLASSES as u32))
+        );
+        cue.prompt = 9;
+        assert_eq!(Scheduled::try_from(&cue), Err(unknown("Cue", "prompt", 9)));
+    }
 
     const AT: FrameOrigin = FrameOrigin {
         stamp: Stamp { stream: 7, seq: 42 },

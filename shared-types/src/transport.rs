@@ -25,7 +25,7 @@ use iceoryx2::service::service_name::ServiceNameError;
 use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
 
 use crate::isolation::{Isolation, IsolationError};
-use crate::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
+use crate::messages::{Cue, FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
 
 /// Publishers per service.
 pub const MAX_PUBLISHERS: usize = 1;
@@ -97,14 +97,16 @@ topic!(Prediction, "prediction", sensor: |m| Some(m.t_sensor_ns), step: |m| Some
 topic!(FsmStatus, "fsm-status", sensor: |m| Some(m.t_sensor_ns), step: |m| Some(m.t_received_ns));
 topic!(RobotCommand, "robot-command", sensor: |m| Some(m.t_sensor_ns), step: |_| None);
 topic!(RobotStatus, "robot-status", sensor: |_| None, step: |_| None);
+topic!(Cue, "cue", sensor: |_| None, step: |_| None);
 
-/// Every topic's name, in pipeline order.
-pub const TOPICS: [&str; 5] = [
+/// Every topic's name, in pipeline order, then the recorder's cues.
+pub const TOPICS: [&str; 6] = [
     SensorFrame::NAME,
     Prediction::NAME,
     FsmStatus::NAME,
     RobotCommand::NAME,
     RobotStatus::NAME,
+    Cue::NAME,
 ];
 
 /// Why a transport operation failed: what was being done, on which service, with iceoryx2's own
@@ -395,6 +397,47 @@ pub fn receiver<S: Service, T: Topic>(node: &Node<S>) -> Result<Receiver<S, T>, 
     })
 }
 
+/// A subscriber without a listener: an observer that reads a topic on its own schedule (the
+/// monitor, a few times a second). It wakes nobody and no sender notifies it, so attaching one adds
+/// no system call or wake-up to the chain; it holds up to [`SUBSCRIBER_BUFFER`] messages between
+/// reads, and the oldest are overwritten beyond that.
+pub struct Watcher<S: Service, T: Topic> {
+    service: PortFactoryPubSub<S, T>,
+    subscriber: Subscriber<S, T, ()>,
+}
+
+/// A [`Watcher`] of topic `T`.
+pub fn watcher<S: Service, T: Topic>(node: &Node<S>) -> Result<Watcher<S, T>, TransportError> {
+    let (data, _event) = open::<S, T>(node)?;
+    let service = T::SERVICE;
+    Ok(Watcher {
+        subscriber: data
+            .subscriber_builder()
+            .create()
+            .map_err(|source| TransportError::Subscriber { service, source })?,
+        service: data,
+    })
+}
+
+impl<S: Service, T: Topic> Watcher<S, T> {
+    /// Hands every message received since the last read, oldest first, to `each`; returns how
+    /// many there were.
+    pub fn read(&self, each: impl FnMut(&T)) -> Result<usize, TransportError> {
+        receive_all(&self.subscriber, each)
+    }
+
+    /// Senders currently publishing the topic (0 or 1).
+    pub fn senders(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+}
+
+/// Listeners of topic `T`'s event service: the receivers a send wakes.
+pub fn listeners<S: Service, T: Topic>(node: &Node<S>) -> Result<usize, TransportError> {
+    let (_data, event) = open::<S, T>(node)?;
+    Ok(event.dynamic_config().number_of_listeners())
+}
+
 impl<S: Service, T: Topic> Sender<S, T> {
     /// Receivers currently subscribed to the topic.
     pub fn receivers(&self) -> usize {
@@ -438,22 +481,30 @@ impl<S: Service, T: Topic> Receiver<S, T> {
 
     /// Consumes the pending wake-ups (a WaitSet callback must, or the WaitSet spins) and hands every
     /// received message, oldest first, to `each`; returns how many there were.
-    pub fn drain(&self, mut each: impl FnMut(&T)) -> Result<usize, TransportError> {
+    pub fn drain(&self, each: impl FnMut(&T)) -> Result<usize, TransportError> {
         let service = T::SERVICE;
         self.listener
             .try_wait(|_| {})
             .map_err(|source| TransportError::Wake { service, source })?;
-        let mut count = 0;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(|source| TransportError::Receive { service, source })?
-        {
-            each(&sample);
-            count += 1;
-        }
-        Ok(count)
+        receive_all(&self.subscriber, each)
     }
+}
+
+/// Hands every message `subscriber` holds, oldest first, to `each`; returns how many there were.
+fn receive_all<S: Service, T: Topic>(
+    subscriber: &Subscriber<S, T, ()>,
+    mut each: impl FnMut(&T),
+) -> Result<usize, TransportError> {
+    let service = T::SERVICE;
+    let mut count = 0;
+    while let Some(sample) = subscriber
+        .receive()
+        .map_err(|source| TransportError::Receive { service, source })?
+    {
+        each(&sample);
+        count += 1;
+    }
+    Ok(count)
 }
 
 /// How [`wait_until`] ended.

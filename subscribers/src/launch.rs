@@ -177,6 +177,10 @@ pub struct LaunchConfig {
     /// the file; checked with the launch, before anything starts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot: Option<Cell>,
+    /// Topics published by the program that starts the launch rather than by one of its
+    /// processes: the recorder's `cue` under `reachcast record`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outside: Vec<String>,
     /// The processes, in start order.
     pub process: Vec<ProcessConfig>,
     /// The launch file's folder: where programs with a folder are found.
@@ -451,6 +455,16 @@ impl LaunchConfig {
             });
         }
         let mut publisher: BTreeMap<&str, &str> = BTreeMap::new();
+        for topic in &self.outside {
+            if !TOPICS.contains(&topic.as_str()) {
+                return Err(LaunchError::UnknownTopic {
+                    process: "outside".into(),
+                    direction: "publishes",
+                    topic: topic.clone(),
+                });
+            }
+            publisher.insert(topic, "outside");
+        }
         for (i, p) in self.process.iter().enumerate() {
             if self.process[..i].iter().any(|q| q.name == p.name) {
                 return Err(LaunchError::DuplicateProcess(p.name.clone()));

@@ -11,6 +11,7 @@
 //! armbands slightly differently. The same seed gives the same data, bit for bit.
 
 pub mod arm;
+pub mod cued;
 pub mod muscles;
 
 use rand::seq::SliceRandom;
@@ -93,6 +94,25 @@ struct Person {
 }
 
 impl Person {
+    /// Subject `subject` (0-based) of the population of `seed`, and the generator that goes on to
+    /// draw their sessions.
+    fn of(subject: usize, seed: u64) -> (Self, Xoshiro256PlusPlus) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(
+            seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(subject as u64 + 1)),
+        );
+        (Self::draw(&mut rng), rng)
+    }
+
+    /// The same person with the armbands put on again, each rolled a little differently.
+    fn restrapped(&self, rng: &mut Xoshiro256PlusPlus) -> Self {
+        let mut strapped = self.clone();
+        let restrap = Normal::new(0.0, 5f64.to_radians()).expect("σ > 0");
+        for band in &mut strapped.bands {
+            band.rotation += restrap.sample(rng);
+        }
+        strapped
+    }
+
     fn draw(rng: &mut Xoshiro256PlusPlus) -> Self {
         Self {
             arm: Arm {
@@ -197,6 +217,7 @@ impl Stretch {
 }
 
 /// A protocol being laid out in time.
+#[derive(Debug, Clone)]
 struct Timeline {
     t: f64,
     stretches: Vec<Stretch>,
@@ -253,6 +274,30 @@ impl Timeline {
     }
 }
 
+/// A target of class `class` of `classes`, [`REACH_M`] from `start` give or take 8 mm, in its
+/// direction give or take 6°.
+fn target_from(start: Vec2, class: usize, classes: usize, rng: &mut Xoshiro256PlusPlus) -> Vec2 {
+    let angle_jitter = Normal::new(0.0, 6f64.to_radians()).expect("σ > 0");
+    let reach_jitter = Normal::new(0.0, 0.008).expect("σ > 0");
+    let d = direction(class_angle(class, classes) + angle_jitter.sample(rng));
+    let reach = REACH_M + reach_jitter.sample(rng);
+    [start[0] + reach * d[0], start[1] + reach * d[1]]
+}
+
+/// Where the hand comes back to: near home (1 cm), not exactly to it.
+fn near_home(home: Vec2, rng: &mut Xoshiro256PlusPlus) -> Vec2 {
+    let return_jitter = Normal::new(0.0, 0.01).expect("σ > 0");
+    [
+        home[0] + return_jitter.sample(rng),
+        home[1] + return_jitter.sample(rng),
+    ]
+}
+
+/// A movement's curvature: the person's habit, give or take 6 mm.
+fn bow(habit_m: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
+    habit_m + Normal::new(0.0, 0.006).expect("σ > 0").sample(rng)
+}
+
 /// A session's protocol laid out in time, with its trials: 2-2.5 s of rest, then per trial (in
 /// shuffled order) home → target, 1.7-2.3 s on target, target → home, 1.5-2.5 s at home.
 fn protocol(
@@ -264,33 +309,22 @@ fn protocol(
         .flat_map(|c| std::iter::repeat_n(c, params.repetitions))
         .collect();
     order.shuffle(rng);
-    let angle_jitter = Normal::new(0.0, 6f64.to_radians()).expect("σ > 0");
-    let reach_jitter = Normal::new(0.0, 0.008).expect("σ > 0");
-    let curvature_jitter = Normal::new(0.0, 0.006).expect("σ > 0");
     let mut timeline = Timeline {
         t: 0.0,
         stretches: Vec::new(),
     };
     let mut trials = Vec::new();
-    let return_jitter = Normal::new(0.0, 0.01).expect("σ > 0");
     let mut start = person.home;
     timeline.rest(start, rng.random_range(2.0..2.5), rng);
     for class in order {
-        let angle = class_angle(class, params.classes) + angle_jitter.sample(rng);
-        let d = direction(angle);
-        let reach = REACH_M + reach_jitter.sample(rng);
-        let target = [start[0] + reach * d[0], start[1] + reach * d[1]];
-        // The hand comes back near home, not exactly to it.
-        let back_home = [
-            person.home[0] + return_jitter.sample(rng),
-            person.home[1] + return_jitter.sample(rng),
-        ];
+        let target = target_from(start, class, params.classes, rng);
+        let back_home = near_home(person.home, rng);
         let mut duration = || person.duration_s * rng.random_range(0.9..1.1);
         let (out, back) = (duration(), duration());
-        let curvature = person.curvature_m + curvature_jitter.sample(rng);
+        let curvature = bow(person.curvature_m, rng);
         let forward = timeline.movement(start, target, out, curvature, rng);
         timeline.rest(target, rng.random_range(1.7..2.3), rng);
-        let curvature = person.curvature_m + curvature_jitter.sample(rng);
+        let curvature = bow(person.curvature_m, rng);
         let backward = timeline.movement(target, back_home, back, curvature, rng);
         timeline.rest(back_home, rng.random_range(1.5..2.5), rng);
         start = back_home;
@@ -298,6 +332,7 @@ fn protocol(
             class,
             forward: Some(forward),
             backward: Some(backward),
+            cued: None,
         });
     }
     (timeline.stretches, trials)
@@ -374,106 +409,108 @@ fn quantise(v: f64, lsb: f64) -> f64 {
     (v / lsb).round() * lsb
 }
 
-/// Simulates every session of subject `subject` (0-based) of a seeded population.
-pub fn simulate_subject(subject: usize, params: &SimParams) -> Result<Vec<Session>, SimulateError> {
-    if params.classes != 4 && params.classes != 8 {
-        return Err(SimulateError::Classes(params.classes));
+/// The stretch of `stretches` that holds time `t`, searched onwards from `cursor` (time only moves
+/// forwards, so each search starts where the last one ended).
+fn stretch_at(stretches: &[Stretch], t: f64, cursor: &mut usize) -> Stretch {
+    while *cursor + 1 < stretches.len() && t >= stretches[*cursor].end {
+        *cursor += 1;
     }
-    if params.sessions == 0 || params.repetitions == 0 {
-        return Err(SimulateError::Empty);
-    }
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(
-        params.seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(subject as u64 + 1)),
-    );
-    let person = Person::draw(&mut rng);
-    (0..params.sessions)
-        .map(|session| {
-            let mut strapped = person.clone();
-            let restrap = Normal::new(0.0, 5f64.to_radians()).expect("σ > 0");
-            for band in &mut strapped.bands {
-                band.rotation += restrap.sample(&mut rng);
-            }
-            Ok(simulate_session(
-                &strapped, subject, session, params, &mut rng,
-            ))
-        })
-        .collect()
+    stretches[*cursor]
 }
 
-fn simulate_session(
-    person: &Person,
-    index: usize,
-    session: usize,
-    params: &SimParams,
-    rng: &mut Xoshiro256PlusPlus,
-) -> Session {
-    let (stretches, trials) = protocol(person, params, rng);
-    let duration = stretches.last().map_or(0.0, |s| s.end);
-    let sway = Sway::draw(rng);
-    let bias = Normal::new(0.0, 0.01).expect("σ > 0");
-    let imu = Imu {
-        gyro_bias: [
-            [(); 3].map(|_| bias.sample(rng)),
-            [(); 3].map(|_| bias.sample(rng)),
-        ],
-        accel_bias: [
-            [(); 3].map(|_| bias.sample(rng)),
-            [(); 3].map(|_| bias.sample(rng)),
-        ],
-    };
-    let gyro_noise = Normal::new(0.0, GYRO_NOISE_RAD_S).expect("σ > 0");
-    let accel_noise = Normal::new(0.0, ACCEL_NOISE_G).expect("σ > 0");
+/// Two armbands on a person's arm: what they measure of a timeline, one frame after the other.
+/// Frame `f` reads the timeline up to `f / FRAME_RATE_HZ` plus the electromechanical delay (EMG
+/// leads the movement it causes) and one difference step, never later: a timeline may grow while
+/// it is measured, as long as it grows only beyond that.
+#[derive(Debug, Clone)]
+struct Body {
+    person: Person,
+    sway: Sway,
+    imu: Imu,
+    envelopes: [[Envelope; ELECTRODES]; 2],
+    activations: Vec<f64>,
+    raw: [f64; ELECTRODES],
+    emg: [[f64; ELECTRODES]; 2],
+    kinematics: usize,
+    drive: usize,
+}
 
-    let stretch_at = |t: f64, from: &mut usize| -> Stretch {
-        while *from + 1 < stretches.len() && t >= stretches[*from].end {
-            *from += 1;
+impl Body {
+    /// Straps the armbands on: draws this session's sway and IMU biases.
+    fn new(person: Person, rng: &mut Xoshiro256PlusPlus) -> Self {
+        let sway = Sway::draw(rng);
+        let bias = Normal::new(0.0, 0.01).expect("σ > 0");
+        let mut biases = || {
+            [
+                [(); 3].map(|_| bias.sample(rng)),
+                [(); 3].map(|_| bias.sample(rng)),
+            ]
+        };
+        let imu = Imu {
+            gyro_bias: biases(),
+            accel_bias: biases(),
+        };
+        Self {
+            person,
+            sway,
+            imu,
+            envelopes: std::array::from_fn(|_| std::array::from_fn(|_| Envelope::new(EMG_RATE_HZ))),
+            activations: Vec::with_capacity(UPPER_MUSCLES),
+            raw: [0.0; ELECTRODES],
+            emg: [[0.0; ELECTRODES]; 2],
+            kinematics: 0,
+            drive: 0,
         }
-        stretches[*from]
-    };
-    let hand_at = |t: f64, cursor: &mut usize| {
-        let h = stretch_at(t, cursor).hand(t);
-        let s = sway.at(t);
-        [h[0] + s[0], h[1] + s[1]]
-    };
+    }
 
-    let raw_per_frame = (EMG_RATE_HZ / FRAME_RATE_HZ) as usize;
-    let frames_total = (duration * FRAME_RATE_HZ) as usize;
-    let mut envelopes: Vec<[Envelope; ELECTRODES]> = (0..2)
-        .map(|_| std::array::from_fn(|_| Envelope::new(EMG_RATE_HZ)))
-        .collect();
-    let mut activations = vec![0.0; 8];
-    let mut raw = [0.0; ELECTRODES];
-    let mut emg = [[0.0; ELECTRODES]; 2];
-    let (mut kin_cursor, mut emg_cursor) = (0, 0);
-    // Central differences of the analytic path: joint rates and strap-point accelerations.
-    let h = DIFFERENCE_STEP_S;
-    let mut frames = Vec::with_capacity(frames_total);
-    for f in 0..frames_total {
+    fn hand(&self, stretches: &[Stretch], t: f64, cursor: &mut usize) -> Vec2 {
+        let h = stretch_at(stretches, t, cursor).hand(t);
+        let s = self.sway.at(t);
+        [h[0] + s[0], h[1] + s[1]]
+    }
+
+    /// Frame `f` of `stretches`, which end at `duration` s (infinity for an open timeline).
+    fn frame(
+        &mut self,
+        f: usize,
+        stretches: &[Stretch],
+        duration: f64,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Frame {
+        let gyro_noise = Normal::new(0.0, GYRO_NOISE_RAD_S).expect("σ > 0");
+        let accel_noise = Normal::new(0.0, ACCEL_NOISE_G).expect("σ > 0");
+        let raw_per_frame = (EMG_RATE_HZ / FRAME_RATE_HZ) as usize;
+        let person = &self.person;
         for r in 0..raw_per_frame {
             let t = (f * raw_per_frame + r) as f64 / EMG_RATE_HZ;
             let lead = t + ELECTROMECHANICAL_DELAY_S;
-            let drive = stretch_at(lead.min(duration - 1e-9), &mut emg_cursor).drive(lead);
+            let drive =
+                stretch_at(stretches, lead.min(duration - 1e-9), &mut self.drive).drive(lead);
             for (b, band) in person.bands.iter().enumerate() {
-                activations.clear();
+                self.activations.clear();
                 let offset = if b == 0 { 0 } else { UPPER_MUSCLES };
-                activations.extend(
+                self.activations.extend(
                     band.muscles
                         .iter()
                         .enumerate()
                         .map(|(i, m)| m.activation(&drive, drive.gains[offset + i])),
                 );
-                band.raw(&activations, rng, &mut raw);
-                for (k, e) in envelopes[b].iter_mut().enumerate() {
-                    emg[b][k] = e.step(raw[k]);
+                band.raw(&self.activations, rng, &mut self.raw);
+                for (k, e) in self.envelopes[b].iter_mut().enumerate() {
+                    self.emg[b][k] = e.step(self.raw[k]);
                 }
             }
         }
+        // Central differences of the analytic path: joint rates and strap-point accelerations.
+        let h = DIFFERENCE_STEP_S;
         let t = f as f64 / FRAME_RATE_HZ;
-        let mut c = kin_cursor;
-        let (angles_prev, pos_prev) = pose(person, hand_at((t - h).max(0.0), &mut c));
-        let (angles, pos) = pose(person, hand_at(t, &mut kin_cursor));
-        let mut c = kin_cursor;
-        let (angles_next, pos_next) = pose(person, hand_at(t + h, &mut c));
+        let mut c = self.kinematics;
+        let (angles_prev, pos_prev) = pose(person, self.hand(stretches, (t - h).max(0.0), &mut c));
+        let mut c = self.kinematics;
+        let now = self.hand(stretches, t, &mut c);
+        self.kinematics = c;
+        let (angles, pos) = pose(person, now);
+        let (angles_next, pos_next) = pose(person, self.hand(stretches, t + h, &mut c));
         let mut frame: Frame = [0.0; CHANNELS];
         for (b, band) in Armband::ALL.iter().enumerate() {
             let rate = (angles_next[b] - angles_prev[b]) / (2.0 * h);
@@ -495,18 +532,52 @@ fn simulate_session(
             ];
             for i in 0..3 {
                 frame[band.gyro().start + i] = quantise(
-                    gyro[i] + imu.gyro_bias[b][i] + gyro_noise.sample(rng),
+                    gyro[i] + self.imu.gyro_bias[b][i] + gyro_noise.sample(rng),
                     GYRO_LSB_RAD_S,
                 );
                 frame[band.accel().start + i] = quantise(
-                    force[i] + imu.accel_bias[b][i] + accel_noise.sample(rng),
+                    force[i] + self.imu.accel_bias[b][i] + accel_noise.sample(rng),
                     ACCEL_LSB_G,
                 );
             }
-            frame[band.emg()].copy_from_slice(&emg[b]);
+            frame[band.emg()].copy_from_slice(&self.emg[b]);
         }
-        frames.push(frame);
+        frame
     }
+}
+
+/// Simulates every session of subject `subject` (0-based) of a seeded population.
+pub fn simulate_subject(subject: usize, params: &SimParams) -> Result<Vec<Session>, SimulateError> {
+    if params.classes != 4 && params.classes != 8 {
+        return Err(SimulateError::Classes(params.classes));
+    }
+    if params.sessions == 0 || params.repetitions == 0 {
+        return Err(SimulateError::Empty);
+    }
+    let (person, mut rng) = Person::of(subject, params.seed);
+    (0..params.sessions)
+        .map(|session| {
+            let strapped = person.restrapped(&mut rng);
+            Ok(simulate_session(
+                &strapped, subject, session, params, &mut rng,
+            ))
+        })
+        .collect()
+}
+
+fn simulate_session(
+    person: &Person,
+    index: usize,
+    session: usize,
+    params: &SimParams,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Session {
+    let (stretches, trials) = protocol(person, params, rng);
+    let duration = stretches.last().map_or(0.0, |s| s.end);
+    let mut body = Body::new(person.clone(), rng);
+    let frames = (0..(duration * FRAME_RATE_HZ) as usize)
+        .map(|f| body.frame(f, &stretches, duration, rng))
+        .collect();
     Session {
         subject: format!("s{}", index + 1),
         session: session as u32,

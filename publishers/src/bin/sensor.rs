@@ -5,13 +5,17 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
+use reachcast_datasets::simulate::FRAME_RATE_HZ;
+use reachcast_datasets::simulate::cued::CuedSubject;
 use reachcast_motion::Frame;
 use reachcast_publishers::{
-    CHAIN_TIMEOUT, FrameSource, Pacing, SensorHandler, sensor_loop, wait_for_chain,
+    CHAIN_TIMEOUT, CuedSensorHandler, FrameSource, Pacing, SensorHandler, sensor_loop,
+    wait_for_chain,
 };
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::messages::{FsmStatus, SensorFrame};
+use reachcast_shared_types::messages::{Cue, FsmStatus, SensorFrame};
 use reachcast_shared_types::process::{Transport, WireArgs};
+use reachcast_shared_types::serve::Serve;
 use reachcast_shared_types::serve::{Ended, Source};
 use reachcast_shared_types::transport::{Waited, Wire, node, now_ns};
 use reachcast_shared_types::uds::Uds;
@@ -51,6 +55,14 @@ struct Args {
     /// benchmark's long stream), instead of the session once.
     #[arg(long, value_name = "N")]
     frames: Option<usize>,
+    /// With `--source sim`: instead of a session laid out in advance, a subject (the same person,
+    /// a session of their own) who rests until the recorder cues a target or home, and moves after
+    /// a human reaction time; frames until stopped.
+    #[arg(long)]
+    follow_cues: bool,
+    /// Publish this many times faster than real time (a test's recording).
+    #[arg(long, default_value_t = 1.0, value_parser = speed)]
+    speed: f64,
     #[command(flatten)]
     wire: WireArgs,
 }
@@ -66,8 +78,18 @@ fn main() -> std::process::ExitCode {
     reachcast_shared_types::process::exit_code("sensor", run())
 }
 
+fn speed(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if (1.0..=100.0).contains(&v) => Ok(v),
+        _ => Err(format!("{text:?} is not a speed from 1 to 100")),
+    }
+}
+
 fn run() -> Result<(), Box<dyn core::error::Error>> {
     let args = Args::parse();
+    if args.follow_cues {
+        return follow_cues(&args);
+    }
     let path = || {
         args.path
             .clone()
@@ -87,12 +109,13 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     if let Some(model) = &args.model {
         reachcast_motion::model::Model::load(model)?.check_rate(session.sample_rate_hz)?;
     }
-    let period = Duration::try_from_secs_f64(1.0 / session.sample_rate_hz).map_err(|_| {
-        format!(
-            "a frame rate of {} Hz has no period",
-            session.sample_rate_hz
-        )
-    })?;
+    let period =
+        Duration::try_from_secs_f64(1.0 / session.sample_rate_hz / args.speed).map_err(|_| {
+            format!(
+                "a frame rate of {} Hz has no period",
+                session.sample_rate_hz
+            )
+        })?;
     let total = args.frames.unwrap_or(session.frames.len());
     eprintln!(
         "sensor: {} session {}, {} frames at {:.0} Hz{}",
@@ -130,6 +153,74 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
             &args.wire,
         ),
     }
+}
+
+/// The subject who follows the recorder's cues, until stopped.
+fn follow_cues(args: &Args) -> Result<(), Box<dyn core::error::Error>> {
+    if args.source != Kind::Sim {
+        return Err(
+            "--follow-cues is for --source sim: a recording's subject did what they did".into(),
+        );
+    }
+    if let Some(model) = &args.model {
+        reachcast_motion::model::Model::load(model)?.check_rate(FRAME_RATE_HZ)?;
+    }
+    let subject = CuedSubject::new(args.seed, args.classes)?;
+    let period = Duration::from_secs_f64(1.0 / FRAME_RATE_HZ / args.speed);
+    eprintln!(
+        "sensor: simulated subject of seed {} following cues to {} targets, {:.0} frames a second",
+        args.seed,
+        args.classes,
+        FRAME_RATE_HZ * args.speed
+    );
+    let isolation = Isolation::from_env();
+    match args.wire.transport {
+        Transport::Iceoryx2 => serve_cued(
+            &node::<ipc::Service>("sensor", &isolation)?,
+            subject,
+            period,
+            &args.wire,
+        ),
+        Transport::Uds => serve_cued(
+            &Uds::new(&isolation, "sensor")?,
+            subject,
+            period,
+            &args.wire,
+        ),
+    }
+}
+
+/// Publishes `subject`'s frames over `wire` once something subscribes, following the cues.
+fn serve_cued<W: Wire>(
+    wire: &W,
+    subject: CuedSubject,
+    period: Duration,
+    options: &WireArgs,
+) -> Result<(), Box<dyn core::error::Error>> {
+    let out = wire.sender::<SensorFrame>()?;
+    let cues = wire.receiver::<Cue>()?;
+    match wait_for_chain(&out, None) {
+        Waited::Ready => {}
+        Waited::Signal => return Ok(()),
+        Waited::TimedOut => {
+            return Err(format!(
+                "nothing subscribed to the frames within {} s; is the recorder running?",
+                CHAIN_TIMEOUT.as_secs()
+            )
+            .into());
+        }
+    }
+    let mut handler = CuedSensorHandler::new(subject, now_ns(), out);
+    let serve = Serve::new()
+        .input(&cues as &dyn Source<Cue>)
+        .interval(period);
+    options.run("sensor", serve, &mut handler)?;
+    eprintln!(
+        "sensor: stopped after {} frames and {} movements",
+        handler.subject().frames(),
+        handler.subject().moves().len()
+    );
+    Ok(())
 }
 
 /// Publishes `total` frames over `wire` once the chain is up.

@@ -1,0 +1,470 @@
+//! What the monitor shows, folded from the messages it reads: no drawing here, so it is tested with
+//! messages built in the test.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use hdrhistogram::Histogram;
+use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator};
+use reachcast_motion::fsm::FsmState;
+use reachcast_motion::predictor::FramePrediction;
+use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotStatus};
+use reachcast_shared_types::seam::{Pose, RobotFault, RobotState};
+
+/// Transitions the history keeps.
+pub const HISTORY: usize = 12;
+
+/// The window the frame rate and the latency percentiles are taken over.
+pub const WINDOW: Duration = Duration::from_secs(10);
+
+/// Predictions held while their FSM status has not been read: a lock-step replay sends ~3000 a
+/// second, and the monitor reads ten times a second.
+const PENDING: usize = 1024;
+
+/// A stage whose latency is shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// The predictor's step: frame received → prediction sent.
+    PredictorStep,
+    /// The FSM's step: prediction received → status sent.
+    FsmStep,
+    /// Frame sampled → prediction received by the FSM.
+    SensorToFsm,
+    /// Frame sampled → the robot driver took the command it triggered.
+    SensorToRobot,
+}
+
+impl Stage {
+    /// Every stage, in chain order.
+    pub const ALL: [Stage; 4] = [
+        Stage::PredictorStep,
+        Stage::FsmStep,
+        Stage::SensorToFsm,
+        Stage::SensorToRobot,
+    ];
+
+    /// Its name on the screen.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::PredictorStep => "predictor step",
+            Stage::FsmStep => "fsm step",
+            Stage::SensorToFsm => "sensor → fsm",
+            Stage::SensorToRobot => "sensor → robot command",
+        }
+    }
+}
+
+/// Latencies of the last [`WINDOW`], in two halves: the current one fills while the older is
+/// still shown, and the older is dropped when the current one is half a window old.
+#[derive(Debug, Clone)]
+struct Window {
+    halves: [Histogram<u64>; 2],
+    started: Instant,
+}
+
+impl Window {
+    fn new(now: Instant) -> Self {
+        let histogram = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds");
+        Self {
+            halves: [histogram(), histogram()],
+            started: now,
+        }
+    }
+
+    fn record(&mut self, ns: u64, now: Instant) {
+        if now.duration_since(self.started) > WINDOW / 2 {
+            self.halves.swap(0, 1);
+            self.halves[1].reset();
+            self.started = now;
+        }
+        self.halves[1].saturating_record(ns.max(1));
+    }
+
+    /// `(count, p50, p99, p99.9)` in ns over both halves.
+    fn percentiles(&self) -> Option<(u64, u64, u64, u64)> {
+        let mut all = self.halves[0].clone();
+        all.add(&self.halves[1]).ok()?;
+        (!all.is_empty()).then(|| {
+            (
+                all.len(),
+                all.value_at_quantile(0.5),
+                all.value_at_quantile(0.99),
+                all.value_at_quantile(0.999),
+            )
+        })
+    }
+}
+
+/// A transition of the FSM and when the monitor read it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    /// The frame it happened at.
+    pub seq: u64,
+    /// From.
+    pub from: FsmState,
+    /// To.
+    pub to: FsmState,
+    /// The class commanded with it, if a command went out.
+    pub target: Option<usize>,
+    /// When the monitor read it.
+    pub read: Instant,
+}
+
+/// What the robot driver last said.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Robot {
+    /// Its state.
+    pub state: RobotState,
+    /// The pose it is at or moving to.
+    pub pose: Pose,
+    /// Why it is faulted.
+    pub fault: Option<RobotFault>,
+}
+
+/// Everything on the screen; see the module's documentation.
+#[derive(Debug, Clone)]
+pub struct Board {
+    /// The model's class names.
+    pub classes: Vec<String>,
+    /// The model's stopping rule: the two thresholds.
+    pub rule: DecisionRule,
+    /// The FSM's state, once a status came.
+    pub state: Option<FsmState>,
+    /// The last transitions, newest first.
+    pub history: VecDeque<Transition>,
+    /// The last prediction: P(MOTION), the HMM's state and `ρ̃`.
+    pub prediction: Option<FramePrediction>,
+    /// `α̃` of the current (or last) accumulation.
+    pub evidence: Vec<f64>,
+    /// `C_r` of it, as the FSM computed it.
+    pub ratio: f64,
+    /// `C_s` of it under the model's criterion.
+    pub sum: f64,
+    /// Whether every sample of the accumulation was seen (the monitor may miss messages).
+    pub evidence_whole: bool,
+    /// What the robot driver last said.
+    pub robot: Option<Robot>,
+    /// Messages that did not decode.
+    pub undecodable: u64,
+    accumulator: EvidenceAccumulator,
+    pending: VecDeque<(u64, u64, FramePrediction)>,
+    stages: [Window; 4],
+    /// The `t_sensor_ns` of the statuses of the last [`WINDOW`]: the frame rate as the sensor sent.
+    statuses: VecDeque<u64>,
+    last_command_seq: Option<u64>,
+    last_read: Option<Instant>,
+}
+
+impl Board {
+    /// An empty board for a launch of a model of these classes and stopping rule.
+    pub fn new(classes: Vec<String>, rule: DecisionRule, now: Instant) -> Self {
+        let n = classes.len();
+        Self {
+            classes,
+            rule,
+            state: None,
+            history: VecDeque::with_capacity(HISTORY),
+            prediction: None,
+            evidence: vec![1.0 / n as f64; n],
+            ratio: 0.0,
+            sum: 0.0,
+            evidence_whole: true,
+            robot: None,
+            undecodable: 0,
+            accumulator: EvidenceAccumulator::new(n),
+            pending: VecDeque::with_capacity(PENDING),
+            stages: std::array::from_fn(|_| Window::new(now)),
+            statuses: VecDeque::new(),
+            last_command_seq: None,
+            last_read: None,
+        }
+    }
+
+    fn record(&mut self, stage: Stage, from_ns: u64, to_ns: u64, now: Instant) {
+        if let Some(ns) = to_ns.checked_sub(from_ns) {
+            let i = Stage::ALL.iter().position(|&s| s == stage).expect("listed");
+            self.stages[i].record(ns, now);
+        }
+    }
+
+    /// A prediction read at `now`.
+    pub fn prediction(&mut self, message: &Prediction, now: Instant) {
+        self.last_read = Some(now);
+        let Ok(prediction) = FramePrediction::try_from(message) else {
+            self.undecodable += 1;
+            return;
+        };
+        self.record(
+            Stage::PredictorStep,
+            message.t_received_ns,
+            message.t_sent_ns,
+            now,
+        );
+        if self.pending.len() == PENDING {
+            self.pending.pop_front();
+        }
+        self.pending
+            .push_back((message.stream, message.seq, prediction));
+        self.prediction = Some(prediction);
+    }
+
+    /// An FSM status read at `now`: its state, its transition, and the evidence of the prediction
+    /// it stepped on.
+    pub fn status(&mut self, message: &FsmStatus, now: Instant) {
+        self.last_read = Some(now);
+        let Ok(step) = DecisionStep::try_from(message) else {
+            self.undecodable += 1;
+            return;
+        };
+        self.record(
+            Stage::FsmStep,
+            message.t_received_ns,
+            message.t_sent_ns,
+            now,
+        );
+        self.record(
+            Stage::SensorToFsm,
+            message.t_sensor_ns,
+            message.t_received_ns,
+            now,
+        );
+        let window = WINDOW.as_nanos() as u64;
+        self.statuses.push_back(message.t_sensor_ns);
+        while self.statuses.front().is_some_and(|&t| {
+            message.t_sensor_ns.saturating_sub(t) > window || t > message.t_sensor_ns
+        }) {
+            self.statuses.pop_front();
+        }
+        while self
+            .pending
+            .front()
+            .is_some_and(|&(stream, seq, _)| stream != message.stream || seq < message.seq)
+        {
+            self.pending.pop_front();
+        }
+        let stepped_on = self
+            .pending
+            .front()
+            .filter(|&&(_, seq, _)| seq == message.seq)
+            .map(|&(_, _, p)| p);
+        self.accumulate(&step, stepped_on);
+        self.state = Some(step.fsm.to);
+        if step.fsm.from != step.fsm.to {
+            if self.history.len() == HISTORY {
+                self.history.pop_back();
+            }
+            self.history.push_front(Transition {
+                seq: message.seq,
+                from: step.fsm.from,
+                to: step.fsm.to,
+                target: match step.fsm.action {
+                    Some(reachcast_motion::fsm::Action::GoTo { target }) => Some(target),
+                    _ => None,
+                },
+                read: now,
+            });
+        }
+    }
+
+    /// Follows the FSM's accumulation: a first sample starts it over, each further one adds the
+    /// prediction the FSM stepped on.
+    fn accumulate(&mut self, step: &DecisionStep, prediction: Option<FramePrediction>) {
+        let had = self.accumulator.samples();
+        if step.samples == had {
+            return;
+        }
+        if step.samples == 1 {
+            self.accumulator.reset();
+            self.evidence_whole = true;
+        }
+        match prediction {
+            Some(p) if step.samples == self.accumulator.samples() + 1 => {
+                self.accumulator
+                    .push(&p.posteriors[..p.classes], p.log_likelihood_total);
+            }
+            _ => self.evidence_whole = false,
+        }
+        self.accumulator.normalised(&mut self.evidence);
+        self.ratio = step.ratio;
+        self.sum = if self.evidence_whole {
+            self.accumulator.sum(self.rule.sum_criterion)
+        } else {
+            step.samples as f64
+        };
+    }
+
+    /// What the robot driver said, read at `now`.
+    pub fn robot(&mut self, message: &RobotStatus, now: Instant) {
+        self.last_read = Some(now);
+        let (Ok(state), Ok(pose), Ok(fault)) = (message.state(), message.pose(), message.fault())
+        else {
+            self.undecodable += 1;
+            return;
+        };
+        self.robot = Some(Robot { state, pose, fault });
+        if let Some(taken) = message.last_command()
+            && self.last_command_seq != Some(taken.seq)
+        {
+            self.last_command_seq = Some(taken.seq);
+            self.record(
+                Stage::SensorToRobot,
+                taken.t_sensor_ns,
+                taken.t_received_ns,
+                now,
+            );
+        }
+    }
+
+    /// Frames a second over the last [`WINDOW`] of frames (one FSM status per frame, timed by
+    /// when each frame was sampled), once two came.
+    pub fn frames_per_second(&self) -> Option<f64> {
+        let (first, last) = (self.statuses.front()?, self.statuses.back()?);
+        let span = last.saturating_sub(*first) as f64 / 1e9;
+        (self.statuses.len() > 1 && span > 0.0).then(|| (self.statuses.len() - 1) as f64 / span)
+    }
+
+    /// `(count, p50, p99, p99.9)` of a stage over the last [`WINDOW`], ns.
+    pub fn latency(&self, stage: Stage) -> Option<(u64, u64, u64, u64)> {
+        let i = Stage::ALL.iter().position(|&s| s == stage).expect("listed");
+        self.stages[i].percentiles()
+    }
+
+    /// How long since the last message, at `now`: the launch may have stopped.
+    pub fn silent_for(&self, now: Instant) -> Option<Duration> {
+        self.last_read.map(|t| now.duration_since(t))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reachcast_motion::MAX_CLASSES;
+    use reachcast_motion::fsm::{Action, FsmStep, Intention};
+    use reachcast_motion::online::Stamp;
+    use reachcast_shared_types::seam::FrameOrigin;
+
+    /// Frames 10 ms apart, as the sensor sends them.
+    const TEN_MS: u64 = 10_000_000;
+
+    fn origin(seq: u64) -> FrameOrigin {
+        FrameOrigin {
+            stamp: Stamp { stream: 1, seq },
+            t_sensor_ns: TEN_MS * seq,
+        }
+    }
+
+    fn prediction(seq: u64, posteriors: [f64; 4]) -> Prediction {
+        let mut all = [0.0; MAX_CLASSES];
+        all[..4].copy_from_slice(&posteriors);
+        let mut p = Prediction::new(
+            origin(seq),
+            1,
+            TEN_MS * seq + 100,
+            &FramePrediction {
+                p_motion: 0.9,
+                intention: Intention::Motion,
+                intention_feature: 0.2,
+                classes: 4,
+                posteriors: all,
+                log_likelihood_total: 0.0,
+            },
+        );
+        p.t_sent_ns = TEN_MS * seq + 150;
+        p
+    }
+
+    fn status(
+        seq: u64,
+        from: FsmState,
+        to: FsmState,
+        samples: usize,
+        action: Option<Action>,
+    ) -> FsmStatus {
+        let mut s = FsmStatus::new(
+            origin(seq),
+            TEN_MS * seq + 200,
+            &DecisionStep {
+                fsm: FsmStep { from, to, action },
+                samples,
+                prediction: 0,
+                ratio: 0.5,
+            },
+        );
+        s.t_sent_ns = TEN_MS * seq + 230;
+        s
+    }
+
+    #[test]
+    fn follows_the_fsm_its_accumulated_evidence_and_the_latency_of_each_stage() {
+        let start = Instant::now();
+        let mut sut = Board::new(
+            reachcast_datasets::class_names(4),
+            DecisionRule::new(0.8, 40.0),
+            start,
+        );
+        let at = |ms: u64| start + Duration::from_millis(ms);
+        use FsmState::*;
+        sut.prediction(&prediction(0, [0.7, 0.1, 0.1, 0.1]), at(0));
+        sut.prediction(&prediction(1, [0.1, 0.7, 0.1, 0.1]), at(0));
+        sut.prediction(&prediction(2, [0.1, 0.7, 0.1, 0.1]), at(0));
+        sut.status(&status(0, Home, EvidenceAccumulation, 1, None), at(10));
+        sut.status(
+            &status(1, EvidenceAccumulation, EvidenceAccumulation, 2, None),
+            at(20),
+        );
+        sut.status(
+            &status(
+                2,
+                EvidenceAccumulation,
+                SendCommand,
+                3,
+                Some(Action::GoTo { target: 1 }),
+            ),
+            at(30),
+        );
+        assert_eq!(sut.state, Some(SendCommand));
+        assert!(sut.evidence_whole);
+        let expected = [0.9 / 3.0, 1.5 / 3.0, 0.3 / 3.0, 0.3 / 3.0];
+        for (e, x) in sut.evidence.iter().zip(expected) {
+            assert!((e - x).abs() < 1e-12, "{:?}", sut.evidence);
+        }
+        assert_eq!(sut.sum, 3.0, "the paper's C_s counts the samples");
+        let history: Vec<(FsmState, FsmState, Option<usize>)> = sut
+            .history
+            .iter()
+            .map(|t| (t.from, t.to, t.target))
+            .collect();
+        assert_eq!(
+            history,
+            [
+                (EvidenceAccumulation, SendCommand, Some(1)),
+                (Home, EvidenceAccumulation, None)
+            ]
+        );
+        assert_eq!(sut.latency(Stage::PredictorStep).unwrap().1, 50);
+        assert_eq!(sut.latency(Stage::FsmStep).unwrap().1, 30);
+        let (count, p50, ..) = sut.latency(Stage::SensorToFsm).unwrap();
+        assert_eq!((count, p50), (3, 200));
+        assert!(sut.latency(Stage::SensorToRobot).is_none());
+        let fps = sut.frames_per_second().unwrap();
+        assert!((fps - 100.0).abs() < 1e-9, "{fps}");
+
+        // A status whose prediction the monitor missed: the evidence is marked partial.
+        sut.status(&status(5, Home, EvidenceAccumulation, 1, None), at(40));
+        assert!(!sut.evidence_whole);
+        sut.robot(
+            &RobotStatus::new(None, RobotState::Moving, Pose::Target(1)),
+            at(50),
+        );
+        assert_eq!(
+            sut.robot,
+            Some(Robot {
+                state: RobotState::Moving,
+                pose: Pose::Target(1),
+                fault: None
+            })
+        );
+        assert_eq!(sut.silent_for(at(1050)), Some(Duration::from_secs(1)));
+    }
+}
