@@ -9,9 +9,15 @@
 #   ./launch.sh config/pipeline.toml  the bring-up check, then the launch file under the supervisor:
 #                                     it starts the four processes, restarts any that dies, and on
 #                                     Ctrl-C stops them all and removes their shared memory
+#
+# REACHCAST_MYO=1 builds the sensor with Bluetooth (`--source myo`, two live Myo armbands).
 set -euo pipefail
 cd "$(dirname "$0")"
-cargo build --release --workspace --bins --quiet
+features=()
+if [ "${REACHCAST_MYO:-0}" = 1 ]; then
+  features=(--features reachcast-publishers/myo-ble)
+fi
+cargo build --release --workspace --bins --quiet "${features[@]}"
 verify() {
   target/release/latency --paced 3 --quiet --out target/reachcast-latency/verify --verify "${1:-3ms}"
 }

@@ -18,7 +18,9 @@ use reachcast_datasets::simulate::FRAME_RATE_HZ;
 use reachcast_shared_types::isolation::{Claim, Isolation};
 use reachcast_shared_types::messages::{Cue, SensorFrame};
 use reachcast_shared_types::serve::{Ended, Flow, Handler, Publish, Receive, Serve};
-use reachcast_shared_types::transport::{Sender, TransportError, node, now_ns, receiver, sender};
+use reachcast_shared_types::transport::{
+    Sender, Topic, TransportError, node, now_ns, receiver, sender,
+};
 use reachcast_subscribers::launch::LaunchConfig;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
@@ -27,6 +29,9 @@ use reachcast_subscribers::supervisor::{Event, Supervisor};
 pub enum RecordSource {
     /// A simulated subject who follows the cues, in a sensor the recorder starts.
     Sim,
+    /// Two Myo armbands, in a sensor the recorder starts (`--upper`, `--forearm`; a sensor
+    /// built with the `myo-ble` feature).
+    Myo,
     /// The sensor of a running launch (`--launch`).
     None,
 }
@@ -63,22 +68,27 @@ pub struct RecordArgs {
     /// With `--source sim`: run this many times faster than real time (1 to 100).
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
+    /// With `--source myo`: the upper arm's armband, by name or address.
+    #[arg(long, value_name = "NAME|ADDRESS")]
+    upper: Option<String>,
+    /// With `--source myo`: the forearm's armband, by name or address.
+    #[arg(long, value_name = "NAME|ADDRESS")]
+    forearm: Option<String>,
     /// Print only the summary, not every cue.
     #[arg(long)]
     quiet: bool,
 }
 
-/// The launch the recorder starts with `--source sim`: the sensor alone, following the cues the
+/// The launch the recorder starts: the sensor alone. A simulated subject follows the cues the
 /// recorder (outside the launch's processes) publishes.
-const SIM_SENSOR: &str = r#"
+const SENSOR: &str = r#"
 outside = ["cue"]
 
 [[process]]
 name = "sensor"
 publishes = ["sensor-frame"]
-subscribes = ["cue"]
+subscribes = []
 restart = false
-args = ["--source", "sim", "--follow-cues"]
 "#;
 
 /// How long without a frame before the recorder says it is waiting.
@@ -114,20 +124,12 @@ pub fn run(args: &RecordArgs) -> Result<(), Box<dyn std::error::Error>> {
     );
     let recorder = Recorder::new(schedule, FRAME_RATE_HZ);
     let recorded = match args.source {
-        RecordSource::Sim => {
-            if !(1.0..=100.0).contains(&args.speed) {
-                return Err(format!("--speed {}: from 1 to 100", args.speed).into());
+        RecordSource::Sim | RecordSource::Myo => {
+            let mut config = LaunchConfig::parse(SENSOR, "reachcast record")?;
+            config.process_mut("sensor")?.args = sensor_args(args)?;
+            if args.source == RecordSource::Sim {
+                config.process_mut("sensor")?.subscribes = vec![Cue::NAME.into()];
             }
-            let mut config = LaunchConfig::parse(SIM_SENSOR, "reachcast record")?;
-            let sensor = config.process_mut("sensor")?;
-            sensor.args.extend([
-                "--seed".into(),
-                args.seed.to_string(),
-                "--classes".into(),
-                args.classes.to_string(),
-                "--speed".into(),
-                args.speed.to_string(),
-            ]);
             let claim = Isolation::private("record").claim()?;
             let recorded = record_in(
                 recorder,
@@ -160,6 +162,49 @@ pub fn run(args: &RecordArgs) -> Result<(), Box<dyn std::error::Error>> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The arguments of the sensor the recorder starts.
+fn sensor_args(args: &RecordArgs) -> Result<Vec<String>, String> {
+    Ok(match args.source {
+        RecordSource::Sim => {
+            if !(1.0..=100.0).contains(&args.speed) {
+                return Err(format!("--speed {}: from 1 to 100", args.speed));
+            }
+            [
+                "--source",
+                "sim",
+                "--follow-cues",
+                "--seed",
+                &args.seed.to_string(),
+                "--classes",
+                &args.classes.to_string(),
+                "--speed",
+                &args.speed.to_string(),
+            ]
+            .map(String::from)
+            .to_vec()
+        }
+        RecordSource::Myo => {
+            let (Some(upper), Some(forearm)) = (&args.upper, &args.forearm) else {
+                return Err(
+                    "--source myo needs --upper NAME|ADDRESS and --forearm NAME|ADDRESS".into(),
+                );
+            };
+            [
+                "--source",
+                "myo",
+                "--upper",
+                upper,
+                "--forearm",
+                forearm,
+                "--check-placement",
+            ]
+            .map(String::from)
+            .to_vec()
+        }
+        RecordSource::None => Vec::new(),
+    })
 }
 
 /// The subject's next free session number in `dir`.

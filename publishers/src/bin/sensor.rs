@@ -8,6 +8,8 @@ use iceoryx2::prelude::*;
 use reachcast_datasets::simulate::FRAME_RATE_HZ;
 use reachcast_datasets::simulate::cued::CuedSubject;
 use reachcast_motion::Frame;
+#[cfg(feature = "myo-ble")]
+use reachcast_publishers::LiveSensorHandler;
 use reachcast_publishers::{
     CHAIN_TIMEOUT, CuedSensorHandler, FrameSource, Pacing, SensorHandler, sensor_loop,
     wait_for_chain,
@@ -15,8 +17,7 @@ use reachcast_publishers::{
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{Cue, FsmStatus, SensorFrame};
 use reachcast_shared_types::process::{Transport, WireArgs};
-use reachcast_shared_types::serve::Serve;
-use reachcast_shared_types::serve::{Ended, Source};
+use reachcast_shared_types::serve::{Ended, Outlet, Serve, Source};
 use reachcast_shared_types::transport::{Waited, Wire, node, now_ns};
 use reachcast_shared_types::uds::Uds;
 
@@ -60,6 +61,19 @@ struct Args {
     /// a human reaction time; frames until stopped.
     #[arg(long)]
     follow_cues: bool,
+    /// With `--source myo`: the upper arm's armband, by its name or its address.
+    #[arg(long, value_name = "NAME|ADDRESS")]
+    upper: Option<String>,
+    /// With `--source myo`: the forearm's armband, by its name or its address.
+    #[arg(long, value_name = "NAME|ADDRESS")]
+    forearm: Option<String>,
+    /// With `--source myo`: how long to scan for the armbands, s.
+    #[arg(long, default_value_t = 10)]
+    scan_s: u64,
+    /// With `--source myo`: before publishing, a guided check that the armbands are where the
+    /// options say (the operator lifts the forearm for 3 s).
+    #[arg(long)]
+    check_placement: bool,
     /// Publish this many times faster than real time (a test's recording).
     #[arg(long, default_value_t = 1.0, value_parser = speed)]
     speed: f64,
@@ -72,6 +86,8 @@ enum Kind {
     Sim,
     Replay,
     MyoCsv,
+    /// Two Myo armbands, live over Bluetooth LE (a sensor built with the `myo-ble` feature).
+    Myo,
 }
 
 fn main() -> std::process::ExitCode {
@@ -90,6 +106,9 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     if args.follow_cues {
         return follow_cues(&args);
     }
+    if args.source == Kind::Myo {
+        return myo(&args);
+    }
     let path = || {
         args.path
             .clone()
@@ -104,6 +123,7 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         },
         Kind::Replay => FrameSource::Replay(path()?),
         Kind::MyoCsv => FrameSource::MyoCsv(path()?, args.index),
+        Kind::Myo => unreachable!("handled above"),
     };
     let session = source.load()?;
     if let Some(model) = &args.model {
@@ -155,6 +175,89 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
     }
 }
 
+/// Two live Myo armbands.
+#[cfg(feature = "myo-ble")]
+fn myo(args: &Args) -> Result<(), Box<dyn core::error::Error>> {
+    use reachcast_publishers::myo_ble::{MyoParams, connect};
+    let selector = |s: &Option<String>, which: &str| {
+        s.as_deref()
+            .map(|s| s.parse().expect("infallible"))
+            .ok_or_else(|| format!("--source myo needs --{which} NAME|ADDRESS"))
+    };
+    let params = MyoParams {
+        upper: selector(&args.upper, "upper")?,
+        forearm: selector(&args.forearm, "forearm")?,
+        scan: Duration::from_secs(args.scan_s),
+    };
+    if let Some(model) = &args.model {
+        reachcast_motion::model::Model::load(model)?.check_rate(FRAME_RATE_HZ)?;
+    }
+    eprintln!(
+        "sensor: scanning {} s for the upper arm's armband {} and the forearm's {}",
+        args.scan_s, params.upper, params.forearm
+    );
+    let samples = connect(params)?;
+    eprintln!("sensor: both armbands streaming raw EMG and IMU");
+    if args.check_placement {
+        eprintln!("sensor: placement check — lift your forearm now, elbow on the table (3 s)");
+        let until = Instant::now() + Duration::from_secs(3);
+        let mut seen = Vec::new();
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            match samples.recv_timeout(left) {
+                Ok(sample) => seen.push(sample),
+                Err(_) => break,
+            }
+        }
+        reachcast_publishers::live::check_placement(&seen)?;
+        eprintln!("sensor: placement confirmed; rest the arm at home");
+    }
+    let period = Duration::from_secs_f64(1.0 / FRAME_RATE_HZ);
+    let isolation = Isolation::from_env();
+    match args.wire.transport {
+        Transport::Iceoryx2 => serve_live(
+            &node::<ipc::Service>("sensor", &isolation)?,
+            samples,
+            period,
+            &args.wire,
+        ),
+        Transport::Uds => serve_live(
+            &Uds::new(&isolation, "sensor")?,
+            samples,
+            period,
+            &args.wire,
+        ),
+    }
+}
+
+/// Without the `myo-ble` feature there is no Bluetooth to read the armbands with.
+#[cfg(not(feature = "myo-ble"))]
+fn myo(_args: &Args) -> Result<(), Box<dyn core::error::Error>> {
+    Err("this sensor was built without Bluetooth: build it with `cargo build --release -p reachcast-publishers --features myo-ble`".into())
+}
+
+/// Publishes the live frames over `wire` once something subscribes, until the link ends or a
+/// signal comes.
+#[cfg(feature = "myo-ble")]
+fn serve_live<W: Wire>(
+    wire: &W,
+    samples: std::sync::mpsc::Receiver<reachcast_publishers::Sample>,
+    period: Duration,
+    options: &WireArgs,
+) -> Result<(), Box<dyn core::error::Error>> {
+    let out = wire.sender::<SensorFrame>()?;
+    if !chain_is_up(
+        &out,
+        None,
+        "nothing subscribed to the frames; is the launch complete?",
+    )? {
+        return Ok(());
+    }
+    let mut handler = LiveSensorHandler::new(samples, now_ns(), out);
+    options.run("sensor", Serve::new().interval(period), &mut handler)?;
+    eprintln!("sensor: stopped after {} frames", handler.sent());
+    Ok(())
+}
+
 /// The subject who follows the recorder's cues, until stopped.
 fn follow_cues(args: &Args) -> Result<(), Box<dyn core::error::Error>> {
     if args.source != Kind::Sim {
@@ -199,16 +302,12 @@ fn serve_cued<W: Wire>(
 ) -> Result<(), Box<dyn core::error::Error>> {
     let out = wire.sender::<SensorFrame>()?;
     let cues = wire.receiver::<Cue>()?;
-    match wait_for_chain(&out, None) {
-        Waited::Ready => {}
-        Waited::Signal => return Ok(()),
-        Waited::TimedOut => {
-            return Err(format!(
-                "nothing subscribed to the frames within {} s; is the recorder running?",
-                CHAIN_TIMEOUT.as_secs()
-            )
-            .into());
-        }
+    if !chain_is_up(
+        &out,
+        None,
+        "nothing subscribed to the frames; is the recorder running?",
+    )? {
+        return Ok(());
     }
     let mut handler = CuedSensorHandler::new(subject, now_ns(), out);
     let serve = Serve::new()
@@ -221,6 +320,20 @@ fn serve_cued<W: Wire>(
         handler.subject().moves().len()
     );
     Ok(())
+}
+
+/// Waits for the chain ([`wait_for_chain`]): `false` when a signal came first, an error saying
+/// `missing` when the wait timed out.
+fn chain_is_up(
+    frames: &dyn Outlet<SensorFrame>,
+    acks: Option<&dyn Source<FsmStatus>>,
+    missing: &str,
+) -> Result<bool, String> {
+    match wait_for_chain(frames, acks) {
+        Waited::Ready => Ok(true),
+        Waited::Signal => Ok(false),
+        Waited::TimedOut => Err(format!("{missing} (waited {} s)", CHAIN_TIMEOUT.as_secs())),
+    }
 }
 
 /// Publishes `total` frames over `wire` once the chain is up.
@@ -238,16 +351,10 @@ fn serve<W: Wire>(
         Pacing::LockStep => Some(wire.receiver::<FsmStatus>()?),
     };
     let acks = acks.as_ref().map(|a| a as &dyn Source<FsmStatus>);
-    match wait_for_chain(&out, acks) {
-        Waited::Ready => {}
-        Waited::Signal => return Ok(()),
-        Waited::TimedOut => {
-            return Err(format!(
-                "no predictor (and, as fast as possible, no fsm) appeared within {} s; is the launch complete?",
-                CHAIN_TIMEOUT.as_secs()
-            )
-            .into());
-        }
+    let missing =
+        "no predictor (and, as fast as possible, no fsm) appeared; is the launch complete?";
+    if !chain_is_up(&out, acks, missing)? {
+        return Ok(());
     }
     // The start time identifies this run's stream: a restarted sensor starts a new one.
     let mut handler = SensorHandler::new(frames, now_ns(), pacing, out).cycled(total);
