@@ -17,7 +17,7 @@ features=()
 if [ "${REACHCAST_MYO:-0}" = 1 ]; then
   features=(--features reachcast-publishers/myo-ble)
 fi
-cargo build --release --workspace --bins --quiet "${features[@]}"
+cargo build --release --workspace --bins --quiet ${features[@]+"${features[@]}"}
 verify() {
   target/release/latency --paced 3 --quiet --out target/reachcast-latency/verify --verify "${1:-3ms}"
 }

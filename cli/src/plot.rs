@@ -33,6 +33,10 @@ pub struct PlotArgs {
 
 const MOTION_SHADE: RGBColor = RGBColor(255, 226, 190);
 
+/// A recorded trial's cue to reach, and its cue back home.
+const GO_CUE: RGBColor = RGBColor(30, 150, 60);
+const HOME_CUE: RGBColor = RGBColor(120, 120, 120);
+
 /// Runs `plot-session`.
 pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
     let (session, params) = if args.path.is_dir() {
@@ -144,6 +148,19 @@ fn draw(
         .map(|m| (m.start.max(a) as f64 / rate, m.end.min(b) as f64 / rate))
         .collect();
 
+    // A recorded session's cues: the go (with its target) and the call back home, in view.
+    let (t0, t1) = (a as f64 / rate, b as f64 / rate);
+    let cues: Vec<(f64, f64, &str)> = session
+        .trials
+        .iter()
+        .filter_map(|trial| {
+            let cued = trial.cued.as_ref()?;
+            let name = session.classes.get(trial.class).map_or("?", String::as_str);
+            Some((cued.start as f64 / rate, cued.end as f64 / rate, name))
+        })
+        .filter(|&(go, home, _)| home >= t0 && go <= t1)
+        .collect();
+
     let root =
         BitMapBackend::new(&args.out, (1600, 180 * panels.len() as u32 + 60)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -156,9 +173,14 @@ fn draw(
     } else {
         format!("{} trials", session.trials.len())
     };
+    let legend = if cues.is_empty() {
+        String::new()
+    } else {
+        "; green: go, grey: back home".into()
+    };
     header.titled(
         &format!(
-            "{} session {} — {classes}; shaded: MOTION by the offline segmentation ({} movements in view)",
+            "{} session {} — {classes}; shaded: MOTION by the offline segmentation ({} movements in view){legend}",
             session.subject,
             session.session,
             spans.len()
@@ -189,6 +211,25 @@ fn draw(
         chart.draw_series(spans.iter().map(|&(s, e)| {
             Rectangle::new([(s, lo - pad), (e, hi + pad)], MOTION_SHADE.filled())
         }))?;
+        let (bottom, top) = (lo - pad, hi + pad);
+        let in_view = |t: f64| (t0..=t1).contains(&t);
+        chart.draw_series(cues.iter().flat_map(|&(go, home, _)| {
+            [(go, GO_CUE), (home, HOME_CUE)]
+                .into_iter()
+                .filter(move |&(t, _)| in_view(t))
+                .map(move |(t, colour)| {
+                    PathElement::new(vec![(t, bottom), (t, top)], colour.stroke_width(2))
+                })
+        }))?;
+        chart.draw_series(cues.iter().filter(|&&(go, _, _)| in_view(go)).map(
+            |&(go, _, name)| {
+                Text::new(
+                    name.to_string(),
+                    (go, top),
+                    ("sans-serif", 13).into_font().color(&GO_CUE),
+                )
+            },
+        ))?;
         for (k, (name, values)) in panel.lines.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
             chart

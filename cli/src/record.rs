@@ -144,7 +144,7 @@ pub fn run(args: &RecordArgs) -> Result<(), Box<dyn std::error::Error>> {
             let launch = args.launch.as_deref().ok_or(
                 "--source none records from a running launch: name its file with --launch",
             )?;
-            let isolation = LaunchConfig::load(launch)?.isolation();
+            let isolation = crate::monitor::joined(launch)?.0;
             record_in(recorder, &isolation, None, args.quiet)?
         }
     };
@@ -219,7 +219,10 @@ fn next_session(dir: &Path, subject: &str) -> Result<u32, Box<dyn std::error::Er
             .and_then(|n| n.strip_suffix(SESSION_EXTENSION))
             .and_then(|k| k.parse::<u32>().ok());
         if let Some(k) = taken {
-            next = next.max(k + 1);
+            let after = k.checked_add(1).ok_or_else(|| {
+                format!("{}: session {k} is the last number there is", dir.display())
+            })?;
+            next = next.max(after);
         }
     }
     Ok(next)
@@ -350,7 +353,8 @@ impl<P: Publish<Cue>> Handler for RecordHandler<P> {
                 return Ok(Flow::Stop);
             }
         }
-        if !self.waiting && self.last_frame.elapsed() > STALL {
+        // Before the first frame the sensor is starting (a scan, a placement check): no alarm.
+        if !self.waiting && self.expected.is_some() && self.last_frame.elapsed() > STALL {
             self.waiting = true;
             println!(
                 "no frames for {} s: the protocol waits (is the sensor running, the armband on?)",
@@ -371,12 +375,12 @@ impl<P: Publish<Cue>> Receive<SensorFrame> for RecordHandler<P> {
             if frame.stream != stream {
                 println!("a new sensor stream: the recording goes on with it");
             } else if frame.seq > seq {
-                self.lost += frame.seq - seq;
+                self.lost = self.lost.saturating_add(frame.seq - seq);
             }
         }
-        self.expected = Some((frame.stream, frame.seq + 1));
+        self.expected = Some((frame.stream, frame.seq.wrapping_add(1)));
         if frame.values.iter().any(|v| !v.is_finite()) {
-            self.refused += 1;
+            self.refused = self.refused.saturating_add(1);
             return Ok(Flow::Continue);
         }
         match self.recorder.push(frame.values) {

@@ -72,8 +72,10 @@ pub enum ProtocolError {
         "timing.{0} must be from 0.5 to 60 s (the countdown from 1 to 10 s): shorter parts cannot be told apart"
     )]
     Timing(&'static str),
-    /// A frame rate that is not one.
-    #[error("a frame rate of {0} Hz")]
+    /// A frame rate too low to cue each part apart, or not one.
+    #[error(
+        "a frame rate of {0} Hz: the protocol is laid out at 10 Hz to 10 kHz (the pipeline's frames come at 100 Hz)"
+    )]
     Rate(f64),
 }
 
@@ -126,7 +128,7 @@ impl Schedule {
         if params.repetitions == 0 {
             return Err(ProtocolError::NoRepetitions);
         }
-        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        if !(10.0..=10_000.0).contains(&rate_hz) {
             return Err(ProtocolError::Rate(rate_hz));
         }
         let t = params.timing;

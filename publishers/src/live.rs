@@ -6,7 +6,13 @@
 //! become due, stamped with the time it goes out. A stream that falls silent for longer than
 //! [`MAX_GAP_S`] (an armband out of range, a dropped connection) is a gap: nothing is interpolated
 //! across it. The handler says so, and when all four streams are back it starts a new stream of
-//! frames, so the stages downstream start over as after any gap.
+//! frames, so the stages downstream start over as after any gap. An armband whose link ended
+//! ([`Sample::Lost`]) does not come back by itself: the handler stops, and the process exits with
+//! an error, so the supervisor restarts it and it connects again.
+//!
+//! A frame's `t_sensor_ns` is when it goes out: the assembler makes a frame once every stream
+//! has a sample at or after its time, so it leaves 10-30 ms after the moment it stands for, plus
+//! the radio's delay, which the latencies measured from it do not include.
 
 use std::sync::mpsc::{Receiver, TryRecvError};
 
@@ -77,6 +83,8 @@ pub struct LiveSensorHandler<F> {
     last: [[Option<f64>; 2]; 2],
     /// A gap is open: frames wait for every stream to be back.
     gap: bool,
+    /// Why the link to an armband ended, once it did.
+    lost: Option<String>,
     stream: u64,
     seq: u64,
     out: F,
@@ -91,6 +99,7 @@ impl<F: Publish<SensorFrame>> LiveSensorHandler<F> {
             assembler: FrameAssembler::new(),
             last: [[None; 2]; 2],
             gap: false,
+            lost: None,
             stream,
             seq: 0,
             out,
@@ -112,26 +121,46 @@ impl<F: Publish<SensorFrame>> LiveSensorHandler<F> {
         &self.out
     }
 
-    /// Takes one sample; returns `false` when it opened a gap.
-    fn take(&mut self, sample: Sample) -> bool {
-        let (band, stream, t) = match &sample {
-            Sample::Emg { band, t, .. } => (*band, 1, *t),
-            Sample::Imu { band, t, .. } => (*band, 0, *t),
-            Sample::Battery { band, percent } => {
-                eprintln!("sensor: {} armband battery {percent} %", band_name(*band));
-                return true;
-            }
-            Sample::Lost { band, why } => {
-                eprintln!("sensor: lost the {} armband: {why}", band_name(*band));
-                return true;
-            }
-        };
+    /// Why the link to an armband ended, if it did: the handler has stopped.
+    pub fn lost(&self) -> Option<&str> {
+        self.lost.as_deref()
+    }
+
+    /// Whether a sample of `band`'s `stream` (0 IMU, 1 EMG) at `t` follows a silence longer
+    /// than [`MAX_GAP_S`]; records it as the stream's last.
+    fn after_silence(&mut self, band: Armband, stream: usize, t: f64) -> bool {
         let b = Armband::ALL
             .iter()
             .position(|&x| x == band)
             .expect("listed");
         let silent = self.last[b][stream].is_some_and(|last| t - last > MAX_GAP_S);
         self.last[b][stream] = Some(t);
+        silent
+    }
+
+    /// Takes one sample, starting the frames over first when it ends a gap.
+    fn take(&mut self, sample: Sample) {
+        let (band, stream, t) = match &sample {
+            Sample::Emg { band, t, .. } => (*band, 1, *t),
+            Sample::Imu { band, t, .. } => (*band, 0, *t),
+            Sample::Battery { band, percent } => {
+                eprintln!("sensor: {} armband battery {percent} %", band_name(*band));
+                return;
+            }
+            Sample::Lost { band, why } => {
+                self.lost = Some(format!("lost the {} armband: {why}", band_name(*band)));
+                return;
+            }
+        };
+        if self.after_silence(band, stream, t) {
+            eprintln!(
+                "sensor: a gap of over {:.0} ms in the armbands' data: frames start over once both are back",
+                MAX_GAP_S * 1e3
+            );
+            self.gap = true;
+            self.restart();
+            self.after_silence(band, stream, t);
+        }
         match sample {
             Sample::Emg { samples, .. } => {
                 for raw in samples {
@@ -145,7 +174,6 @@ impl<F: Publish<SensorFrame>> LiveSensorHandler<F> {
             }
             Sample::Battery { .. } | Sample::Lost { .. } => {}
         }
-        !silent
     }
 
     /// Starts the frames over after a gap: a new assembler and a new stream.
@@ -163,25 +191,30 @@ impl<F> Ports for LiveSensorHandler<F> {
 }
 
 impl<F: Publish<SensorFrame>> Handler for LiveSensorHandler<F> {
+    /// What arrived before serving began (a placement check, the wait for the chain) is stale:
+    /// it is dropped, not sent as a burst of frames.
+    fn start(&mut self, _now_ns: u64) -> Result<Flow, TransportError> {
+        while self.samples.try_recv().is_ok() {}
+        Ok(Flow::Continue)
+    }
+
     fn tick(&mut self, now_ns: u64) -> Result<Flow, TransportError> {
         loop {
-            let sample = match self.samples.try_recv() {
-                Ok(sample) => sample,
+            match self.samples.try_recv() {
+                Ok(sample) => self.take(sample),
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => {
-                    eprintln!("sensor: the armbands' link ended");
-                    return Ok(Flow::Stop);
+                    self.lost
+                        .get_or_insert_with(|| "the armbands' link ended".into());
+                    break;
                 }
-            };
-            if !self.take(sample.clone()) {
-                eprintln!(
-                    "sensor: a gap of over {:.0} ms in the armbands' data: frames start over once both are back",
-                    MAX_GAP_S * 1e3
-                );
-                self.gap = true;
-                self.restart();
-                self.take(sample);
             }
+            if self.lost.is_some() {
+                break;
+            }
+        }
+        if self.lost.is_some() {
+            return Ok(Flow::Stop);
         }
         while let Some(values) = self.assembler.next_frame() {
             let origin = FrameOrigin {
@@ -302,8 +335,32 @@ mod tests {
         let after: Vec<&SensorFrame> = sut.output().iter().filter(|f| f.stream == 8).collect();
         assert!(after.len() >= 60, "{} frames after the gap", after.len());
         assert_eq!(after[0].seq, 0);
+        tx.send(Sample::Lost {
+            band: Armband::Forearm,
+            why: "disconnected".into(),
+        })
+        .unwrap();
+        assert_eq!(
+            sut.tick(8).unwrap(),
+            Flow::Stop,
+            "a lost armband ends the process"
+        );
+        assert_eq!(sut.lost(), Some("lost the forearm armband: disconnected"));
+    }
+
+    #[test]
+    fn what_came_before_serving_began_is_dropped_and_a_closed_link_stops() {
+        let (tx, rx) = channel();
+        let mut sut = LiveSensorHandler::new(rx, 1, Vec::new());
+        for s in streams(0.0, 3.0, None) {
+            tx.send(s).unwrap();
+        }
+        sut.start(0).unwrap();
+        sut.tick(1).unwrap();
+        assert_eq!(sut.sent(), 0, "no burst of stale frames");
         drop(tx);
-        assert_eq!(sut.tick(8).unwrap(), Flow::Stop, "the link ended");
+        assert_eq!(sut.tick(2).unwrap(), Flow::Stop);
+        assert_eq!(sut.lost(), Some("the armbands' link ended"));
     }
 
     #[test]

@@ -6,20 +6,24 @@
 //! ([`reachcast_datasets::myo::ble`] holds the protocol; this module only moves its bytes). A
 //! thread of its own runs btleplug's async API on a tokio runtime and sends every notification,
 //! decoded and stamped on arrival, as a [`Sample`] for [`crate::live::LiveSensorHandler`]; a
-//! battery reading each minute; and a [`Sample::Lost`] when an armband disconnects. When the
-//! receiving end is dropped, it turns the streams off, lets the armbands sleep again and
-//! disconnects.
+//! battery reading each minute; and a [`Sample::Lost`] when an armband disconnects. When the link
+//! is [closed](MyoLink::close), it turns the streams off, lets the armbands sleep again and
+//! disconnects. Every step of the bring-up has a deadline ([`STEP_TIMEOUT`]).
 
 use std::str::FromStr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender, channel};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use btleplug::api::{
     BDAddr, Central, CentralEvent, Characteristic, Manager as _, Peripheral as _, ScanFilter,
-    WriteType,
+    ValueNotification, WriteType,
 };
 use btleplug::platform::{Adapter, Manager, Peripheral};
 use futures::StreamExt;
+use futures::stream::BoxStream;
 use reachcast_datasets::myo::ble::{self, Command, Imu, characteristic};
 use reachcast_motion::Armband;
 use uuid::Uuid;
@@ -109,6 +113,11 @@ pub enum MyoError {
         /// What the stack said.
         reason: String,
     },
+    /// Both selectors found the same armband.
+    #[error(
+        "--upper and --forearm both name the armband at {0}: give each armband its own name (or use addresses)"
+    )]
+    SameArmband(BDAddr),
     /// The link's thread could not start.
     #[error("starting the Bluetooth thread: {0}")]
     Thread(String),
@@ -131,18 +140,45 @@ fn battery_uuid() -> Uuid {
     Uuid::parse_str(characteristic::BATTERY_LEVEL).expect("a UUID")
 }
 
-/// Brings both armbands up and streams their samples until the receiver is dropped.
-pub fn connect(params: MyoParams) -> Result<Receiver<Sample>, MyoError> {
+/// The longest a step of the bring-up (connecting, discovering, a write) may take.
+pub const STEP_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// How long [`MyoLink::close`] waits for the armbands to be put back to sleep.
+const CLOSE_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// The streaming link: its thread, and the flag that ends it.
+#[derive(Debug)]
+pub struct MyoLink {
+    stop: Arc<AtomicBool>,
+    thread: JoinHandle<()>,
+}
+
+impl MyoLink {
+    /// Ends the streams, lets the armbands sleep again and disconnects, waiting up to 3 s.
+    pub fn close(self) {
+        self.stop.store(true, Ordering::Relaxed);
+        let deadline = Instant::now() + CLOSE_TIMEOUT;
+        while !self.thread.is_finished() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// Brings both armbands up; their samples then arrive on the receiver until the link is closed
+/// or both armbands are gone.
+pub fn connect(params: MyoParams) -> Result<(Receiver<Sample>, MyoLink), MyoError> {
     let (ready_tx, ready_rx) = channel();
     let (samples, rx) = channel();
-    std::thread::Builder::new()
+    let stop = Arc::new(AtomicBool::new(false));
+    let stopping = Arc::clone(&stop);
+    let thread = std::thread::Builder::new()
         .name("myo-ble".into())
         .spawn(move || {
             let runtime = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
                 .build();
             match runtime {
-                Ok(runtime) => runtime.block_on(run(params, samples, ready_tx)),
+                Ok(runtime) => runtime.block_on(run(params, samples, ready_tx, &stopping)),
                 Err(e) => {
                     let _ = ready_tx.send(Err(MyoError::Thread(e.to_string())));
                 }
@@ -150,7 +186,7 @@ pub fn connect(params: MyoParams) -> Result<Receiver<Sample>, MyoError> {
         })
         .map_err(|e| MyoError::Thread(e.to_string()))?;
     match ready_rx.recv() {
-        Ok(Ok(())) => Ok(rx),
+        Ok(Ok(())) => Ok((rx, MyoLink { stop, thread })),
         Ok(Err(e)) => Err(e),
         Err(_) => Err(MyoError::Thread("the Bluetooth thread ended".into())),
     }
@@ -161,10 +197,16 @@ struct Band {
     band: Armband,
     peripheral: Peripheral,
     command: Characteristic,
+    notifications: Option<BoxStream<'static, ValueNotification>>,
 }
 
-async fn run(params: MyoParams, samples: Sender<Sample>, ready: Sender<Result<(), MyoError>>) {
-    let (adapter, bands) = match bring_up(&params).await {
+async fn run(
+    params: MyoParams,
+    samples: Sender<Sample>,
+    ready: Sender<Result<(), MyoError>>,
+    stop: &AtomicBool,
+) {
+    let (adapter, mut bands) = match bring_up(&params).await {
         Ok(up) => up,
         Err(e) => {
             let _ = ready.send(Err(e));
@@ -172,7 +214,7 @@ async fn run(params: MyoParams, samples: Sender<Sample>, ready: Sender<Result<()
         }
     };
     let _ = ready.send(Ok(()));
-    stream(&adapter, &bands, &samples).await;
+    stream(&adapter, &mut bands, &samples, stop).await;
     for band in &bands {
         for command in [Command::NoStreams, Command::NormalSleep] {
             let _ = band
@@ -221,68 +263,106 @@ async fn bring_up(params: &MyoParams) -> Result<(Adapter, Vec<Band>), MyoError> 
         }
     }
     let _ = adapter.stop_scan().await;
+    if let [Some(a), Some(b)] = &found
+        && a.address() == b.address()
+    {
+        return Err(MyoError::SameArmband(a.address()));
+    }
     let mut bands = Vec::new();
     for (slot, (band, selector)) in found.into_iter().zip(wanted) {
-        let failed = |step: &'static str| {
-            move |e: btleplug::Error| MyoError::Armband {
-                band: band_name(band),
-                selector: selector.clone(),
-                step,
-                reason: e.to_string(),
-            }
+        let failed = |step: &'static str, reason: String| MyoError::Armband {
+            band: band_name(band),
+            selector: selector.clone(),
+            step,
+            reason,
         };
+        // A step of the bring-up, within its deadline.
+        let step =
+            |step: &'static str,
+             result: Result<btleplug::Result<()>, tokio::time::error::Elapsed>| {
+                match result {
+                    Ok(Ok(())) => Ok(()),
+                    Ok(Err(e)) => Err(failed(step, e.to_string())),
+                    Err(_) => Err(failed(
+                        step,
+                        format!("no answer within {} s", STEP_TIMEOUT.as_secs()),
+                    )),
+                }
+            };
         let peripheral = slot.ok_or_else(|| MyoError::NotFound {
             selector: selector.clone(),
             band: band_name(band),
             seconds: params.scan.as_secs(),
         })?;
-        peripheral.connect().await.map_err(failed("connecting"))?;
-        peripheral
-            .discover_services()
-            .await
-            .map_err(failed("discovering its services"))?;
+        step(
+            "connecting",
+            tokio::time::timeout(STEP_TIMEOUT, peripheral.connect()).await,
+        )?;
+        step(
+            "discovering its services",
+            tokio::time::timeout(STEP_TIMEOUT, peripheral.discover_services()).await,
+        )?;
         let characteristics = peripheral.characteristics();
-        let find = |uuid: Uuid| characteristics.iter().find(|c| c.uuid == uuid).cloned();
-        let command = find(uuid_of(characteristic::COMMAND)).ok_or_else(|| MyoError::Armband {
-            band: band_name(band),
-            selector: selector.clone(),
-            step: "finding its command characteristic",
-            reason: "not there: is it a Myo?".into(),
-        })?;
+        let find = |short: u16| {
+            let uuid = uuid_of(short);
+            characteristics
+                .iter()
+                .find(|c| c.uuid == uuid)
+                .cloned()
+                .ok_or_else(|| {
+                    failed(
+                        "finding its characteristics",
+                        format!("{} is not there: is it a Myo?", ble::uuid(short)),
+                    )
+                })
+        };
+        let command = find(characteristic::COMMAND)?;
         for setting in [Command::RawStreams, Command::NeverSleep] {
-            peripheral
-                .write(&command, &setting.bytes(), WriteType::WithResponse)
-                .await
-                .map_err(failed("setting raw EMG and IMU, never sleep"))?;
+            let bytes = setting.bytes();
+            step(
+                "setting raw EMG and IMU, never sleep",
+                tokio::time::timeout(
+                    STEP_TIMEOUT,
+                    peripheral.write(&command, &bytes, WriteType::WithResponse),
+                )
+                .await,
+            )?;
         }
-        let streams = characteristic::EMG
-            .iter()
-            .chain([&characteristic::IMU])
-            .filter_map(|&short| find(uuid_of(short)));
-        for c in streams {
-            peripheral
-                .subscribe(&c)
-                .await
-                .map_err(failed("subscribing to its EMG and IMU"))?;
+        for short in characteristic::EMG.into_iter().chain([characteristic::IMU]) {
+            let c = find(short)?;
+            step(
+                "subscribing to its EMG and IMU",
+                tokio::time::timeout(STEP_TIMEOUT, peripheral.subscribe(&c)).await,
+            )?;
         }
+        let notifications = peripheral
+            .notifications()
+            .await
+            .map_err(|e| failed("listening to its notifications", e.to_string()))?;
         bands.push(Band {
             band,
             peripheral,
             command,
+            notifications: Some(notifications),
         });
     }
     Ok((adapter, bands))
 }
 
-/// Forwards the armbands' notifications, battery readings and disconnections until the receiver
-/// goes away or both armbands are gone.
-async fn stream(adapter: &Adapter, bands: &[Band], samples: &Sender<Sample>) {
+/// Forwards the armbands' notifications, battery readings and disconnections until the link is
+/// closed, the receiver goes away, or both armbands are gone.
+async fn stream(
+    adapter: &Adapter,
+    bands: &mut [Band],
+    samples: &Sender<Sample>,
+    stop: &AtomicBool,
+) {
     let start = Instant::now();
     let emg: Vec<Uuid> = characteristic::EMG.iter().map(|&s| uuid_of(s)).collect();
     let imu = uuid_of(characteristic::IMU);
     let mut notifications = futures::stream::SelectAll::new();
-    for band in bands {
-        if let Ok(stream) = band.peripheral.notifications().await {
+    for band in bands.iter_mut() {
+        if let Some(stream) = band.notifications.take() {
             let which = band.band;
             notifications.push(stream.map(move |n| (which, n)).boxed());
         }
@@ -292,7 +372,14 @@ async fn stream(adapter: &Adapter, bands: &[Band], samples: &Sender<Sample>) {
         Err(_) => futures::stream::empty().boxed(),
     };
     let mut battery = tokio::time::interval(Duration::from_secs(60));
-    let mut connected = bands.len();
+    let mut stopping = tokio::time::interval(Duration::from_millis(100));
+    let mut connected = [true; 2];
+    let index = |band: Armband| {
+        Armband::ALL
+            .iter()
+            .position(|&b| b == band)
+            .expect("listed")
+    };
     loop {
         let sample = tokio::select! {
             next = notifications.next() => match next {
@@ -309,16 +396,17 @@ async fn stream(adapter: &Adapter, bands: &[Band], samples: &Sender<Sample>) {
                 None => return,
             },
             event = events.next() => match event {
-                Some(CentralEvent::DeviceDisconnected(id)) => {
-                    bands.iter().find(|b| b.peripheral.id() == id).map(|b| {
-                        connected -= 1;
+                Some(CentralEvent::DeviceDisconnected(id)) => bands
+                    .iter()
+                    .find(|b| b.peripheral.id() == id && connected[index(b.band)])
+                    .map(|b| {
+                        connected[index(b.band)] = false;
                         Sample::Lost { band: b.band, why: "disconnected".into() }
-                    })
-                }
+                    }),
                 _ => None,
             },
             _ = battery.tick() => {
-                for band in bands {
+                for band in bands.iter() {
                     if let Some(level) = band.peripheral.characteristics().iter().find(|c| c.uuid == battery_uuid())
                         && let Ok(bytes) = band.peripheral.read(level).await
                         && let Ok(Some(percent)) = ble::battery_percent(&bytes)
@@ -329,13 +417,19 @@ async fn stream(adapter: &Adapter, bands: &[Band], samples: &Sender<Sample>) {
                 }
                 None
             }
+            _ = stopping.tick() => {
+                if stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                None
+            }
         };
         if let Some(sample) = sample
             && samples.send(sample).is_err()
         {
             return;
         }
-        if connected == 0 {
+        if connected == [false; 2] {
             return;
         }
     }

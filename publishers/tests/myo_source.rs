@@ -29,10 +29,9 @@ fn without_bluetooth_or_armbands_the_live_source_says_what_is_missing() {
     let (code, said) = sensor_myo();
     assert_eq!(code, Some(1), "{said}");
     assert!(!said.contains("panicked"), "{said}");
+    // "no Bluetooth: …" or "no Bluetooth adapter …" here; "no armband …" on a machine with one.
     assert!(
-        said.contains("no Bluetooth")
-            || said.contains("no Bluetooth adapter")
-            || said.contains("no armband"),
+        said.contains("no Bluetooth") || said.contains("no armband"),
         "{said}"
     );
 }

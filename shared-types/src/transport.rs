@@ -432,10 +432,22 @@ impl<S: Service, T: Topic> Watcher<S, T> {
     }
 }
 
-/// Listeners of topic `T`'s event service: the receivers a send wakes.
-pub fn listeners<S: Service, T: Topic>(node: &Node<S>) -> Result<usize, TransportError> {
-    let (_data, event) = open::<S, T>(node)?;
-    Ok(event.dynamic_config().number_of_listeners())
+/// Who receives topic `T`: its subscribers, and its listeners (the receivers a send wakes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Audience {
+    /// Subscribers of its data.
+    pub subscribers: usize,
+    /// Listeners of its events.
+    pub listeners: usize,
+}
+
+/// Who receives topic `T` now.
+pub fn audience<S: Service, T: Topic>(node: &Node<S>) -> Result<Audience, TransportError> {
+    let (data, event) = open::<S, T>(node)?;
+    Ok(Audience {
+        subscribers: data.dynamic_config().number_of_subscribers(),
+        listeners: event.dynamic_config().number_of_listeners(),
+    })
 }
 
 impl<S: Service, T: Topic> Sender<S, T> {

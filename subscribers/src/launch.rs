@@ -632,6 +632,33 @@ mod tests {
     }
 
     #[test]
+    fn a_topic_published_outside_the_launch_counts_once_and_must_be_a_topic() {
+        let mut config = LaunchConfig::pipeline();
+        config
+            .process_mut("sensor")
+            .unwrap()
+            .subscribes
+            .push("cue".into());
+        let error = config.check().unwrap_err().to_string();
+        assert!(error.contains("sensor subscribes to cue"), "{error}");
+        config.outside = vec!["cue".into()];
+        config.check().unwrap();
+        config
+            .process_mut("fsm")
+            .unwrap()
+            .publishes
+            .push("cue".into());
+        let error = config.check().unwrap_err().to_string();
+        assert!(
+            error.contains("cue is published by outside and by fsm"),
+            "{error}"
+        );
+        config.outside = vec!["cues".into()];
+        let error = config.check().unwrap_err().to_string();
+        assert!(error.contains("\"cues\", which is not a topic"), "{error}");
+    }
+
+    #[test]
     fn programs_are_the_workspace_binaries_or_paths_from_the_launch_file() {
         let dir = std::env::temp_dir().join(format!("reachcast-launch-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

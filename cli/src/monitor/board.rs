@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
 use reachcast_motion::decision::DecisionStep;
-use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator};
+use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator, SumCriterion};
 use reachcast_motion::fsm::FsmState;
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotStatus};
@@ -72,12 +72,22 @@ impl Window {
         }
     }
 
-    fn record(&mut self, ns: u64, now: Instant) {
-        if now.duration_since(self.started) > WINDOW / 2 {
+    /// Drops what is older than the window: the older half once the current one is half a
+    /// window old, both after a whole window.
+    fn expire(&mut self, now: Instant) {
+        let age = now.duration_since(self.started);
+        if age > WINDOW / 2 {
+            if age > WINDOW {
+                self.halves[1].reset();
+            }
             self.halves.swap(0, 1);
             self.halves[1].reset();
             self.started = now;
         }
+    }
+
+    fn record(&mut self, ns: u64, now: Instant) {
+        self.expire(now);
         self.halves[1].saturating_record(ns.max(1));
     }
 
@@ -147,6 +157,9 @@ pub struct Board {
     pub robot: Option<Robot>,
     /// Messages that did not decode.
     pub undecodable: u64,
+    /// Predictions for another number of classes than the model's: the monitor was given another
+    /// model than the launch runs.
+    pub other_model: u64,
     accumulator: EvidenceAccumulator,
     pending: VecDeque<(u64, u64, FramePrediction)>,
     stages: [Window; 4],
@@ -172,6 +185,7 @@ impl Board {
             evidence_whole: true,
             robot: None,
             undecodable: 0,
+            other_model: 0,
             accumulator: EvidenceAccumulator::new(n),
             pending: VecDeque::with_capacity(PENDING),
             stages: std::array::from_fn(|_| Window::new(now)),
@@ -195,6 +209,10 @@ impl Board {
             self.undecodable += 1;
             return;
         };
+        if prediction.classes != self.classes.len() {
+            self.other_model += 1;
+            return;
+        }
         self.record(
             Stage::PredictorStep,
             message.t_received_ns,
@@ -267,14 +285,15 @@ impl Board {
         }
     }
 
-    /// Follows the FSM's accumulation: a first sample starts it over, each further one adds the
-    /// prediction the FSM stepped on.
+    /// Follows the FSM's accumulation with the predictions it stepped on.
     fn accumulate(&mut self, step: &DecisionStep, prediction: Option<FramePrediction>) {
-        let had = self.accumulator.samples();
-        if step.samples == had {
+        // As `Fsm::accumulates`: the FSM starts its evidence over on the step that leaves Home
+        // with motion, and adds to it in EvidenceAccumulation; other steps repeat the last count.
+        let starts = step.fsm.from == FsmState::Home && step.fsm.to != FsmState::Home;
+        if !(starts || step.fsm.from == FsmState::EvidenceAccumulation) {
             return;
         }
-        if step.samples == 1 {
+        if starts {
             self.accumulator.reset();
             self.evidence_whole = true;
         }
@@ -287,10 +306,11 @@ impl Board {
         }
         self.accumulator.normalised(&mut self.evidence);
         self.ratio = step.ratio;
-        self.sum = if self.evidence_whole {
-            self.accumulator.sum(self.rule.sum_criterion)
-        } else {
-            step.samples as f64
+        self.sum = match (self.evidence_whole, self.rule.sum_criterion) {
+            (true, criterion) => self.accumulator.sum(criterion),
+            (false, SumCriterion::SampleCount) => step.samples as f64,
+            // The likelihood mass of the samples missed is not known.
+            (false, SumCriterion::LikelihoodMass) => f64::NAN,
         };
     }
 
@@ -328,6 +348,17 @@ impl Board {
     pub fn latency(&self, stage: Stage) -> Option<(u64, u64, u64, u64)> {
         let i = Stage::ALL.iter().position(|&s| s == stage).expect("listed");
         self.stages[i].percentiles()
+    }
+
+    /// Forgets latencies older than [`WINDOW`] at `now`, and the frame rate after a [`WINDOW`]
+    /// of silence: what a stopped launch leaves is not shown as current.
+    pub fn expire(&mut self, now: Instant) {
+        for window in &mut self.stages {
+            window.expire(now);
+        }
+        if self.silent_for(now).is_some_and(|d| d > WINDOW) {
+            self.statuses.clear();
+        }
     }
 
     /// How long since the last message, at `now`: the launch may have stopped.
@@ -466,5 +497,49 @@ mod tests {
             })
         );
         assert_eq!(sut.silent_for(at(1050)), Some(Duration::from_secs(1)));
+        sut.expire(at(50) + WINDOW * 2);
+        assert!(
+            sut.latency(Stage::FsmStep).is_none(),
+            "a window later, nothing is current"
+        );
+        assert!(sut.frames_per_second().is_none());
+    }
+
+    #[test]
+    fn each_accumulation_starts_over_even_after_one_of_a_single_sample() {
+        use FsmState::*;
+        let start = Instant::now();
+        let mut sut = Board::new(
+            reachcast_datasets::class_names(4),
+            DecisionRule::new(0.8, 40.0),
+            start,
+        );
+        let go = Some(Action::GoTo { target: 0 });
+        sut.prediction(&prediction(0, [0.7, 0.1, 0.1, 0.1]), start);
+        sut.status(&status(0, Home, SendCommand, 1, go), start);
+        // On target, back and home: the statuses repeat the last accumulation's count.
+        sut.status(&status(1, SendCommand, OnTarget, 1, None), start);
+        sut.status(&status(2, OnTarget, BackMovement, 1, None), start);
+        sut.status(&status(3, BackMovement, Home, 1, None), start);
+        sut.prediction(&prediction(4, [0.1, 0.1, 0.1, 0.7]), start);
+        sut.status(&status(4, Home, EvidenceAccumulation, 1, None), start);
+        assert!((sut.evidence[3] - 0.7).abs() < 1e-12, "{:?}", sut.evidence);
+        assert!(sut.evidence_whole);
+        // A prediction of another model's classes is not taken.
+        let other = Prediction::new(
+            origin(5),
+            1,
+            0,
+            &FramePrediction {
+                p_motion: 0.9,
+                intention: Intention::Motion,
+                intention_feature: 0.2,
+                classes: 8,
+                posteriors: [0.125; MAX_CLASSES],
+                log_likelihood_total: 0.0,
+            },
+        );
+        sut.prediction(&other, start);
+        assert_eq!(sut.other_model, 1);
     }
 }

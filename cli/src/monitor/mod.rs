@@ -8,7 +8,7 @@
 pub mod board;
 pub mod view;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use clap::Args;
@@ -60,6 +60,7 @@ impl Watching {
     /// status of a frame finds the prediction it stepped on.
     fn read(&self, board: &mut Board) -> Result<(), TransportError> {
         let now = Instant::now();
+        board.expire(now);
         self.predictions.read(|p| board.prediction(p, now))?;
         self.statuses.read(|s| board.status(s, now))?;
         self.robot.read(|r| board.robot(r, now))?;
@@ -67,19 +68,24 @@ impl Watching {
     }
 }
 
+/// The isolation of the running launch of `file`, and its `model` variable: what a process that
+/// joins a launch from outside (the monitor, the recorder) needs. A launch file without an
+/// `[isolation]` table runs in a private place of its own that no one else can find.
+pub fn joined(file: &Path) -> Result<(Isolation, Option<PathBuf>), Box<dyn std::error::Error>> {
+    let launch = LaunchConfig::load(file)?;
+    let isolation = launch.isolation.clone().ok_or_else(|| {
+        format!(
+            "{}: no [isolation] table, so the launch runs in a private place of its own that no other process can join; give the launch file an [isolation]",
+            file.display()
+        )
+    })?;
+    Ok((isolation, launch.vars.get("model").map(PathBuf::from)))
+}
+
 /// Runs `monitor`.
 pub fn run(args: &MonitorArgs) -> Result<(), Box<dyn std::error::Error>> {
     let (isolation, launch_model) = match &args.launch {
-        Some(file) => {
-            let launch = LaunchConfig::load(file)?;
-            let isolation = launch.isolation.clone().ok_or_else(|| {
-                format!(
-                    "{}: no [isolation] table, so the launch runs in a private place of its own that a monitor cannot find; give the launch file an [isolation]",
-                    file.display()
-                )
-            })?;
-            (isolation, launch.vars.get("model").map(PathBuf::from))
-        }
+        Some(file) => joined(file)?,
         None => (Isolation::from_env(), None),
     };
     let model_path = args

@@ -47,7 +47,7 @@ fn fault_name(fault: RobotFault) -> &'static str {
     }
 }
 
-fn micros(ns: u64) -> String {
+fn duration(ns: u64) -> String {
     if ns >= 10_000_000 {
         format!("{:.0} ms", ns as f64 / 1e6)
     } else if ns >= 1_000_000 {
@@ -115,7 +115,18 @@ fn draw_banner(frame: &mut Frame, area: Rect, board: &Board, title: &str, now: I
             )
         })
         .unwrap_or_default();
-    let line = Line::from(vec![
+    let faults = [
+        (board.undecodable, "messages that do not decode"),
+        (
+            board.other_model,
+            "predictions of another model: is --model the launch's?",
+        ),
+    ]
+    .iter()
+    .filter(|(count, _)| *count > 0)
+    .map(|(count, what)| Span::styled(format!("   {count} {what}"), Style::new().fg(Color::Red)))
+    .collect::<Vec<_>>();
+    let mut line = Line::from(vec![
         Span::styled(
             format!(" {name} "),
             Style::new()
@@ -128,6 +139,7 @@ fn draw_banner(frame: &mut Frame, area: Rect, board: &Board, title: &str, now: I
         Span::raw(format!("   {rate}")),
         silent,
     ]);
+    line.spans.extend(faults);
     frame.render_widget(
         Paragraph::new(line)
             .block(Block::bordered().title(format!(" reachcast monitor — {title} "))),
@@ -226,11 +238,19 @@ fn draw_signals(frame: &mut Frame, area: Rect, board: &Board) {
     };
     frame.render_widget(
         LineGauge::default()
-            .ratio((board.sum / rule.sum_threshold.max(1e-9)).clamp(0.0, 1.0))
-            .label(format!(
-                "C_s {:.0} / th_s {:.0} {unit}",
-                board.sum, rule.sum_threshold
-            ))
+            .ratio(
+                (board.sum / rule.sum_threshold.max(1e-9))
+                    .clamp(0.0, 1.0)
+                    .max(0.0),
+            )
+            .label(if board.sum.is_nan() {
+                format!("C_s ? / th_s {:.0} {unit}", rule.sum_threshold)
+            } else {
+                format!(
+                    "C_s {:.0} / th_s {:.0} {unit}",
+                    board.sum, rule.sum_threshold
+                )
+            })
             .filled_style(Style::new().fg(Color::Magenta)),
         sum,
     );
@@ -275,9 +295,9 @@ fn draw_latency(frame: &mut Frame, area: Rect, board: &Board) {
             Some((count, p50, p99, p999)) => Row::new(vec![
                 stage.name().to_string(),
                 count.to_string(),
-                micros(p50),
-                micros(p99),
-                micros(p999),
+                duration(p50),
+                duration(p99),
+                duration(p999),
             ]),
             None => Row::new(vec![stage.name().to_string(), "0".into()]),
         })

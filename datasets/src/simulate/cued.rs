@@ -78,6 +78,9 @@ impl CuedSubject {
             return Err(SimulateError::Classes(classes));
         }
         let (person, mut rng) = Person::of(0, seed);
+        // A stream of draws of its own, 2¹⁹² steps on: none of the seed's simulated sessions
+        // shares its strap, noise or movements.
+        rng.long_jump();
         let person = person.restrapped(&mut rng);
         let body = Body::new(person.clone(), &mut rng);
         let at = person.home;

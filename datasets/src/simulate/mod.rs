@@ -419,9 +419,9 @@ fn stretch_at(stretches: &[Stretch], t: f64, cursor: &mut usize) -> Stretch {
 }
 
 /// Two armbands on a person's arm: what they measure of a timeline, one frame after the other.
-/// Frame `f` reads the timeline up to `f / FRAME_RATE_HZ` plus the electromechanical delay (EMG
-/// leads the movement it causes) and one difference step, never later: a timeline may grow while
-/// it is measured, as long as it grows only beyond that.
+/// Frame `f` reads the timeline up to `f / FRAME_RATE_HZ` plus its last raw EMG sample's 5 ms and
+/// the electromechanical delay (EMG leads the movement it causes), never later: a timeline may
+/// grow while it is measured, as long as it grows only beyond that.
 #[derive(Debug, Clone)]
 struct Body {
     person: Person,

@@ -196,7 +196,7 @@ fn myo(args: &Args) -> Result<(), Box<dyn core::error::Error>> {
         "sensor: scanning {} s for the upper arm's armband {} and the forearm's {}",
         args.scan_s, params.upper, params.forearm
     );
-    let samples = connect(params)?;
+    let (samples, link) = connect(params)?;
     eprintln!("sensor: both armbands streaming raw EMG and IMU");
     if args.check_placement {
         eprintln!("sensor: placement check — lift your forearm now, elbow on the table (3 s)");
@@ -213,7 +213,7 @@ fn myo(args: &Args) -> Result<(), Box<dyn core::error::Error>> {
     }
     let period = Duration::from_secs_f64(1.0 / FRAME_RATE_HZ);
     let isolation = Isolation::from_env();
-    match args.wire.transport {
+    let served = match args.wire.transport {
         Transport::Iceoryx2 => serve_live(
             &node::<ipc::Service>("sensor", &isolation)?,
             samples,
@@ -226,7 +226,9 @@ fn myo(args: &Args) -> Result<(), Box<dyn core::error::Error>> {
             period,
             &args.wire,
         ),
-    }
+    };
+    link.close();
+    served
 }
 
 /// Without the `myo-ble` feature there is no Bluetooth to read the armbands with.
@@ -254,8 +256,14 @@ fn serve_live<W: Wire>(
     }
     let mut handler = LiveSensorHandler::new(samples, now_ns(), out);
     options.run("sensor", Serve::new().interval(period), &mut handler)?;
-    eprintln!("sensor: stopped after {} frames", handler.sent());
-    Ok(())
+    match handler.lost() {
+        // Exit non-zero: the supervisor restarts the sensor, which connects again.
+        Some(why) => Err(format!("{why}; exiting so that the sensor is restarted").into()),
+        None => {
+            eprintln!("sensor: stopped after {} frames", handler.sent());
+            Ok(())
+        }
+    }
 }
 
 /// The subject who follows the recorder's cues, until stopped.
