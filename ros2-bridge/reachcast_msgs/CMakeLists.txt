@@ -1,0 +1,16 @@
+cmake_minimum_required(VERSION 3.8)
+project(reachcast_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/Emg.msg"
+  "msg/Prediction.msg"
+  "msg/FsmStatus.msg"
+  "msg/RobotCommand.msg"
+  DEPENDENCIES std_msgs
+)
+
+ament_package()

@@ -1,0 +1,210 @@
+//! The bridge's ROS 2 messages against an independent DDS implementation: a Cyclone DDS peer
+//! (`tests/peer.py`, PyPI `cyclonedds`) receives what `ros2-client` publishes, by ROS 2's topic and
+//! type names, with the values the conversion gave. Skipped with a message when
+//! `REACHCAST_CYCLONEDDS_PYTHON` does not name a Python with `cyclonedds` (`.ci/run` sets it).
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use reachcast_motion::online::Stamp;
+use reachcast_motion::{Armband, CHANNELS};
+use reachcast_ros2_bridge::convert::{Clock, STANDARD_GRAVITY, imu};
+use reachcast_ros2_bridge::messages::Imu;
+use reachcast_shared_types::messages::SensorFrame;
+use reachcast_shared_types::seam::FrameOrigin;
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile,
+};
+
+fn peer_python() -> Option<String> {
+    let python = std::env::var("REACHCAST_CYCLONEDDS_PYTHON").ok();
+    if python.is_none() {
+        eprintln!("skipped: REACHCAST_CYCLONEDDS_PYTHON is not set (a Python with cyclonedds 11)");
+    }
+    python
+}
+
+#[test]
+fn a_cyclone_dds_peer_receives_an_armbands_imu_by_ros_2_names_in_si_units() {
+    let Some(python) = peer_python() else { return };
+    // A domain of this test's own: parallel runs do not meet.
+    let domain = 100 + (std::process::id() % 100) as u16;
+    let peer = Command::new(python)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer.py"))
+        .args([
+            domain.to_string(),
+            "imu".into(),
+            "reachcast/upper_arm/imu".into(),
+            "20".into(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the peer starts");
+
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut node = context
+        .new_node(
+            NodeName::new("/reachcast", "bridge_test").unwrap(),
+            NodeOptions::new(),
+        )
+        .unwrap();
+    let qos = QosProfile::publisher_default().reliability_best_effort();
+    let topic = node
+        .create_topic(
+            &Name::new("/reachcast/upper_arm", "imu").unwrap(),
+            MessageTypeName::new("sensor_msgs", "Imu"),
+            &qos,
+        )
+        .unwrap();
+    let publisher = node.create_publisher::<Imu>(&topic, None).unwrap();
+    let values: [f64; CHANNELS] = std::array::from_fn(|c| c as f64 * 0.25);
+    let frame = SensorFrame::new(
+        FrameOrigin {
+            stamp: Stamp { stream: 1, seq: 0 },
+            t_sensor_ns: 2_000_000_000,
+        },
+        values,
+    );
+    let clock = Clock::new(1_700_000_000_000_000_000, 1_000_000_000);
+    let message = imu(&frame, Armband::UpperArm, &clock);
+    // Best effort, and discovery takes a moment: publish until the peer has one.
+    let started = Instant::now();
+    let mut peer = peer;
+    let status = loop {
+        publisher.publish(message.clone()).unwrap();
+        if let Some(status) = peer.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(25),
+            "the peer never answered"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let output = peer.wait_with_output().unwrap();
+    assert!(
+        status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let got: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(got["frame_id"], "reachcast_upper_arm");
+    assert_eq!(
+        (got["sec"].as_i64(), got["nanosec"].as_u64()),
+        (Some(1_700_000_001), Some(0))
+    );
+    assert_eq!(got["angular_velocity"], serde_json::json!([0.0, 0.25, 0.5]));
+    let accel: Vec<f64> = serde_json::from_value(got["linear_acceleration"].clone()).unwrap();
+    for (a, c) in accel.iter().zip([0.75, 1.0, 1.25]) {
+        assert!((a - c * STANDARD_GRAVITY).abs() < 1e-12, "{accel:?}");
+    }
+    assert_eq!(got["orientation_covariance"][0], -1.0);
+}
+
+/// Starts the peer on `topic` of `kind` (`imu` or `prediction`) in `domain`.
+fn peer(python: &str, domain: u16, kind: &str, topic: &str) -> std::process::Child {
+    Command::new(python)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer.py"))
+        .args([&domain.to_string(), kind, topic, "30"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the peer starts")
+}
+
+/// What a peer printed, once it exits successfully.
+fn received(peer: std::process::Child) -> serde_json::Value {
+    let output = peer.wait_with_output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+#[test]
+fn the_bridge_process_republishes_a_running_pipelines_frames_and_predictions_on_ros_2() {
+    let Some(python) = peer_python() else { return };
+    let bin = reachcast_tests::process_binaries();
+    let domain = 200 + (std::process::id() % 30) as u16;
+    let dir = std::env::temp_dir().join(format!("reachcast-bridge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (model, _) =
+        reachcast_tests::trained_on_simulation(4, reachcast_motion::reduce::ReducerKind::Fda, 3);
+    let model_file = dir.join("model.json");
+    model.save(&model_file).unwrap();
+    let model_arg = model_file.to_str().unwrap();
+    let isolation = reachcast_shared_types::isolation::Isolation::private("bridge-test");
+    let spawn = |program: &str, args: &[&str]| {
+        Command::new(bin.join(program))
+            .args(args)
+            .envs(isolation.env())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the process starts")
+    };
+    let imu_peer = peer(&python, domain, "imu", "reachcast/forearm/imu");
+    let prediction_peer = peer(&python, domain, "prediction", "reachcast/prediction");
+    let domain_arg = domain.to_string();
+    let mut processes = [
+        spawn(
+            "ros2-bridge",
+            &["--model", model_arg, "--domain", &domain_arg],
+        ),
+        spawn("predictor", &["--model", model_arg]),
+        spawn(
+            "sensor",
+            &[
+                "--source",
+                "sim",
+                "--seed",
+                "3",
+                "--classes",
+                "4",
+                "--repetitions",
+                "1",
+            ],
+        ),
+    ];
+    let imu = received(imu_peer);
+    let prediction = received(prediction_peer);
+    for process in &mut processes {
+        let _ = process.kill();
+        let _ = process.wait();
+    }
+
+    assert_eq!(imu["frame_id"], "reachcast_forearm");
+    // At rest on the bench: little rotation, and gravity, 1 g, in m/s².
+    let norm = |key: &str| -> f64 {
+        let v: Vec<f64> = serde_json::from_value(imu[key].clone()).unwrap();
+        v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    };
+    assert!(norm("angular_velocity") < 0.2, "{imu}");
+    let g = norm("linear_acceleration");
+    assert!((g - STANDARD_GRAVITY).abs() < 0.5, "{g} m/s²: {imu}");
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs() as i64;
+    assert!(
+        (imu["sec"].as_i64().unwrap() - now).abs() < 60,
+        "a wall-clock stamp: {imu}"
+    );
+
+    assert_eq!(
+        prediction["classes"],
+        serde_json::json!(["N", "E", "S", "W"])
+    );
+    let posteriors: Vec<f64> = serde_json::from_value(prediction["posteriors"].clone()).unwrap();
+    assert_eq!(posteriors.len(), 4);
+    assert!(
+        (posteriors.iter().sum::<f64>() - 1.0).abs() < 1e-9,
+        "{prediction}"
+    );
+    let p_motion = prediction["p_motion"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&p_motion), "{prediction}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

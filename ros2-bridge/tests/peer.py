@@ -1,0 +1,126 @@
+"""An independent ROS 2 peer for the bridge's tests, on Eclipse Cyclone DDS (PyPI `cyclonedds`).
+
+Subscribes to one topic as ROS 2 names it on DDS (topic `rt/<name>`, type
+`<package>::msg::dds_::<Type>_`) — an armband's `sensor_msgs/msg/Imu` or reachcast's
+`reachcast_msgs/msg/Prediction` — and prints the first message it receives as one JSON line.
+
+    python peer.py DOMAIN imu|prediction TOPIC SECONDS
+"""
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import array, float64, int32, sequence, uint32, uint64
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time
+    frame_id: str
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: float64
+    y: float64
+    z: float64
+    w: float64
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class Imu(IdlStruct, typename="sensor_msgs::msg::dds_::Imu_"):
+    header: Header
+    orientation: Quaternion
+    orientation_covariance: array[float64, 9]
+    angular_velocity: Vector3
+    angular_velocity_covariance: array[float64, 9]
+    linear_acceleration: Vector3
+    linear_acceleration_covariance: array[float64, 9]
+
+
+@dataclass
+class Prediction(IdlStruct, typename="reachcast_msgs::msg::dds_::Prediction_"):
+    header: Header
+    stream: uint64
+    seq: uint64
+    p_motion: float64
+    motion: bool
+    posteriors: sequence[float64]
+    classes: sequence[str]
+
+
+def imu(sample: Imu) -> dict:
+    return {
+        "frame_id": sample.header.frame_id,
+        "sec": sample.header.stamp.sec,
+        "nanosec": sample.header.stamp.nanosec,
+        "angular_velocity": [
+            sample.angular_velocity.x,
+            sample.angular_velocity.y,
+            sample.angular_velocity.z,
+        ],
+        "linear_acceleration": [
+            sample.linear_acceleration.x,
+            sample.linear_acceleration.y,
+            sample.linear_acceleration.z,
+        ],
+        "orientation_covariance": list(sample.orientation_covariance),
+    }
+
+
+def prediction(sample: Prediction) -> dict:
+    return {
+        "frame_id": sample.header.frame_id,
+        "sec": sample.header.stamp.sec,
+        "stream": sample.stream,
+        "seq": sample.seq,
+        "p_motion": sample.p_motion,
+        "motion": sample.motion,
+        "posteriors": list(sample.posteriors),
+        "classes": list(sample.classes),
+    }
+
+
+KINDS = {"imu": (Imu, imu), "prediction": (Prediction, prediction)}
+
+
+def main() -> int:
+    domain, kind, name, seconds = int(sys.argv[1]), sys.argv[2], sys.argv[3], float(sys.argv[4])
+    message, as_json = KINDS[kind]
+    participant = DomainParticipant(domain)
+    topic = Topic(participant, "rt/" + name, message)
+    reader = DataReader(
+        participant, topic, qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10))
+    )
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        for sample in reader.take(N=1):
+            print(json.dumps(as_json(sample)), flush=True)
+            return 0
+        time.sleep(0.01)
+    print("no message", file=sys.stderr)
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
