@@ -1,0 +1,231 @@
+//! The way in, its first step: a frame's three ROS 2 messages — both armbands' `Imu` and the
+//! `Emg`, which the way out stamps alike — joined back into the 28 values of a frame.
+//!
+//! DDS delivers each topic on its own, best effort, so the parts of a frame arrive in any order and
+//! some never do. A [`FrameJoiner`] holds the parts of the last [`PENDING`] stamps; a frame is out
+//! as soon as its third part arrives, and the incomplete ones stamped before it are dropped then
+//! (counted as lost): frames go out in stamp order, and a frame that lost a part never waits
+//! behind a later one. A part with a foreign frame id, a value that is not finite or a stamp behind
+//! the last frame out is refused ([`Refused`]).
+
+use std::collections::VecDeque;
+
+use reachcast_motion::{Armband, CHANNELS, Frame};
+
+use crate::convert::{EMG_FRAME_ID, STANDARD_GRAVITY, frame_id};
+use crate::messages::{Emg, Imu, Time};
+
+/// Stamps whose parts are held at once: 0.64 s of frames at 100 Hz.
+pub const PENDING: usize = 64;
+
+/// The parts of one frame received so far.
+#[derive(Debug, Clone, Default)]
+struct Parts {
+    imu: [Option<([f64; 3], [f64; 3])>; 2],
+    emg: Option<[f64; 16]>,
+}
+
+impl Parts {
+    fn frame(&self) -> Option<Frame> {
+        let [Some(upper), Some(fore)] = self.imu else {
+            return None;
+        };
+        let emg = self.emg?;
+        let mut values = [0.0; CHANNELS];
+        for (band, (gyro, accel)) in Armband::ALL.into_iter().zip([upper, fore]) {
+            values[band.gyro()].copy_from_slice(&gyro);
+            values[band.accel()].copy_from_slice(&accel);
+        }
+        values[Armband::UpperArm.emg()].copy_from_slice(&emg[..8]);
+        values[Armband::Forearm.emg()].copy_from_slice(&emg[8..]);
+        Some(values)
+    }
+}
+
+/// Why a part was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Refused {
+    /// Its frame id is none of reachcast's.
+    #[error("a frame id that is not one of reachcast's")]
+    ForeignFrame,
+    /// A value is NaN or infinite.
+    #[error("a value that is not finite")]
+    NotFinite,
+    /// Its stamp is at or before the last frame out.
+    #[error("stamped at or before the last frame out")]
+    Late,
+}
+
+/// Joins parts into frames; see the module's documentation.
+#[derive(Debug, Clone, Default)]
+pub struct FrameJoiner {
+    pending: VecDeque<(Time, Parts)>,
+    last_out: Option<Time>,
+    /// Frames dropped for a part that never came.
+    pub lost: u64,
+    /// Parts refused.
+    pub refused: u64,
+}
+
+fn key(t: Time) -> (i32, u32) {
+    (t.sec, t.nanosec)
+}
+
+impl FrameJoiner {
+    /// Nothing held.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// An armband's `Imu` (its frame id names the armband): the frame it completes, if it does.
+    pub fn imu(&mut self, imu: &Imu) -> Result<Option<Frame>, Refused> {
+        let Some(b) = Armband::ALL
+            .iter()
+            .position(|&band| imu.header.frame_id == frame_id(band))
+        else {
+            return self.refuse(Refused::ForeignFrame);
+        };
+        let w = imu.angular_velocity;
+        let a = imu.linear_acceleration;
+        let gyro = [w.x, w.y, w.z];
+        let accel = [a.x, a.y, a.z].map(|v| v / STANDARD_GRAVITY);
+        if gyro.iter().chain(&accel).any(|v| !v.is_finite()) {
+            return self.refuse(Refused::NotFinite);
+        }
+        self.part(imu.header.stamp, |parts| parts.imu[b] = Some((gyro, accel)))
+    }
+
+    /// The `Emg`: the frame it completes, if it does.
+    pub fn emg(&mut self, emg: &Emg) -> Result<Option<Frame>, Refused> {
+        if emg.header.frame_id != EMG_FRAME_ID {
+            return self.refuse(Refused::ForeignFrame);
+        }
+        if emg.envelope.iter().any(|v| !v.is_finite()) {
+            return self.refuse(Refused::NotFinite);
+        }
+        let envelope = emg.envelope;
+        self.part(emg.header.stamp, |parts| parts.emg = Some(envelope))
+    }
+
+    fn refuse(&mut self, why: Refused) -> Result<Option<Frame>, Refused> {
+        self.refused += 1;
+        Err(why)
+    }
+
+    fn part(
+        &mut self,
+        stamp: Time,
+        add: impl FnOnce(&mut Parts),
+    ) -> Result<Option<Frame>, Refused> {
+        if self.last_out.is_some_and(|last| key(stamp) <= key(last)) {
+            return self.refuse(Refused::Late);
+        }
+        let at = match self.pending.iter().position(|(t, _)| key(*t) >= key(stamp)) {
+            Some(i) if key(self.pending[i].0) == key(stamp) => i,
+            Some(i) => {
+                self.pending.insert(i, (stamp, Parts::default()));
+                i
+            }
+            None => {
+                self.pending.push_back((stamp, Parts::default()));
+                self.pending.len() - 1
+            }
+        };
+        add(&mut self.pending[at].1);
+        let Some(frame) = self.pending[at].1.frame() else {
+            if self.pending.len() > PENDING {
+                self.pending.pop_front();
+                self.lost += 1;
+            }
+            return Ok(None);
+        };
+        // Out in stamp order: what is older than this frame lost a part.
+        self.lost += at as u64;
+        self.pending.drain(..=at);
+        self.last_out = Some(stamp);
+        Ok(Some(frame))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::convert::{Clock, emg, imu};
+    use reachcast_motion::online::Stamp;
+    use reachcast_shared_types::messages::SensorFrame;
+    use reachcast_shared_types::seam::FrameOrigin;
+
+    fn parts(seq: u64) -> (SensorFrame, Imu, Imu, Emg) {
+        let values: [f64; CHANNELS] = std::array::from_fn(|c| (c as f64 - 9.0) * 0.37 + seq as f64);
+        let frame = SensorFrame::new(
+            FrameOrigin {
+                stamp: Stamp { stream: 1, seq },
+                t_sensor_ns: 10_000_000 * (seq + 1),
+            },
+            values,
+        );
+        let clock = Clock::new(1_700_000_000_000_000_000, 0);
+        (
+            frame,
+            imu(&frame, Armband::UpperArm, &clock),
+            imu(&frame, Armband::Forearm, &clock),
+            emg(&frame, &clock),
+        )
+    }
+
+    fn same(a: &Frame, b: &Frame) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
+    #[test]
+    fn a_frames_three_parts_in_any_order_give_its_values_back() {
+        let mut sut = FrameJoiner::new();
+        let (frame, upper, fore, e) = parts(0);
+        assert_eq!(sut.emg(&e), Ok(None));
+        assert_eq!(sut.imu(&fore), Ok(None));
+        let Ok(Some(values)) = sut.imu(&upper) else {
+            panic!("the third part completes the frame")
+        };
+        assert!(same(&values, &frame.values), "{values:?}");
+        assert_eq!((sut.lost, sut.refused), (0, 0));
+    }
+
+    #[test]
+    fn a_frame_missing_a_part_is_dropped_when_a_later_one_completes_and_late_parts_are_refused() {
+        let mut sut = FrameJoiner::new();
+        let (_, upper0, _, e0) = parts(0);
+        let (frame1, upper1, fore1, e1) = parts(1);
+        assert_eq!(sut.imu(&upper0), Ok(None));
+        assert_eq!(sut.emg(&e0), Ok(None));
+        assert_eq!(sut.imu(&upper1), Ok(None));
+        assert_eq!(sut.emg(&e1), Ok(None));
+        let Ok(Some(values)) = sut.imu(&fore1) else {
+            panic!("frame 1 is complete")
+        };
+        assert!(same(&values, &frame1.values));
+        assert_eq!(sut.lost, 1, "frame 0 never got its forearm part");
+        let (_, _, fore0, _) = parts(0);
+        assert_eq!(
+            sut.imu(&fore0),
+            Err(Refused::Late),
+            "behind the last frame out"
+        );
+    }
+
+    #[test]
+    fn foreign_frames_values_that_are_not_finite_and_too_many_pending_stamps_are_bounded() {
+        let mut sut = FrameJoiner::new();
+        let (_, mut upper, _, mut e) = parts(0);
+        upper.header.frame_id = "camera".into();
+        assert_eq!(sut.imu(&upper), Err(Refused::ForeignFrame));
+        e.envelope[3] = f64::NAN;
+        assert_eq!(sut.emg(&e), Err(Refused::NotFinite));
+        assert_eq!(sut.refused, 2);
+        for seq in 0..(PENDING as u64 + 10) {
+            let (_, upper, _, _) = parts(seq);
+            assert_eq!(sut.imu(&upper), Ok(None));
+        }
+        assert_eq!(sut.pending.len(), PENDING);
+        assert_eq!(sut.lost, 10);
+    }
+}
