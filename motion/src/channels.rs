@@ -24,6 +24,14 @@ impl Armband {
     /// Both armbands in frame order.
     pub const ALL: [Armband; 2] = [Armband::UpperArm, Armband::Forearm];
 
+    /// Its place in [`Self::ALL`], for per-armband arrays.
+    pub const fn index(self) -> usize {
+        match self {
+            Armband::UpperArm => 0,
+            Armband::Forearm => 1,
+        }
+    }
+
     const fn offset(self) -> usize {
         match self {
             Armband::UpperArm => 0,

@@ -129,10 +129,7 @@ impl<F: Publish<SensorFrame>> LiveSensorHandler<F> {
     /// Whether a sample of `band`'s `stream` (0 IMU, 1 EMG) at `t` follows a silence longer
     /// than [`MAX_GAP_S`]; records it as the stream's last.
     fn after_silence(&mut self, band: Armband, stream: usize, t: f64) -> bool {
-        let b = Armband::ALL
-            .iter()
-            .position(|&x| x == band)
-            .expect("listed");
+        let b = band.index();
         let silent = self.last[b][stream].is_some_and(|last| t - last > MAX_GAP_S);
         self.last[b][stream] = Some(t);
         silent
@@ -242,7 +239,7 @@ pub fn check_placement(samples: &[Sample]) -> Result<(), String> {
     let mut count = [0usize; 2];
     for sample in samples {
         if let Sample::Imu { band, imu, .. } = sample {
-            let b = Armband::ALL.iter().position(|x| x == band).expect("listed");
+            let b = band.index();
             turned[b] += imu.gyro_rad_s().iter().map(|w| w * w).sum::<f64>();
             count[b] += 1;
         }

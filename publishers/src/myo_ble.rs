@@ -374,12 +374,6 @@ async fn stream(
     let mut battery = tokio::time::interval(Duration::from_secs(60));
     let mut stopping = tokio::time::interval(Duration::from_millis(100));
     let mut connected = [true; 2];
-    let index = |band: Armband| {
-        Armband::ALL
-            .iter()
-            .position(|&b| b == band)
-            .expect("listed")
-    };
     loop {
         let sample = tokio::select! {
             next = notifications.next() => match next {
@@ -398,9 +392,9 @@ async fn stream(
             event = events.next() => match event {
                 Some(CentralEvent::DeviceDisconnected(id)) => bands
                     .iter()
-                    .find(|b| b.peripheral.id() == id && connected[index(b.band)])
+                    .find(|b| b.peripheral.id() == id && connected[b.band.index()])
                     .map(|b| {
-                        connected[index(b.band)] = false;
+                        connected[b.band.index()] = false;
                         Sample::Lost { band: b.band, why: "disconnected".into() }
                     }),
                 _ => None,

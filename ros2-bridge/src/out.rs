@@ -14,6 +14,7 @@
 
 use reachcast_motion::Armband;
 use reachcast_shared_types::messages as wire;
+use reachcast_shared_types::seam::WireError;
 use reachcast_shared_types::serve::{Flow, Handler, Ports, Receive};
 use reachcast_shared_types::transport::{Topic, TransportError};
 use ros2_client::qos::{History, WhenFull};
@@ -143,6 +144,21 @@ impl OutHandler {
             self.refused += 1;
         }
     }
+
+    /// Publishes a converted message on the publisher `on` picks, or counts it as undecodable.
+    fn republish<M: Serialize>(
+        &mut self,
+        on: impl Fn(&Publishers) -> &Publisher<M>,
+        message: Result<M, WireError>,
+    ) {
+        match message {
+            Ok(message) => {
+                let sent = on(&self.ros).publish(message);
+                self.sent(sent);
+            }
+            Err(_) => self.undecodable += 1,
+        }
+    }
 }
 
 impl Ports for OutHandler {
@@ -171,39 +187,24 @@ impl Receive<wire::SensorFrame> for OutHandler {
 
 impl Receive<wire::Prediction> for OutHandler {
     fn receive(&mut self, p: &wire::Prediction, _now_ns: u64) -> Result<Flow, TransportError> {
-        match convert::prediction(p, &self.classes, &self.clock) {
-            Ok(message) => {
-                let sent = self.ros.prediction.publish(message);
-                self.sent(sent);
-            }
-            Err(_) => self.undecodable += 1,
-        }
+        let message = convert::prediction(p, &self.classes, &self.clock);
+        self.republish(|ros| &ros.prediction, message);
         Ok(Flow::Continue)
     }
 }
 
 impl Receive<wire::FsmStatus> for OutHandler {
     fn receive(&mut self, s: &wire::FsmStatus, _now_ns: u64) -> Result<Flow, TransportError> {
-        match convert::fsm_status(s, &self.clock) {
-            Ok(message) => {
-                let sent = self.ros.fsm_status.publish(message);
-                self.sent(sent);
-            }
-            Err(_) => self.undecodable += 1,
-        }
+        let message = convert::fsm_status(s, &self.clock);
+        self.republish(|ros| &ros.fsm_status, message);
         Ok(Flow::Continue)
     }
 }
 
 impl Receive<wire::RobotCommand> for OutHandler {
     fn receive(&mut self, c: &wire::RobotCommand, _now_ns: u64) -> Result<Flow, TransportError> {
-        match convert::robot_command(c, &self.clock) {
-            Ok(message) => {
-                let sent = self.ros.robot_command.publish(message);
-                self.sent(sent);
-            }
-            Err(_) => self.undecodable += 1,
-        }
+        let message = convert::robot_command(c, &self.clock);
+        self.republish(|ros| &ros.robot_command, message);
         Ok(Flow::Continue)
     }
 }

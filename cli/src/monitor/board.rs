@@ -44,6 +44,11 @@ impl Stage {
         Stage::SensorToRobot,
     ];
 
+    /// Its place in [`Self::ALL`].
+    fn index(self) -> usize {
+        self as usize
+    }
+
     /// Its name on the screen.
     pub fn name(self) -> &'static str {
         match self {
@@ -197,8 +202,7 @@ impl Board {
 
     fn record(&mut self, stage: Stage, from_ns: u64, to_ns: u64, now: Instant) {
         if let Some(ns) = to_ns.checked_sub(from_ns) {
-            let i = Stage::ALL.iter().position(|&s| s == stage).expect("listed");
-            self.stages[i].record(ns, now);
+            self.stages[stage.index()].record(ns, now);
         }
     }
 
@@ -346,8 +350,7 @@ impl Board {
 
     /// `(count, p50, p99, p99.9)` of a stage over the last [`WINDOW`], ns.
     pub fn latency(&self, stage: Stage) -> Option<(u64, u64, u64, u64)> {
-        let i = Stage::ALL.iter().position(|&s| s == stage).expect("listed");
-        self.stages[i].percentiles()
+        self.stages[stage.index()].percentiles()
     }
 
     /// Forgets latencies older than [`WINDOW`] at `now`, and the frame rate after a [`WINDOW`]

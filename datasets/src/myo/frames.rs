@@ -125,12 +125,12 @@ impl FrameAssembler {
     /// An IMU sample of `band` at `t` s: angular velocity xyz (rad/s), then acceleration xyz
     /// (g). Each stream's samples come in time order.
     pub fn imu(&mut self, band: Armband, t: f64, values: [f64; 6]) {
-        self.imu[index(band)].samples.push_back((t, values));
+        self.imu[band.index()].samples.push_back((t, values));
     }
 
     /// A raw EMG sample of `band` at `t` s (its notification's stamp).
     pub fn emg(&mut self, band: Armband, t: f64, raw: [f64; 8]) {
-        self.emg[index(band)].push(t, raw);
+        self.emg[band.index()].push(t, raw);
     }
 
     /// The time of frame `i`, once the grid has a start.
@@ -207,7 +207,7 @@ impl FrameAssembler {
     fn frame(&mut self, t: f64) -> [f64; CHANNELS] {
         let mut frame = [0.0; CHANNELS];
         for band in Armband::ALL {
-            let b = index(band);
+            let b = band.index();
             let inertial = self.imu[b].at(t);
             frame[band.gyro()].copy_from_slice(&inertial[..3]);
             frame[band.accel()].copy_from_slice(&inertial[3..]);
@@ -215,13 +215,6 @@ impl FrameAssembler {
         }
         self.next += 1;
         frame
-    }
-}
-
-fn index(band: Armband) -> usize {
-    match band {
-        Armband::UpperArm => 0,
-        Armband::Forearm => 1,
     }
 }
 

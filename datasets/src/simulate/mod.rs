@@ -427,6 +427,8 @@ struct Body {
     person: Person,
     sway: Sway,
     imu: Imu,
+    gyro_noise: Normal<f64>,
+    accel_noise: Normal<f64>,
     envelopes: [[Envelope; ELECTRODES]; 2],
     activations: Vec<f64>,
     raw: [f64; ELECTRODES],
@@ -454,6 +456,8 @@ impl Body {
             person,
             sway,
             imu,
+            gyro_noise: Normal::new(0.0, GYRO_NOISE_RAD_S).expect("σ > 0"),
+            accel_noise: Normal::new(0.0, ACCEL_NOISE_G).expect("σ > 0"),
             envelopes: std::array::from_fn(|_| std::array::from_fn(|_| Envelope::new(EMG_RATE_HZ))),
             activations: Vec::with_capacity(UPPER_MUSCLES),
             raw: [0.0; ELECTRODES],
@@ -477,8 +481,6 @@ impl Body {
         duration: f64,
         rng: &mut Xoshiro256PlusPlus,
     ) -> Frame {
-        let gyro_noise = Normal::new(0.0, GYRO_NOISE_RAD_S).expect("σ > 0");
-        let accel_noise = Normal::new(0.0, ACCEL_NOISE_G).expect("σ > 0");
         let raw_per_frame = (EMG_RATE_HZ / FRAME_RATE_HZ) as usize;
         let person = &self.person;
         for r in 0..raw_per_frame {
@@ -532,11 +534,11 @@ impl Body {
             ];
             for i in 0..3 {
                 frame[band.gyro().start + i] = quantise(
-                    gyro[i] + self.imu.gyro_bias[b][i] + gyro_noise.sample(rng),
+                    gyro[i] + self.imu.gyro_bias[b][i] + self.gyro_noise.sample(rng),
                     GYRO_LSB_RAD_S,
                 );
                 frame[band.accel().start + i] = quantise(
-                    force[i] + self.imu.accel_bias[b][i] + accel_noise.sample(rng),
+                    force[i] + self.imu.accel_bias[b][i] + self.accel_noise.sample(rng),
                     ACCEL_LSB_G,
                 );
             }
