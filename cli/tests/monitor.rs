@@ -33,16 +33,7 @@ fn the_monitor_shows_a_running_launch_and_adds_no_wake_up_to_the_chain() {
     // Nodes of this process do not count against the launch's claim.
     let ours = node::<ipc::Service>("test", &isolation).unwrap();
     let statuses = watcher::<_, FsmStatus>(&ours).unwrap();
-    let source = [
-        "--source",
-        "sim",
-        "--seed",
-        "3",
-        "--classes",
-        "4",
-        "--repetitions",
-        "1",
-    ];
+    let source = reachcast_tests::SIM_SESSION;
     let config = session_launch(
         &model_file,
         source.iter().map(|s| s.to_string()).collect(),

@@ -7,15 +7,22 @@
 //! `--probe <dir>` (and the variant's transport and wait), so each records the latencies of what
 //! it receives into its own HDR interval log. The run has an isolation of its own, claimed for
 //! its length, so it never meets a launch of the control PC.
+//!
+//! A run on two hosts splits the chain where `config/two-hosts/` does: the sensor and a
+//! `ros2-bridge out` in one isolation, a `ros2-bridge in` (and `out`, as on a robot PC) with the
+//! stages in another, so the frames cross on ROS 2 — DDS over loopback here, over the cell's
+//! network between two PCs. The robot PC's bridge re-stamps each frame as it arrives, so its
+//! stages count from the arrival; the way across is the bridge's `sensor-frame.age` (sampled → in),
+//! which on one machine has one clock at both ends.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use reachcast_shared_types::isolation::{Isolation, IsolationError};
+use reachcast_shared_types::isolation::{Claim, Isolation, IsolationError};
 use reachcast_shared_types::probe::{ProbeError, ProbeLog};
 use reachcast_shared_types::uds::Uds;
-use reachcast_subscribers::launch::LaunchError;
+use reachcast_subscribers::launch::{LaunchConfig, LaunchError};
 use reachcast_subscribers::pipeline::session_launch;
 use reachcast_subscribers::supervisor::{Event, Supervisor};
 
@@ -93,17 +100,20 @@ pub struct Variant {
     pub hog: bool,
     /// Whether the chain's CPUs are kept from idling ([`crate::hog::Warm`]).
     pub warm: bool,
+    /// Whether the chain runs as on two hosts, its frames crossing on ROS 2.
+    pub two_hosts: bool,
 }
 
 impl Variant {
-    /// Its name, also its folder: `iceoryx2-paced`, `uds-afap-hog`, …
+    /// Its name, also its folder: `iceoryx2-paced`, `uds-afap-hog`, `iceoryx2-paced-two-hosts`, …
     pub fn name(&self) -> String {
         format!(
-            "{}-{}{}{}",
+            "{}-{}{}{}{}",
             self.wait.name(),
             self.pacing.name(),
             if self.hog { "-hog" } else { "" },
-            if self.warm { "-warm" } else { "" }
+            if self.warm { "-warm" } else { "" },
+            if self.two_hosts { "-two-hosts" } else { "" }
         )
     }
 }
@@ -206,21 +216,33 @@ pub fn run(
     .chain(["--frames".into(), variant.pacing.frames().to_string()])
     .collect();
     let mut config = session_launch(model, source, lock_step, &isolation)?;
-    for process in &mut config.process {
-        process
-            .args
-            .extend(["--probe".into(), dir.display().to_string()]);
-        process.args.extend(variant.wait.args());
+    let mut launches = if variant.two_hosts {
+        two_hosts(&mut config)?
+    } else {
+        vec![config]
+    };
+    for launch in &mut launches {
+        for process in &mut launch.process {
+            process
+                .args
+                .extend(["--probe".into(), dir.display().to_string()]);
+            process.args.extend(variant.wait.args());
+        }
     }
-    let claim = isolation.claim()?;
-    let ran = supervise(&config, &claim, variant, &dir, stop, progress);
-    if !variant.wait.is_iceoryx2() {
-        Uds::remove(claim.isolation()).map_err(|source| RunError::Io {
-            path: Uds::dir(claim.isolation()),
-            source,
-        })?;
+    let claims = launches
+        .iter()
+        .map(|l| l.isolation().claim())
+        .collect::<Result<Vec<_>, _>>()?;
+    let ran = supervise(&launches, &claims, variant, &dir, stop, progress);
+    for claim in claims {
+        if !variant.wait.is_iceoryx2() {
+            Uds::remove(claim.isolation()).map_err(|source| RunError::Io {
+                path: Uds::dir(claim.isolation()),
+                source,
+            })?;
+        }
+        claim.release()?;
     }
-    claim.release()?;
     let elapsed = ran?;
     let logs = read_logs(&dir)?;
     Ok(Measured {
@@ -229,6 +251,32 @@ pub fn run(
         logs,
         dir,
     })
+}
+
+/// The robot PC's and the sensor PC's launches of `config/two-hosts/`, in the order they start,
+/// each in an isolation of its own, with `session`'s model and sensor, on a ROS 2 domain of this
+/// run's.
+fn two_hosts(session: &mut LaunchConfig) -> Result<Vec<LaunchConfig>, RunError> {
+    let [mut sensor_pc, mut robot_pc] = LaunchConfig::two_hosts();
+    let sensor = session.process_mut("sensor")?.clone();
+    let domain = (100 + std::process::id() % 100).to_string();
+    for (launch, host) in [
+        (&mut sensor_pc, "bench-sensor"),
+        (&mut robot_pc, "bench-robot"),
+    ] {
+        launch.vars.clone_from(&session.vars);
+        launch.isolation = Some(Isolation::private(host));
+        for p in &mut launch.process {
+            if p.args.first().is_some_and(|a| a == "in" || a == "out") {
+                p.args.extend(["--domain".into(), domain.clone()]);
+            }
+        }
+    }
+    let here = sensor_pc.process_mut("sensor")?;
+    here.args = sensor.args;
+    here.restart = sensor.restart;
+    here.finish = sensor.finish;
+    Ok(vec![robot_pc, sensor_pc])
 }
 
 /// Creates the run's folder, or empties it of the logs of an earlier run.
@@ -314,9 +362,14 @@ fn unread(path: &Path, offset: usize) -> Option<Vec<u8>> {
     Some(new)
 }
 
+/// How long a launch that follows another waits for it: the robot PC's ROS 2 bridge has announced
+/// itself before the sensor PC's first frame.
+const SETTLE: Duration = Duration::from_secs(1);
+
+/// Starts `launches` in order, each in its claim, and polls them until the sensor is done.
 fn supervise(
-    config: &reachcast_subscribers::launch::LaunchConfig,
-    claim: &reachcast_shared_types::isolation::Claim,
+    launches: &[LaunchConfig],
+    claims: &[Claim],
     variant: Variant,
     dir: &Path,
     stop: &AtomicBool,
@@ -355,20 +408,34 @@ fn supervise(
     // thread, which only polls, then joins the hog.
     let away = hog.as_ref().and_then(Hog::cpu).map(Affinity::away_from);
     let started = Instant::now();
-    let supervisor = Supervisor::start(config, claim, &mut on_event);
+    let mut supervisors = Vec::new();
+    for (i, (launch, claim)) in launches.iter().zip(claims).enumerate() {
+        if i > 0 {
+            std::thread::sleep(SETTLE);
+        }
+        match Supervisor::start(launch, claim, &mut on_event) {
+            Ok(s) => supervisors.push(s),
+            Err(e) => {
+                supervisors.iter_mut().for_each(Supervisor::stop);
+                return Err(e.into());
+            }
+        }
+    }
     drop(away);
     let _polling = hog.as_ref().and_then(Hog::cpu).map(Affinity::only);
-    let mut supervisor = supervisor?;
     let mut seen = FramesSeen::default();
     let mut polls = 0u64;
     let result = loop {
-        if let Err(e) = supervisor.poll(&mut on_event) {
+        if let Some(e) = supervisors
+            .iter_mut()
+            .find_map(|s| s.poll(&mut on_event).err())
+        {
             break Err(e.into());
         }
         if let Some(e) = failure.borrow_mut().take() {
             break Err(e);
         }
-        if supervisor.finished() {
+        if supervisors.iter().any(Supervisor::finished) {
             let elapsed = started.elapsed();
             std::thread::sleep(LINGER);
             break Ok(elapsed);
@@ -389,7 +456,7 @@ fn supervise(
         polls += 1;
         std::thread::sleep(POLL);
     };
-    supervisor.stop();
+    supervisors.iter_mut().for_each(Supervisor::stop);
     drop(hog);
     result
 }

@@ -21,7 +21,7 @@ use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
 use reachcast_latency::chain::{self, Measured, Pacing, Variant, Wait};
 use reachcast_latency::plot::percentile_plot;
 use reachcast_latency::report::{
-    BenchReport, Machine, RunReport, over_budget, ratios, ratios_table,
+    BenchReport, Machine, RunReport, crossings, crossings_table, over_budget, ratios, ratios_table,
 };
 use reachcast_latency::stages::{END_TO_END, Kind};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
@@ -68,6 +68,11 @@ struct Args {
     /// Where the reports go.
     #[arg(long, default_value = "target/reachcast-latency")]
     out: PathBuf,
+    /// After each paced run, the same run as on two hosts: the sensor and a `ros2-bridge out` in
+    /// one isolation, a `ros2-bridge in` and the stages in another (`config/two-hosts/`), the
+    /// frames crossing on ROS 2 (DDS over loopback); reports the way across beside the one host's.
+    #[arg(long)]
+    two_hosts: bool,
     /// Only the summary: no per-run tables.
     #[arg(long)]
     quiet: bool,
@@ -139,6 +144,10 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     if !ratios.is_empty() {
         println!("{}", ratios_table(&ratios));
     }
+    let crossings = crossings(&reports);
+    if !crossings.is_empty() {
+        println!("{}", crossings_table(&crossings));
+    }
     if reports.len() > 1 {
         let series: Vec<(String, &_)> = reports
             .iter()
@@ -156,12 +165,17 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     for r in &reports {
         if let Some(p) = r.stage(END_TO_END) {
             println!(
-                "{:<28} sensor → robot-driver p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs (n = {})",
+                "{:<28} sensor → robot-driver p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs (n = {}){}",
                 r.name,
                 p.p50_ns as f64 / 1e3,
                 p.p99_ns as f64 / 1e3,
                 p.p999_ns as f64 / 1e3,
-                p.count
+                p.count,
+                if r.two_hosts {
+                    ", from the frame's arrival on the robot PC"
+                } else {
+                    ""
+                }
             );
         }
     }
@@ -174,6 +188,7 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
         budget_ns: args.verify.map(|b| b.as_nanos() as u64),
         runs: reports,
         ratios,
+        crossings,
     };
     let path = args.out.join("latency.json");
     std::fs::write(&path, serde_json::to_string_pretty(&json)?)?;
@@ -257,12 +272,21 @@ fn variants(args: &Args) -> Result<Vec<Variant>, String> {
     for &pacing in &pacings {
         for &hog in hogs {
             for &wait in &waits {
-                variants.push(Variant {
+                let one_host = Variant {
                     wait,
                     pacing,
                     hog,
                     warm: args.warm,
-                });
+                    two_hosts: false,
+                };
+                variants.push(one_host);
+                // Lock-step needs the FSM's statuses back at the sensor, which do not cross.
+                if args.two_hosts && matches!(pacing, Pacing::Paced(_)) {
+                    variants.push(Variant {
+                        two_hosts: true,
+                        ..one_host
+                    });
+                }
             }
         }
     }
@@ -391,7 +415,19 @@ mod tests {
                 pacing: Pacing::Paced(1000),
                 hog: false,
                 warm: false,
+                two_hosts: false,
             }]
+        );
+        let two = Args::parse_from(["latency", "--paced", "1", "--afap", "10", "--two-hosts"]);
+        let names: Vec<_> = variants(&two).unwrap().iter().map(|v| v.name()).collect();
+        assert_eq!(
+            names,
+            [
+                "iceoryx2-paced",
+                "iceoryx2-paced-two-hosts",
+                "iceoryx2-afap"
+            ],
+            "lock-step does not cross hosts"
         );
         let warm = Args::parse_from(["latency", "--paced", "1", "--hog", "--warm"]);
         assert_eq!(

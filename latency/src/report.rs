@@ -118,6 +118,8 @@ pub struct RunReport {
     pub frames: usize,
     /// Whether the other core was loaded.
     pub hog: bool,
+    /// Whether the chain ran as on two hosts, its frames crossing on ROS 2.
+    pub two_hosts: bool,
     /// How long the chain ran, s.
     pub seconds: f64,
     /// Percentiles per stage, in pipeline order.
@@ -147,6 +149,7 @@ impl RunReport {
             pacing: m.variant.pacing.name(),
             frames,
             hog: m.variant.hog,
+            two_hosts: m.variant.two_hosts,
             seconds: m.elapsed.as_secs_f64(),
             stages: latencies.iter().map(StageRow::of).collect(),
             cpu: process_times(&m.logs)
@@ -255,6 +258,7 @@ pub fn ratios(runs: &[RunReport]) -> Vec<Ratio> {
         for iox in runs
             .iter()
             .filter(|r| r.transport == "iceoryx2" && r.pacing == uds.pacing && r.hog == uds.hog)
+            .filter(|r| r.two_hosts == uds.two_hosts)
         {
             for row in &iox.stages {
                 let (stage, a) = (&row.stage, &row.percentiles);
@@ -275,6 +279,91 @@ pub fn ratios(runs: &[RunReport]) -> Vec<Ratio> {
         }
     }
     out
+}
+
+/// The way across two hosts beside the same chain on one: where a frame first meets the stages
+/// (the predictor on one host; the robot PC's bridge, then its predictor, on two).
+#[derive(Debug, Clone, Serialize)]
+pub struct Crossing {
+    /// The one-host run.
+    pub one_host: String,
+    /// The two-hosts run.
+    pub two_hosts: String,
+    /// One host: sensor → predictor.
+    pub one_hop: Percentiles,
+    /// Two hosts: sensor → robot PC's bridge, across ROS 2.
+    pub across: Percentiles,
+    /// Two hosts: the robot PC's bridge → predictor.
+    pub bridge_hop: Percentiles,
+    /// What the way across adds before the predictor at p50, ns: `across` + `bridge_hop` −
+    /// `one_hop`, each at p50 (a sum of percentiles: an estimate, not a percentile of the sum).
+    pub added_p50_ns: i64,
+    /// The same at p99.
+    pub added_p99_ns: i64,
+}
+
+/// The two-hosts runs, each beside the one-host run of the same transport, pacing and load.
+pub fn crossings(runs: &[RunReport]) -> Vec<Crossing> {
+    let across = "sensor → bridge-in (ROS 2)";
+    let hop = "sensor → predictor";
+    let mut out = Vec::new();
+    for two in runs.iter().filter(|r| r.two_hosts) {
+        let one = runs.iter().find(|r| {
+            !r.two_hosts
+                && (r.transport, r.spin_us, r.pacing, r.hog)
+                    == (two.transport, two.spin_us, two.pacing, two.hog)
+        });
+        let (Some(one), Some(a), Some(b)) = (one, two.stage(across), two.stage(hop)) else {
+            continue;
+        };
+        let Some(h) = one.stage(hop) else { continue };
+        let added = |x: u64, y: u64, z: u64| x as i64 + y as i64 - z as i64;
+        out.push(Crossing {
+            one_host: one.name.clone(),
+            two_hosts: two.name.clone(),
+            one_hop: *h,
+            across: *a,
+            bridge_hop: *b,
+            added_p50_ns: added(a.p50_ns, b.p50_ns, h.p50_ns),
+            added_p99_ns: added(a.p99_ns, b.p99_ns, h.p99_ns),
+        });
+    }
+    out
+}
+
+/// The crossings as a table, µs.
+pub fn crossings_table(crossings: &[Crossing]) -> String {
+    let mut t = String::new();
+    let us = |ns: u64| ns as f64 / 1e3;
+    for c in crossings {
+        let _ = writeln!(
+            t,
+            "two hosts (ROS 2) beside one\n  {:<28} {:<30} {:>9} {:>9} {:>9}",
+            "µs", "stage", "p50", "p99", "p99.9"
+        );
+        for (run, stage, p) in [
+            (&c.one_host, "sensor → predictor", &c.one_hop),
+            (&c.two_hosts, "sensor → bridge-in (ROS 2)", &c.across),
+            (&c.two_hosts, "bridge-in → predictor", &c.bridge_hop),
+        ] {
+            let _ = writeln!(
+                t,
+                "  {:<28} {:<30} {:>9.1} {:>9.1} {:>9.1}",
+                run,
+                stage,
+                us(p.p50_ns),
+                us(p.p99_ns),
+                us(p.p999_ns)
+            );
+        }
+        let _ = writeln!(
+            t,
+            "  the way across adds ~{:.1} µs at p50, ~{:.1} µs at p99 before the predictor",
+            c.added_p50_ns as f64 / 1e3,
+            c.added_p99_ns as f64 / 1e3
+        );
+    }
+    t
 }
 
 /// The ratios table: end to end first.
@@ -342,6 +431,8 @@ pub struct BenchReport {
     pub runs: Vec<RunReport>,
     /// iceoryx2 / uds.
     pub ratios: Vec<Ratio>,
+    /// Two hosts beside one.
+    pub crossings: Vec<Crossing>,
 }
 
 /// What machine a benchmark ran on.
@@ -396,6 +487,7 @@ mod tests {
             pacing: Pacing::Paced(1000),
             hog: true,
             warm: false,
+            two_hosts: false,
         };
         RunReport {
             name: variant.name(),
@@ -408,11 +500,55 @@ mod tests {
             pacing: "paced",
             frames: 1000,
             hog: true,
+            two_hosts: false,
             seconds: 10.0,
             stages: latencies.iter().map(StageRow::of).collect(),
             cpu: BTreeMap::new(),
             latencies,
         }
+    }
+
+    /// A run whose stages `stages` took the given ns, on one host or two.
+    fn hops(two_hosts: bool, stages: &[(&str, u64)]) -> RunReport {
+        let mut report = run(Wait::Block, 0, 0);
+        report.latencies = stages
+            .iter()
+            .map(|&(name, ns)| {
+                let mut l = Latency::new();
+                (0..100).for_each(|_| l.record_ns(ns));
+                (*STAGES.iter().find(|s| s.name == name).unwrap(), l)
+            })
+            .collect();
+        report.stages = report.latencies.iter().map(StageRow::of).collect();
+        report.two_hosts = two_hosts;
+        if two_hosts {
+            report.name.push_str("-two-hosts");
+        }
+        report
+    }
+
+    #[test]
+    fn a_two_hosts_run_is_set_beside_the_one_host_run_of_its_kind() {
+        let runs = [
+            hops(false, &[("sensor → predictor", 30_000)]),
+            hops(
+                true,
+                &[
+                    ("sensor → bridge-in (ROS 2)", 200_000),
+                    ("sensor → predictor", 40_000),
+                ],
+            ),
+        ];
+        let c = crossings(&runs);
+        assert_eq!(c.len(), 1);
+        assert_eq!(
+            (c[0].one_host.as_str(), c[0].two_hosts.as_str()),
+            ("iceoryx2-paced-hog", "iceoryx2-paced-hog-two-hosts")
+        );
+        // 200 + 40 − 30 µs, to the histograms' 3 significant digits.
+        assert!((c[0].added_p50_ns - 210_000).abs() < 300, "{:?}", c[0]);
+        assert!(crossings_table(&c).contains("adds ~210"));
+        assert!(ratios(&runs).is_empty(), "no uds run, no ratio");
     }
 
     #[test]

@@ -50,8 +50,10 @@ const fn stage(
     }
 }
 
-/// Every stage, in pipeline order.
-pub const STAGES: [Stage; 13] = [
+/// Every stage, in pipeline order. In a run on two hosts ([`crate::chain`]) the robot PC's
+/// stages count from the frame's arrival there: `sensor → predictor` is then from the bridge, and
+/// the way across is `sensor → bridge-in (ROS 2)`.
+pub const STAGES: [Stage; 15] = [
     stage("predictor step", Kind::Step, "fsm", "prediction.step"),
     stage(
         "predictor step + publish",
@@ -61,6 +63,18 @@ pub const STAGES: [Stage; 13] = [
     ),
     stage("fsm step", Kind::Step, "robot-driver", "fsm-status.step"),
     stage("fsm step + publish", Kind::Step, "fsm", "prediction.handle"),
+    stage(
+        "sensor → bridge-out",
+        Kind::Hop,
+        "bridge-out",
+        "sensor-frame.hop",
+    ),
+    stage(
+        "sensor → bridge-in (ROS 2)",
+        Kind::Hop,
+        "bridge-in",
+        "sensor-frame.age",
+    ),
     stage(
         "sensor → predictor",
         Kind::Hop,

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Prediction.msg"
   "msg/FsmStatus.msg"
   "msg/RobotCommand.msg"
+  "msg/Command.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -13,7 +13,7 @@ use reachcast_shared_types::messages::{self as wire, SensorFrame};
 use reachcast_shared_types::seam::WireError;
 
 use crate::messages::{
-    Emg, FsmStatus, Header, Imu, Prediction, Quaternion, RobotCommand, Time, Vector3,
+    Command, Emg, FsmStatus, Header, Imu, Prediction, Quaternion, RobotCommand, Time, Vector3,
 };
 
 /// Standard gravity, m/s² per g: frames carry acceleration in g, `sensor_msgs/Imu` in m/s².
@@ -55,6 +55,13 @@ impl Clock {
             sec,
             nanosec: (wall % 1_000_000_000) as u32,
         }
+    }
+}
+
+impl Clock {
+    /// The monotonic time of stamp `t`, by this clock; 0 for a stamp before its start.
+    pub fn monotonic(&self, t: Time) -> u64 {
+        u64::try_from(t.as_nanos() - self.offset_ns).unwrap_or(0)
     }
 }
 
@@ -169,6 +176,65 @@ pub fn robot_command(
         kind: kind.into(),
         target,
     })
+}
+
+/// How far a command's stamp may be from the bridge's clock. The hosts of a cell keep their clocks
+/// within milliseconds of each other (NTP, PTP); a command stamped longer ago waited somewhere — a
+/// link that was down and a reliable writer that kept it — and is no longer what its sender wants.
+pub const COMMAND_MAX_SKEW_NS: i128 = 1_000_000_000;
+
+/// Why a ROS 2 command is refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CommandError {
+    /// Neither `GO_TO` nor `GO_HOME`.
+    #[error("kind {0:?} is neither GO_TO nor GO_HOME")]
+    Kind(String),
+    /// Not a class of the model.
+    #[error("target {target:?} is none of the model's classes ({})", classes.join(", "))]
+    Target {
+        /// The target named.
+        target: String,
+        /// The model's classes.
+        classes: Vec<String>,
+    },
+    /// The stamp is zero.
+    #[error("it is not stamped (with ros2 topic pub: header: {{stamp: now}})")]
+    Unstamped,
+    /// The stamp is more than [`COMMAND_MAX_SKEW_NS`] from the bridge's clock.
+    #[error(
+        "its stamp is {skew_ms} ms from this host's clock: stale, or the hosts' clocks are not in sync"
+    )]
+    Skewed {
+        /// Stamp minus the bridge's clock.
+        skew_ms: i64,
+    },
+}
+
+/// The action a command asks for, checked against the model's `classes` and the bridge's clock,
+/// `now`.
+pub fn command(message: &Command, classes: &[String], now: Time) -> Result<Action, CommandError> {
+    let stamp = message.header.stamp;
+    if stamp == Time::default() {
+        return Err(CommandError::Unstamped);
+    }
+    let skew = stamp.as_nanos() - now.as_nanos();
+    if skew.abs() > COMMAND_MAX_SKEW_NS {
+        return Err(CommandError::Skewed {
+            skew_ms: i64::try_from(skew / 1_000_000).unwrap_or(i64::MAX),
+        });
+    }
+    match message.kind.as_str() {
+        "GO_HOME" => Ok(Action::GoHome),
+        "GO_TO" => classes
+            .iter()
+            .position(|c| *c == message.target)
+            .map(|target| Action::GoTo { target })
+            .ok_or_else(|| CommandError::Target {
+                target: message.target.clone(),
+                classes: classes.to_vec(),
+            }),
+        other => Err(CommandError::Kind(other.into())),
+    }
 }
 
 #[cfg(test)]
@@ -288,5 +354,60 @@ mod tests {
         assert_eq!(clock.stamp(0), Time::default());
         let far = Clock::new(u128::from(u64::MAX) * 4, 0);
         assert_eq!(far.stamp(0).sec, i32::MAX);
+        let clock = Clock::new(1_700_000_000_000_000_000, 5_000);
+        assert_eq!(clock.monotonic(clock.stamp(123_456_789)), 123_456_789);
+        assert_eq!(clock.monotonic(Time::default()), 0);
+    }
+
+    #[test]
+    fn a_command_names_a_class_and_is_stamped_near_the_bridges_clock() {
+        let classes = reachcast_datasets::class_names(4);
+        let now = Time {
+            sec: 1_700_000_000,
+            nanosec: 500_000_000,
+        };
+        let asked = |kind: &str, target: &str, sec: i32, nanosec: u32| Command {
+            header: Header {
+                stamp: Time { sec, nanosec },
+                frame_id: String::new(),
+            },
+            kind: kind.into(),
+            target: target.into(),
+        };
+        assert_eq!(
+            command(&asked("GO_TO", "S", 1_700_000_000, 0), &classes, now),
+            Ok(Action::GoTo { target: 2 })
+        );
+        assert_eq!(
+            command(
+                &asked("GO_HOME", "", 1_700_000_001, 400_000_000),
+                &classes,
+                now
+            ),
+            Ok(Action::GoHome)
+        );
+        assert_eq!(
+            command(&asked("GO_TO", "X", 1_700_000_000, 0), &classes, now),
+            Err(CommandError::Target {
+                target: "X".into(),
+                classes: classes.clone()
+            })
+        );
+        assert_eq!(
+            command(&asked("STOP", "", 1_700_000_000, 0), &classes, now),
+            Err(CommandError::Kind("STOP".into()))
+        );
+        assert_eq!(
+            command(&asked("GO_HOME", "", 0, 0), &classes, now),
+            Err(CommandError::Unstamped)
+        );
+        assert_eq!(
+            command(
+                &asked("GO_HOME", "", 1_699_999_999, 400_000_000),
+                &classes,
+                now
+            ),
+            Err(CommandError::Skewed { skew_ms: -1_100 })
+        );
     }
 }

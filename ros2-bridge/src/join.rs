@@ -6,7 +6,8 @@
 //! as soon as its third part arrives, and the incomplete ones stamped before it are dropped then
 //! (counted as lost): frames go out in stamp order, and a frame that lost a part never waits
 //! behind a later one. A part with a foreign frame id, a value that is not finite or a stamp behind
-//! the last frame out is refused ([`Refused`]).
+//! the last frame out is refused ([`Refused`]) — unless it is more than [`RESTART_NS`] behind: its
+//! sender started over on a clock that was set back, and the joiner starts over with it.
 
 use std::collections::VecDeque;
 
@@ -17,6 +18,19 @@ use crate::messages::{Emg, Imu, Time};
 
 /// Stamps whose parts are held at once: 0.64 s of frames at 100 Hz.
 pub const PENDING: usize = 64;
+
+/// How far behind the last frame out a part's stamp must be to start the joiner over, ns: further
+/// than any part is ever delayed on its way.
+pub const RESTART_NS: i128 = 1_000_000_000;
+
+/// A frame whose parts all came: its values and the stamp they shared.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Joined {
+    /// When the frame was sampled, by its sender's clock.
+    pub stamp: Time,
+    /// Its 28 channels.
+    pub values: Frame,
+}
 
 /// The parts of one frame received so far.
 #[derive(Debug, Clone, Default)]
@@ -78,7 +92,7 @@ impl FrameJoiner {
     }
 
     /// An armband's `Imu` (its frame id names the armband): the frame it completes, if it does.
-    pub fn imu(&mut self, imu: &Imu) -> Result<Option<Frame>, Refused> {
+    pub fn imu(&mut self, imu: &Imu) -> Result<Option<Joined>, Refused> {
         let Some(b) = Armband::ALL
             .iter()
             .position(|&band| imu.header.frame_id == frame_id(band))
@@ -96,7 +110,7 @@ impl FrameJoiner {
     }
 
     /// The `Emg`: the frame it completes, if it does.
-    pub fn emg(&mut self, emg: &Emg) -> Result<Option<Frame>, Refused> {
+    pub fn emg(&mut self, emg: &Emg) -> Result<Option<Joined>, Refused> {
         if emg.header.frame_id != EMG_FRAME_ID {
             return self.refuse(Refused::ForeignFrame);
         }
@@ -107,7 +121,7 @@ impl FrameJoiner {
         self.part(emg.header.stamp, |parts| parts.emg = Some(envelope))
     }
 
-    fn refuse(&mut self, why: Refused) -> Result<Option<Frame>, Refused> {
+    fn refuse(&mut self, why: Refused) -> Result<Option<Joined>, Refused> {
         self.refused += 1;
         Err(why)
     }
@@ -116,9 +130,14 @@ impl FrameJoiner {
         &mut self,
         stamp: Time,
         add: impl FnOnce(&mut Parts),
-    ) -> Result<Option<Frame>, Refused> {
-        if self.last_out.is_some_and(|last| key(stamp) <= key(last)) {
-            return self.refuse(Refused::Late);
+    ) -> Result<Option<Joined>, Refused> {
+        if let Some(last) = self.last_out {
+            if last.as_nanos() - stamp.as_nanos() > RESTART_NS {
+                self.pending.clear();
+                self.last_out = None;
+            } else if key(stamp) <= key(last) {
+                return self.refuse(Refused::Late);
+            }
         }
         let at = match self.pending.iter().position(|(t, _)| key(*t) >= key(stamp)) {
             Some(i) if key(self.pending[i].0) == key(stamp) => i,
@@ -132,7 +151,7 @@ impl FrameJoiner {
             }
         };
         add(&mut self.pending[at].1);
-        let Some(frame) = self.pending[at].1.frame() else {
+        let Some(values) = self.pending[at].1.frame() else {
             if self.pending.len() > PENDING {
                 self.pending.pop_front();
                 self.lost += 1;
@@ -143,7 +162,7 @@ impl FrameJoiner {
         self.lost += at as u64;
         self.pending.drain(..=at);
         self.last_out = Some(stamp);
-        Ok(Some(frame))
+        Ok(Some(Joined { stamp, values }))
     }
 }
 
@@ -183,10 +202,11 @@ mod tests {
         let (frame, upper, fore, e) = parts(0);
         assert_eq!(sut.emg(&e), Ok(None));
         assert_eq!(sut.imu(&fore), Ok(None));
-        let Ok(Some(values)) = sut.imu(&upper) else {
+        let Ok(Some(joined)) = sut.imu(&upper) else {
             panic!("the third part completes the frame")
         };
-        assert!(same(&values, &frame.values), "{values:?}");
+        assert!(same(&joined.values, &frame.values), "{joined:?}");
+        assert_eq!(joined.stamp, upper.header.stamp);
         assert_eq!((sut.lost, sut.refused), (0, 0));
     }
 
@@ -199,10 +219,10 @@ mod tests {
         assert_eq!(sut.emg(&e0), Ok(None));
         assert_eq!(sut.imu(&upper1), Ok(None));
         assert_eq!(sut.emg(&e1), Ok(None));
-        let Ok(Some(values)) = sut.imu(&fore1) else {
+        let Ok(Some(joined)) = sut.imu(&fore1) else {
             panic!("frame 1 is complete")
         };
-        assert!(same(&values, &frame1.values));
+        assert!(same(&joined.values, &frame1.values));
         assert_eq!(sut.lost, 1, "frame 0 never got its forearm part");
         let (_, _, fore0, _) = parts(0);
         assert_eq!(
@@ -210,6 +230,15 @@ mod tests {
             Err(Refused::Late),
             "behind the last frame out"
         );
+
+        // A sender whose clock went back by more than RESTART_NS: joined from scratch.
+        let (_, mut upper, mut fore, mut e) = parts(0);
+        for header in [&mut upper.header, &mut fore.header, &mut e.header] {
+            header.stamp.sec -= 2;
+        }
+        assert_eq!(sut.imu(&upper), Ok(None));
+        assert_eq!(sut.imu(&fore), Ok(None));
+        assert!(matches!(sut.emg(&e), Ok(Some(_))));
     }
 
     #[test]

@@ -15,6 +15,13 @@ pub struct Time {
     pub nanosec: u32,
 }
 
+impl Time {
+    /// Nanoseconds since the Unix epoch.
+    pub fn as_nanos(&self) -> i128 {
+        i128::from(self.sec) * 1_000_000_000 + i128::from(self.nanosec)
+    }
+}
+
 /// `std_msgs/msg/Header`.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Header {
@@ -129,4 +136,15 @@ pub struct RobotCommand {
     pub kind: String,
     /// With `GO_TO`, the target's class index.
     pub target: u32,
+}
+
+/// `reachcast_msgs/msg/Command`: what another node asks the robot to do.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Command {
+    /// When it was sent.
+    pub header: Header,
+    /// `GO_TO` or `GO_HOME`.
+    pub kind: String,
+    /// With `GO_TO`, the target's class name.
+    pub target: String,
 }

@@ -38,31 +38,48 @@ pub fn command_qos() -> QosProfile {
         .history(History::KeepLast { depth: 10 })
 }
 
-/// Why the out direction could not start.
+/// Why a ROS 2 topic could not be opened.
 #[derive(Debug, thiserror::Error)]
-#[error("creating the ROS 2 publisher of {topic}: {reason}")]
-pub struct OutError {
+#[error("opening the ROS 2 topic {topic}: {reason}")]
+pub struct TopicError {
     topic: String,
     reason: String,
+}
+
+impl TopicError {
+    /// `namespace/name` could not be opened, for `reason`.
+    pub fn new(namespace: &str, name: &str, reason: String) -> Self {
+        Self {
+            topic: format!("{namespace}/{name}"),
+            reason,
+        }
+    }
+}
+
+/// The topic `namespace/name` of type `(package, type_name)`.
+pub(crate) fn topic(
+    node: &mut Node,
+    namespace: &str,
+    name: &str,
+    (package, type_name): (&str, &str),
+    qos: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic, TopicError> {
+    let failed = |reason: String| TopicError::new(namespace, name, reason);
+    let topic_name = Name::new(namespace, name).map_err(|e| failed(format!("{e:?}")))?;
+    node.create_topic(&topic_name, MessageTypeName::new(package, type_name), qos)
+        .map_err(|e| failed(format!("{e:?}")))
 }
 
 fn publisher<M: Serialize>(
     node: &mut Node,
     namespace: &str,
     name: &str,
-    (package, type_name): (&str, &str),
+    type_name: (&str, &str),
     qos: &QosProfile,
-) -> Result<Publisher<M>, OutError> {
-    let failed = |reason: String| OutError {
-        topic: format!("{namespace}/{name}"),
-        reason,
-    };
-    let topic_name = Name::new(namespace, name).map_err(|e| failed(format!("{e:?}")))?;
-    let topic = node
-        .create_topic(&topic_name, MessageTypeName::new(package, type_name), qos)
-        .map_err(|e| failed(format!("{e:?}")))?;
+) -> Result<Publisher<M>, TopicError> {
+    let topic = topic(node, namespace, name, type_name, qos)?;
     node.create_publisher::<M>(&topic, Some(qos.clone()))
-        .map_err(|e| failed(format!("{e:?}")))
+        .map_err(|e| TopicError::new(namespace, name, format!("{e:?}")))
 }
 
 /// The ROS 2 publishers of the out direction.
@@ -76,7 +93,7 @@ pub struct Publishers {
 
 impl Publishers {
     /// Creates them on `node`.
-    pub fn new(node: &mut Node) -> Result<Self, OutError> {
+    pub fn new(node: &mut Node) -> Result<Self, TopicError> {
         let sensor = sensor_qos();
         let ours = |name| ("reachcast_msgs", name);
         Ok(Self {

@@ -3,13 +3,14 @@
 //! type names, with the values the conversion gave. Skipped with a message when
 //! `REACHCAST_CYCLONEDDS_PYTHON` does not name a Python with `cyclonedds` (`.ci/run` sets it).
 
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use reachcast_motion::online::Stamp;
 use reachcast_motion::{Armband, CHANNELS};
 use reachcast_ros2_bridge::convert::{Clock, STANDARD_GRAVITY, imu};
 use reachcast_ros2_bridge::messages::Imu;
+use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::SensorFrame;
 use reachcast_shared_types::seam::FrameOrigin;
 use ros2_client::{
@@ -28,7 +29,8 @@ fn peer_python() -> Option<String> {
 fn a_cyclone_dds_peer_receives_an_armbands_imu_by_ros_2_names_in_si_units() {
     let Some(python) = peer_python() else { return };
     // A domain of this test's own: parallel runs do not meet.
-    let domain = 100 + (std::process::id() % 100) as u16;
+    // DDS domains go up to 232 (their UDP ports); each test has a range of its own.
+    let domain = 100 + (std::process::id() % 60) as u16;
     let peer = Command::new(python)
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer.py"))
         .args([
@@ -102,8 +104,27 @@ fn a_cyclone_dds_peer_receives_an_armbands_imu_by_ros_2_names_in_si_units() {
     assert_eq!(got["orientation_covariance"][0], -1.0);
 }
 
+/// Starts the workspace's `program` with `args` in `isolation`, quiet.
+fn start(isolation: &Isolation, program: &str, args: &[&str]) -> Child {
+    Command::new(reachcast_tests::process_binaries().join(program))
+        .args(args)
+        .envs(isolation.env())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the process starts")
+}
+
+/// Kills and reaps `processes`.
+fn stop(processes: &mut [Child]) {
+    for process in processes {
+        let _ = process.kill();
+        let _ = process.wait();
+    }
+}
+
 /// Starts the peer on `topic` of `kind` (`imu` or `prediction`) in `domain`.
-fn peer(python: &str, domain: u16, kind: &str, topic: &str) -> std::process::Child {
+fn peer(python: &str, domain: u16, kind: &str, topic: &str) -> Child {
     Command::new(python)
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer.py"))
         .args([&domain.to_string(), kind, topic, "30"])
@@ -114,7 +135,7 @@ fn peer(python: &str, domain: u16, kind: &str, topic: &str) -> std::process::Chi
 }
 
 /// What a peer printed, once it exits successfully.
-fn received(peer: std::process::Child) -> serde_json::Value {
+fn received(peer: Child) -> serde_json::Value {
     let output = peer.wait_with_output().unwrap();
     assert!(
         output.status.success(),
@@ -127,54 +148,26 @@ fn received(peer: std::process::Child) -> serde_json::Value {
 #[test]
 fn the_bridge_process_republishes_a_running_pipelines_frames_and_predictions_on_ros_2() {
     let Some(python) = peer_python() else { return };
-    let bin = reachcast_tests::process_binaries();
-    let domain = 200 + (std::process::id() % 30) as u16;
+    let domain = 160 + (std::process::id() % 40) as u16;
     let dir = std::env::temp_dir().join(format!("reachcast-bridge-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (model, _) =
-        reachcast_tests::trained_on_simulation(4, reachcast_motion::reduce::ReducerKind::Fda, 3);
-    let model_file = dir.join("model.json");
-    model.save(&model_file).unwrap();
+    let model_file = reachcast_tests::saved_model(&dir, 4, 3);
     let model_arg = model_file.to_str().unwrap();
-    let isolation = reachcast_shared_types::isolation::Isolation::private("bridge-test");
-    let spawn = |program: &str, args: &[&str]| {
-        Command::new(bin.join(program))
-            .args(args)
-            .envs(isolation.env())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("the process starts")
-    };
+    let isolation = Isolation::private("bridge-test");
+    let spawn = |program: &str, args: &[&str]| start(&isolation, program, args);
     let imu_peer = peer(&python, domain, "imu", "reachcast/forearm/imu");
     let prediction_peer = peer(&python, domain, "prediction", "reachcast/prediction");
     let domain_arg = domain.to_string();
     let mut processes = [
         spawn(
             "ros2-bridge",
-            &["--model", model_arg, "--domain", &domain_arg],
+            &["out", "--model", model_arg, "--domain", &domain_arg],
         ),
         spawn("predictor", &["--model", model_arg]),
-        spawn(
-            "sensor",
-            &[
-                "--source",
-                "sim",
-                "--seed",
-                "3",
-                "--classes",
-                "4",
-                "--repetitions",
-                "1",
-            ],
-        ),
+        spawn("sensor", &reachcast_tests::SIM_SESSION),
     ];
     let imu = received(imu_peer);
     let prediction = received(prediction_peer);
-    for process in &mut processes {
-        let _ = process.kill();
-        let _ = process.wait();
-    }
+    stop(&mut processes);
 
     assert_eq!(imu["frame_id"], "reachcast_forearm");
     // At rest on the bench: little rotation, and gravity, 1 g, in m/s².
@@ -207,4 +200,83 @@ fn the_bridge_process_republishes_a_running_pipelines_frames_and_predictions_on_
     let p_motion = prediction["p_motion"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&p_motion), "{prediction}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
+    use iceoryx2::prelude::*;
+    use reachcast_motion::fsm::Action;
+    use reachcast_shared_types::messages::RobotCommand;
+    use reachcast_shared_types::transport::{node, receiver};
+    use reachcast_subscribers::handlers::OPERATOR_STREAM;
+
+    let Some(python) = peer_python() else { return };
+    let domain = 200 + (std::process::id() % 32) as u16;
+    let dir = std::env::temp_dir().join(format!("reachcast-command-{}", std::process::id()));
+    let model_file = reachcast_tests::saved_model(&dir, 4, 3);
+    let model_arg = model_file.to_str().unwrap();
+    let claim = Isolation::private("command-test").claim().unwrap();
+    let isolation = claim.isolation().clone();
+    let observer = node::<ipc::Service>("observer", &isolation).unwrap();
+    let commands = receiver::<_, RobotCommand>(&observer).unwrap();
+    let spawn = |program: &str, args: &[&str]| start(&isolation, program, args);
+    let domain_arg = domain.to_string();
+    let mut processes = [
+        spawn("fsm", &["--model", model_arg, "--operator-commands"]),
+        spawn(
+            "ros2-bridge",
+            &[
+                "in",
+                "--model",
+                model_arg,
+                "--domain",
+                &domain_arg,
+                "--topics",
+                "operator-command",
+            ],
+        ),
+    ];
+    // A target the model does not have, one it has, and a kind that is none.
+    let mut peer = Command::new(python)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer.py"))
+        .args([&domain_arg, "command", "reachcast/command", "30"])
+        .args(["GO_TO:X", "GO_TO:S", "STOP:"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the peer starts");
+    let started = Instant::now();
+    let mut seen: Vec<RobotCommand> = Vec::new();
+    while seen.len() < 3 && started.elapsed() < Duration::from_secs(30) {
+        commands
+            .drain(&mut |c: &RobotCommand| seen.push(*c))
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = peer.kill();
+    let peer = peer.wait_with_output().unwrap();
+    stop(&mut processes);
+    drop(commands);
+    drop(observer);
+    claim.release().unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    assert!(
+        seen.len() >= 3,
+        "only {} commands reached the robot; the peer said: {}",
+        seen.len(),
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    for c in &seen {
+        assert_eq!(c.stream, OPERATOR_STREAM);
+        assert_eq!(
+            Action::try_from(c),
+            Ok(Action::GoTo { target: 2 }),
+            "S is the model's third class; X and STOP are refused"
+        );
+    }
+    assert!(
+        seen.windows(2).all(|w| w[1].seq > w[0].seq),
+        "the bridge numbers its commands"
+    );
 }

@@ -2,9 +2,12 @@
 
 Subscribes to one topic as ROS 2 names it on DDS (topic `rt/<name>`, type
 `<package>::msg::dds_::<Type>_`) — an armband's `sensor_msgs/msg/Imu` or reachcast's
-`reachcast_msgs/msg/Prediction` — and prints the first message it receives as one JSON line.
+`reachcast_msgs/msg/Prediction` — and prints the first message it receives as one JSON line;
+or publishes reachcast's `reachcast_msgs/msg/Command`s on one, reliably, each given as
+KIND:TARGET, stamped with the wall clock, in turn every 0.2 s until SECONDS have passed.
 
     python peer.py DOMAIN imu|prediction TOPIC SECONDS
+    python peer.py DOMAIN command TOPIC SECONDS KIND:TARGET...
 """
 
 import json
@@ -16,8 +19,10 @@ from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import array, float64, int32, sequence, uint32, uint64
 from cyclonedds.qos import Policy, Qos
+from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
+from cyclonedds.util import duration
 
 
 @dataclass
@@ -69,6 +74,13 @@ class Prediction(IdlStruct, typename="reachcast_msgs::msg::dds_::Prediction_"):
     classes: sequence[str]
 
 
+@dataclass
+class Command(IdlStruct, typename="reachcast_msgs::msg::dds_::Command_"):
+    header: Header
+    kind: str
+    target: str
+
+
 def imu(sample: Imu) -> dict:
     return {
         "frame_id": sample.header.frame_id,
@@ -104,10 +116,28 @@ def prediction(sample: Prediction) -> dict:
 KINDS = {"imu": (Imu, imu), "prediction": (Prediction, prediction)}
 
 
+def command(participant: DomainParticipant, name: str, seconds: float, asked: list) -> int:
+    topic = Topic(participant, "rt/" + name, Command)
+    writer = DataWriter(
+        participant, topic, qos=Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10))
+    )
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        for kind_target in asked:
+            kind, target = kind_target.split(":")
+            now = time.time_ns()
+            stamp = Time(sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
+            writer.write(Command(header=Header(stamp=stamp, frame_id=""), kind=kind, target=target))
+            time.sleep(0.2)
+    return 0
+
+
 def main() -> int:
     domain, kind, name, seconds = int(sys.argv[1]), sys.argv[2], sys.argv[3], float(sys.argv[4])
-    message, as_json = KINDS[kind]
     participant = DomainParticipant(domain)
+    if kind == "command":
+        return command(participant, name, seconds, sys.argv[5:])
+    message, as_json = KINDS[kind]
     topic = Topic(participant, "rt/" + name, message)
     reader = DataReader(
         participant, topic, qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10))

@@ -136,6 +136,22 @@ pub struct Cue {
     pub(crate) seconds: u32,
 }
 
+/// A command another ROS 2 node asks for (through the bridge): the robot home or to a taught
+/// target. The FSM decides whether it goes out, with the checks of its own commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Pod, Zeroable)]
+#[repr(C)]
+#[type_name("reachcast::OperatorCommand")]
+pub struct OperatorCommand {
+    /// Numbers the bridge's commands from 0.
+    pub seq: u64,
+    /// When the bridge received it: the FSM refuses one older than its decision timeout.
+    pub t_received_ns: u64,
+    /// When the bridge sent it.
+    pub t_sent_ns: u64,
+    pub(crate) kind: u32,
+    pub(crate) target: u32,
+}
+
 // Fixed sizes: a change here changes every process's shared memory layout.
 const _: () = assert!(core::mem::size_of::<SensorFrame>() == 32 + 8 * CHANNELS);
 const _: () = assert!(core::mem::size_of::<Prediction>() == 72 + 8 * MAX_CLASSES + 8);
@@ -143,3 +159,4 @@ const _: () = assert!(core::mem::size_of::<FsmStatus>() == 72);
 const _: () = assert!(core::mem::size_of::<RobotCommand>() == 40);
 const _: () = assert!(core::mem::size_of::<RobotStatus>() == 48);
 const _: () = assert!(core::mem::size_of::<Cue>() == 32);
+const _: () = assert!(core::mem::size_of::<OperatorCommand>() == 32);

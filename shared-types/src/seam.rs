@@ -15,7 +15,9 @@ use reachcast_motion::{Frame, MAX_CLASSES};
 
 use reachcast_datasets::record::{Prompt, Scheduled};
 
-use crate::messages::{Cue, FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
+use crate::messages::{
+    Cue, FsmStatus, OperatorCommand, Prediction, RobotCommand, RobotStatus, SensorFrame,
+};
 
 /// A message field that does not decode.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -372,6 +374,28 @@ impl TryFrom<&RobotCommand> for Action {
     }
 }
 
+impl OperatorCommand {
+    /// The bridge's `seq`-th command, `action`, received at `t_received_ns`.
+    pub fn new(seq: u64, t_received_ns: u64, action: Action) -> Self {
+        let (kind, target) = action_code(Some(action));
+        Self {
+            seq,
+            t_received_ns,
+            t_sent_ns: 0,
+            kind,
+            target,
+        }
+    }
+}
+
+impl TryFrom<&OperatorCommand> for Action {
+    type Error = WireError;
+
+    fn try_from(c: &OperatorCommand) -> Result<Self, WireError> {
+        action_of("OperatorCommand", c.kind, c.target)?.ok_or(unknown("OperatorCommand", "kind", 0))
+    }
+}
+
 fn pose_code(pose: Pose) -> u32 {
     match pose {
         Pose::Home => HOME_CODE,
@@ -575,6 +599,11 @@ mod tests {
             assert_eq!(Action::try_from(&command), Ok(action));
             assert_eq!(command.origin(), AT);
         }
+        for action in [Action::GoHome, Action::GoTo { target: 15 }] {
+            let asked = OperatorCommand::new(7, 9_000, action);
+            assert_eq!(Action::try_from(&asked), Ok(action));
+            assert_eq!((asked.seq, asked.t_received_ns), (7, 9_000));
+        }
         let command = RobotCommand::new(AT, Action::GoTo { target: 2 });
         for state in [
             RobotState::AtPose,
@@ -624,6 +653,15 @@ mod tests {
 
     #[test]
     fn unknown_codes_and_impossible_counts_are_refused() {
+        let mut asked = OperatorCommand::new(0, 0, Action::GoHome);
+        for kind in [0, 3] {
+            asked.kind = kind;
+            let error = Action::try_from(&asked).unwrap_err();
+            assert!(
+                error.to_string().contains("OperatorCommand.kind"),
+                "{error}"
+            );
+        }
         let mut message = Prediction::new(AT, 9, 2_000, &prediction());
         message.intention = 2;
         assert!(matches!(

@@ -25,7 +25,9 @@ use iceoryx2::service::service_name::ServiceNameError;
 use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
 
 use crate::isolation::{Isolation, IsolationError};
-use crate::messages::{Cue, FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame};
+use crate::messages::{
+    Cue, FsmStatus, OperatorCommand, Prediction, RobotCommand, RobotStatus, SensorFrame,
+};
 
 /// Publishers per service.
 pub const MAX_PUBLISHERS: usize = 1;
@@ -98,15 +100,17 @@ topic!(FsmStatus, "fsm-status", sensor: |m| Some(m.t_sensor_ns), step: |m| Some(
 topic!(RobotCommand, "robot-command", sensor: |m| Some(m.t_sensor_ns), step: |_| None);
 topic!(RobotStatus, "robot-status", sensor: |_| None, step: |_| None);
 topic!(Cue, "cue", sensor: |_| None, step: |_| None);
+topic!(OperatorCommand, "operator-command", sensor: |_| None, step: |m| Some(m.t_received_ns));
 
 /// Every topic's name, in pipeline order, then the recorder's cues.
-pub const TOPICS: [&str; 6] = [
+pub const TOPICS: [&str; 7] = [
     SensorFrame::NAME,
     Prediction::NAME,
     FsmStatus::NAME,
     RobotCommand::NAME,
     RobotStatus::NAME,
     Cue::NAME,
+    OperatorCommand::NAME,
 ];
 
 /// Why a transport operation failed: what was being done, on which service, with iceoryx2's own
@@ -283,6 +287,15 @@ pub enum TransportError {
         service: &'static str,
         /// The other publisher.
         pid: i32,
+    },
+    /// An input from outside the pipeline's transports (the ROS 2 bridge's DDS) failed.
+    #[error("{what}: {source}")]
+    Outside {
+        /// What was being done.
+        what: &'static str,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
     },
     /// A serve loop was given a zero interval or deadline.
     #[error("a serve loop's {0} must be longer than zero")]

@@ -58,6 +58,12 @@ pub const PIPELINE: &str = include_str!("../../config/pipeline.toml");
 /// The launch file of a cell with a UR10, `config/ur10.toml`.
 pub const UR10: &str = include_str!("../../config/ur10.toml");
 
+/// The sensor PC's launch file of a cell on two hosts, `config/two-hosts/sensor-pc.toml`.
+pub const SENSOR_PC: &str = include_str!("../../config/two-hosts/sensor-pc.toml");
+
+/// The robot PC's launch file of a cell on two hosts, `config/two-hosts/robot-pc.toml`.
+pub const ROBOT_PC: &str = include_str!("../../config/two-hosts/robot-pc.toml");
+
 /// The variable every loaded launch file sets to its own path (unless its `[vars]` do), so a
 /// process can read a table of it: `--cell {launch_file}`.
 pub const LAUNCH_FILE: &str = "launch_file";
@@ -375,6 +381,15 @@ impl LaunchConfig {
     /// The launch as a launch file.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("launch configurations serialise")
+    }
+
+    /// The two hosts' launch files, `config/two-hosts/{sensor,robot}-pc.toml`, as compiled in.
+    pub fn two_hosts() -> [Self; 2] {
+        [
+            (SENSOR_PC, "config/two-hosts/sensor-pc.toml"),
+            (ROBOT_PC, "config/two-hosts/robot-pc.toml"),
+        ]
+        .map(|(text, origin)| Self::parse(text, origin).expect("a launch file"))
     }
 
     /// `config/ur10.toml` as compiled in.

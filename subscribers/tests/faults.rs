@@ -13,7 +13,6 @@ use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState};
 use reachcast_motion::online::Stamp;
 use reachcast_motion::predictor::FramePrediction;
-use reachcast_motion::reduce::ReducerKind;
 use reachcast_shared_types::isolation::Isolation;
 use reachcast_shared_types::messages::{
     FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame,
@@ -31,11 +30,7 @@ fn bin() -> PathBuf {
 
 /// A small model trained on the simulator, written into `dir`.
 fn model(dir: &Path) -> PathBuf {
-    let (model, _) = reachcast_tests::trained_on_simulation(4, ReducerKind::Fda, 1);
-    std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("model.json");
-    model.save(&path).unwrap();
-    path
+    reachcast_tests::saved_model(dir, 4, 1)
 }
 
 /// Waits up to `within` for `ready`, draining `rx` into `seen`.

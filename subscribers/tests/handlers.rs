@@ -9,11 +9,13 @@ use reachcast_motion::online::{OnlineChain, Stamp};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_shared_types::messages::{
-    FsmStatus, Prediction, RobotCommand, RobotStatus, SensorFrame,
+    FsmStatus, OperatorCommand, Prediction, RobotCommand, RobotStatus, SensorFrame,
 };
 use reachcast_shared_types::seam::{FrameOrigin, Pose, RobotFault, RobotState};
 use reachcast_shared_types::serve::{Handler, Receive};
-use reachcast_subscribers::handlers::{FsmHandler, PredictorHandler, RobotDriverHandler};
+use reachcast_subscribers::handlers::{
+    FsmHandler, OPERATOR_STREAM, PredictorHandler, RobotDriverHandler,
+};
 use reachcast_subscribers::robot::{CommandError, Event, Robot, SimRobot};
 use reachcast_tests::{resting_step, trained_on_simulation};
 
@@ -362,4 +364,79 @@ fn the_fsm_withholds_commands_while_the_robot_is_faulted_and_sends_them_once_it_
         free.commands().len() - second_half.len()
     );
     assert_eq!(sut.robot_fault(), None);
+}
+
+#[test]
+fn an_operators_command_goes_out_with_the_fsms_checks_and_leaves_its_state_alone() {
+    let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 3);
+    let now = 10_000 * MS;
+    let asked = |seq, action| OperatorCommand::new(seq, now - MS, action);
+    let (predictor, mut fsm, _) = until_busy(&model, &session.frames);
+    let before = fsm.commands().len();
+    let state = last_step(&fsm).fsm.to;
+    assert_eq!(state, FsmState::OnTarget);
+
+    // On Target: a taught target and home go out, stamped with their arrival.
+    fsm.receive(&asked(0, Action::GoTo { target: 3 }), now)
+        .unwrap();
+    fsm.receive(&asked(1, Action::GoHome), now).unwrap();
+    let out: Vec<_> = fsm.commands()[before..].to_vec();
+    assert_eq!(
+        out.iter()
+            .map(|c| (c.stream, c.seq, c.t_sensor_ns, Action::try_from(c).unwrap()))
+            .collect::<Vec<_>>(),
+        vec![
+            (OPERATOR_STREAM, 0, now - MS, Action::GoTo { target: 3 }),
+            (OPERATOR_STREAM, 1, now - MS, Action::GoHome),
+        ]
+    );
+
+    // Refused: an untaught target, a stale command, one that does not decode.
+    fsm.receive(&asked(2, Action::GoTo { target: 4 }), now)
+        .unwrap();
+    let stale = OperatorCommand::new(3, now - 201 * MS, Action::GoHome);
+    fsm.receive(&stale, now).unwrap();
+    let mut garbled = asked(4, Action::GoHome);
+    bytemuck::bytes_of_mut(&mut garbled)[24] = 9;
+    fsm.receive(&garbled, now).unwrap();
+    assert_eq!(fsm.commands().len(), before + 2);
+    assert_eq!(fsm.operator_refused(), 3);
+
+    // The FSM's own decisions go on as before the operator spoke.
+    let mut next = *predictor.output().last().unwrap();
+    next.seq += 1;
+    fsm.receive(&next, now).unwrap();
+    assert_eq!(last_step(&fsm).fsm.from, state);
+
+    // While it decides or brings the robot back, a target is refused; home is not.
+    let mut deciding = FsmHandler::new(&model, Vec::new(), Vec::new());
+    let mut predictor = PredictorHandler::new(&model, 1, Vec::new());
+    for (i, values) in session.frames.iter().enumerate() {
+        predictor.receive(&frame(5, i, *values), 0).unwrap();
+        deciding
+            .receive(predictor.output().last().unwrap(), 0)
+            .unwrap();
+        let to = last_step(&deciding).fsm.to;
+        if matches!(to, FsmState::EvidenceAccumulation | FsmState::BackMovement) {
+            break;
+        }
+    }
+    assert!(matches!(
+        last_step(&deciding).fsm.to,
+        FsmState::EvidenceAccumulation | FsmState::BackMovement
+    ));
+    let decided = deciding.commands().len();
+    deciding
+        .receive(&asked(5, Action::GoTo { target: 1 }), now)
+        .unwrap();
+    deciding.receive(&asked(6, Action::GoHome), now).unwrap();
+    assert_eq!(deciding.commands().len(), decided + 1);
+    assert_eq!(deciding.operator_refused(), 1);
+
+    // A faulted robot is told nothing.
+    let stopped = RobotStatus::faulted(None, RobotFault::ProtectiveStop, Pose::Home);
+    deciding.receive(&stopped, 0).unwrap();
+    deciding.receive(&asked(7, Action::GoHome), now).unwrap();
+    assert_eq!(deciding.commands().len(), decided + 1);
+    assert_eq!(deciding.operator_refused(), 2);
 }

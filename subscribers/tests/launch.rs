@@ -93,3 +93,47 @@ fn the_ur10_launch_file_is_the_pipeline_driving_its_own_cell() {
     assert!(matches!(robot_of(&file), Err(LaunchError::NoRobot(_))));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_two_hosts_launch_files_split_the_pipeline_where_its_frames_cross() {
+    let [sensor_pc, robot_pc] = LaunchConfig::two_hosts();
+    sensor_pc.check().unwrap();
+    robot_pc.check().unwrap();
+    let pipeline = LaunchConfig::pipeline();
+    let find = |l: &LaunchConfig, name: &str| l.process.iter().find(|p| p.name == name).cloned();
+    // The stages are on the robot PC as in the pipeline; the fsm also takes operators' commands.
+    for name in ["predictor", "fsm", "robot-driver"] {
+        let here = find(&robot_pc, name).unwrap();
+        let there = find(&pipeline, name).unwrap();
+        assert_eq!(here.publishes, there.publishes, "{name}");
+        let mut extra = here.subscribes.clone();
+        extra.retain(|t| !there.subscribes.contains(t));
+        let expected: &[&str] = if name == "fsm" {
+            &["operator-command"]
+        } else {
+            &[]
+        };
+        assert_eq!(extra, expected, "{name}");
+        assert!(find(&sensor_pc, name).is_none(), "{name}");
+    }
+    // The frames cross once: out of the sensor PC, into the robot PC, and not back.
+    let out = find(&sensor_pc, "ros2-bridge").unwrap();
+    assert_eq!(out.args[0], "out");
+    assert_eq!(out.subscribes, ["sensor-frame"]);
+    assert_eq!(
+        find(&sensor_pc, "sensor").unwrap().publishes,
+        ["sensor-frame"]
+    );
+    let into = find(&robot_pc, "bridge-in").unwrap();
+    assert_eq!(into.args[0], "in");
+    assert_eq!(into.publishes, ["sensor-frame", "operator-command"]);
+    let back = find(&robot_pc, "bridge-out").unwrap();
+    assert!(!back.subscribes.contains(&"sensor-frame".to_string()));
+    let topics = back
+        .args
+        .iter()
+        .skip_while(|a| *a != "--topics")
+        .nth(1)
+        .unwrap();
+    assert_eq!(topics.split(',').collect::<Vec<_>>(), back.subscribes);
+}

@@ -27,6 +27,29 @@ pub fn trained_on_simulation(classes: usize, reducer: ReducerKind, seed: u64) ->
     (model, held_out)
 }
 
+/// A sensor's simulated session, as its arguments: subject 0 of seed 3, 4 classes, one repetition
+/// (2275 frames, 23 s at 100 Hz), the session's targets unseen by [`saved_model`]`(_, 4, 3)`.
+pub const SIM_SESSION: [&str; 8] = [
+    "--source",
+    "sim",
+    "--seed",
+    "3",
+    "--classes",
+    "4",
+    "--repetitions",
+    "1",
+];
+
+/// The FDA model of [`trained_on_simulation`] saved as `dir/model.json` (the folder made if need
+/// be), for tests that start processes: its path.
+pub fn saved_model(dir: &Path, classes: usize, seed: u64) -> PathBuf {
+    let (model, _) = trained_on_simulation(classes, ReducerKind::Fda, seed);
+    std::fs::create_dir_all(dir).expect("the model's folder");
+    let path = dir.join("model.json");
+    model.save(&path).expect("the model is written");
+    path
+}
+
 /// The shared real dataset `name` (`shared/data/<name>` beside the repository), or `None` with a
 /// message that the test needing it is skipped: the recordings are read from there, never copied.
 pub fn shared_data(name: &str) -> Option<PathBuf> {

@@ -1,70 +1,217 @@
-//! `ros2-bridge`: the local pipeline's messages out to ROS 2.
+//! `ros2-bridge`: the local pipeline's messages out to ROS 2, or frames and commands from ROS 2
+//! into it.
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use clap::Parser;
+use clap::{Args, Parser};
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_ros2_bridge::convert::Clock;
+use reachcast_ros2_bridge::inbound::{CommandSource, FrameSource, InHandler};
 use reachcast_ros2_bridge::out::{OutHandler, Publishers};
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, SensorFrame};
-use reachcast_shared_types::process::WireArgs;
+use reachcast_shared_types::messages::{
+    FsmStatus, OperatorCommand, Prediction, RobotCommand, SensorFrame,
+};
+use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::serve::Serve;
-use reachcast_shared_types::transport::{node, now_ns, receiver};
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions};
+use reachcast_shared_types::transport::{Topic, Wire, node, now_ns};
+use reachcast_shared_types::uds::Uds;
+use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
 
-/// Republishes the pipeline's frames, predictions, FSM statuses and robot commands on ROS 2.
+/// Carries the pipeline's messages between hosts on ROS 2 (DDS): `out` republishes the local
+/// pipeline's topics, `in` brings another host's frames and any node's commands into it. One
+/// process per direction, each topic in one direction on a host: a frame brought in and sent
+/// out again would come back.
 #[derive(Debug, Parser)]
 #[command(version, about)]
-struct Args {
-    /// The launch's model: the class names of the predictions.
+enum Direction {
+    /// Republishes the pipeline's frames, predictions, FSM statuses and robot commands on ROS 2.
+    Out(OutArgs),
+    /// Publishes frames (from another host's `out`) and commands (from any node) into the pipeline.
+    In(InArgs),
+}
+
+#[derive(Debug, Args)]
+struct Common {
+    /// The launch's model: the names of its classes.
     #[arg(long)]
     model: std::path::PathBuf,
-    /// The ROS 2 domain (ROS_DOMAIN_ID).
-    #[arg(long, env = "ROS_DOMAIN_ID", default_value_t = 0)]
+    /// The ROS 2 domain (ROS_DOMAIN_ID), 0-232: DDS's UDP ports end there.
+    #[arg(
+        long,
+        env = "ROS_DOMAIN_ID",
+        default_value_t = 0,
+        value_parser = clap::value_parser!(u16).range(0..=232)
+    )]
     domain: u16,
     #[command(flatten)]
     wire: WireArgs,
+}
+
+#[derive(Debug, Args)]
+struct OutArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The local topics republished.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "sensor-frame,prediction,fsm-status,robot-command",
+        value_parser = [SensorFrame::NAME, Prediction::NAME, FsmStatus::NAME, RobotCommand::NAME],
+    )]
+    topics: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+struct InArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The local topics published from ROS 2: `sensor-frame` from the armbands' topics,
+    /// `operator-command` (for `fsm --operator-commands`) from `/reachcast/command`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "sensor-frame,operator-command",
+        value_parser = [SensorFrame::NAME, OperatorCommand::NAME],
+    )]
+    topics: Vec<String>,
 }
 
 fn main() -> std::process::ExitCode {
     reachcast_shared_types::process::exit_code("ros2-bridge", run())
 }
 
-fn run() -> Result<(), Box<dyn core::error::Error>> {
-    let args = Args::parse();
-    let model = Model::load(&args.model)?;
-    let context = Context::with_options(ContextOptions::new().domain_id(args.domain))
-        .map_err(|e| format!("ROS 2 domain {}: {e:?}", args.domain))?;
-    let mut ros = context
+type Failure = Box<dyn core::error::Error>;
+
+fn run() -> Result<(), Failure> {
+    let direction = Direction::parse();
+    let common = match &direction {
+        Direction::Out(a) => &a.common,
+        Direction::In(a) => &a.common,
+    };
+    let isolation = Isolation::from_env();
+    match common.wire.transport {
+        Transport::Iceoryx2 => bridge(
+            &node::<ipc::Service>("ros2-bridge", &isolation)?,
+            &direction,
+        ),
+        Transport::Uds => bridge(&Uds::new(&isolation, "ros2-bridge")?, &direction),
+    }
+}
+
+/// The ROS 2 node of `direction` and the clock that stamps its messages.
+fn ros(common: &Common, name: &str) -> Result<(Node, Clock), Failure> {
+    let context = Context::with_options(ContextOptions::new().domain_id(common.domain))
+        .map_err(|e| format!("ROS 2 domain {}: {e:?}", common.domain))?;
+    let node = context
         .new_node(
-            NodeName::new("/reachcast", "bridge").map_err(|e| format!("{e:?}"))?,
+            NodeName::new("/reachcast", name).map_err(|e| format!("{e:?}"))?,
             NodeOptions::new(),
         )
         .map_err(|e| format!("creating the ROS 2 node: {e:?}"))?;
-    let publishers = Publishers::new(&mut ros)?;
     let wall = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_err(|e| format!("the wall clock is before 1970: {e}"))?;
-    let clock = Clock::new(wall.as_nanos(), now_ns());
+    Ok((node, Clock::new(wall.as_nanos(), now_ns())))
+}
 
-    let local = node::<ipc::Service>("ros2-bridge", &Isolation::from_env())?;
-    let frames = receiver::<_, SensorFrame>(&local)?;
-    let predictions = receiver::<_, Prediction>(&local)?;
-    let statuses = receiver::<_, FsmStatus>(&local)?;
-    let commands = receiver::<_, RobotCommand>(&local)?;
+fn bridge<W: Wire>(wire: &W, direction: &Direction) -> Result<(), Failure> {
+    match direction {
+        Direction::Out(args) => out(wire, args),
+        Direction::In(args) => inbound(wire, args),
+    }
+}
+
+fn out<W: Wire>(wire: &W, args: &OutArgs) -> Result<(), Failure> {
+    let common = &args.common;
+    let model = Model::load(&common.model)?;
+    let (mut node, clock) = ros(common, "bridge_out")?;
+    let publishers = Publishers::new(&mut node)?;
+    let wants = |name: &str| args.topics.iter().any(|t| t == name);
+    let frames = wants(SensorFrame::NAME)
+        .then(|| wire.receiver::<SensorFrame>())
+        .transpose()?;
+    let predictions = wants(Prediction::NAME)
+        .then(|| wire.receiver::<Prediction>())
+        .transpose()?;
+    let statuses = wants(FsmStatus::NAME)
+        .then(|| wire.receiver::<FsmStatus>())
+        .transpose()?;
+    let commands = wants(RobotCommand::NAME)
+        .then(|| wire.receiver::<RobotCommand>())
+        .transpose()?;
     let mut handler = OutHandler::new(publishers, clock, model.classes.clone());
-    eprintln!("ros2-bridge: out to ROS 2 domain {}", args.domain);
-    let serve = Serve::new()
-        .input(&frames)
-        .input(&predictions)
-        .input(&statuses)
-        .input(&commands);
-    args.wire.run("ros2-bridge", serve, &mut handler)?;
+    let mut serve = Serve::new();
+    if let Some(frames) = &frames {
+        serve = serve.input(frames);
+    }
+    if let Some(predictions) = &predictions {
+        serve = serve.input(predictions);
+    }
+    if let Some(statuses) = &statuses {
+        serve = serve.input(statuses);
+    }
+    if let Some(commands) = &commands {
+        serve = serve.input(commands);
+    }
+    eprintln!(
+        "ros2-bridge: {} out to ROS 2 domain {}",
+        args.topics.join(", "),
+        common.domain
+    );
+    // Probed as its direction: a cell may run one of each on a host.
+    common.wire.run("bridge-out", serve, &mut handler)?;
     eprintln!(
         "ros2-bridge: stopped; {} messages did not decode, {} writes refused",
         handler.undecodable, handler.refused
     );
+    Ok(())
+}
+
+fn inbound<W: Wire>(wire: &W, args: &InArgs) -> Result<(), Failure> {
+    let common = &args.common;
+    let model = Model::load(&common.model)?;
+    let (mut node, clock) = ros(common, "bridge_in")?;
+    let wants = |name: &str| args.topics.iter().any(|t| t == name);
+    let frames = wants(SensorFrame::NAME)
+        .then(|| FrameSource::new(&mut node, now_ns(), clock))
+        .transpose()?;
+    let commands = wants(OperatorCommand::NAME)
+        .then(|| CommandSource::new(&mut node, model.classes.clone(), clock))
+        .transpose()?;
+    let mut handler = InHandler::new(
+        frames
+            .is_some()
+            .then(|| wire.sender::<SensorFrame>())
+            .transpose()?,
+        commands
+            .is_some()
+            .then(|| wire.sender::<OperatorCommand>())
+            .transpose()?,
+    );
+    let mut serve = Serve::new();
+    if let Some(frames) = &frames {
+        serve = serve.input(frames);
+    }
+    if let Some(commands) = &commands {
+        serve = serve.input(commands);
+    }
+    eprintln!(
+        "ros2-bridge: {} in from ROS 2 domain {}",
+        args.topics.join(", "),
+        common.domain
+    );
+    common.wire.run("bridge-in", serve, &mut handler)?;
+    if let Some(frames) = &frames {
+        let c = frames.counts();
+        eprintln!(
+            "ros2-bridge: stopped; {} frames in, {} lost a part, {} parts refused, {} messages did not decode, {} gaps",
+            c.frames, c.lost, c.refused, c.undecodable, c.gaps
+        );
+    }
+    if let Some(commands) = &commands {
+        eprintln!("ros2-bridge: {} commands refused", commands.refused());
+    }
     Ok(())
 }

@@ -4,7 +4,9 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
 use reachcast_shared_types::isolation::Isolation;
-use reachcast_shared_types::messages::{FsmStatus, Prediction, RobotCommand, RobotStatus};
+use reachcast_shared_types::messages::{
+    FsmStatus, OperatorCommand, Prediction, RobotCommand, RobotStatus,
+};
 use reachcast_shared_types::process::{Transport, WireArgs};
 use reachcast_shared_types::transport::{Wire, node};
 use reachcast_shared_types::uds::Uds;
@@ -21,6 +23,10 @@ struct Args {
     /// silence, since a pause is then the chain's own, not the stream's.
     #[arg(long)]
     lock_step: bool,
+    /// Also take operators' commands (`operator-command`, from `ros2-bridge in`): the robot home
+    /// or to a taught target, with the checks of the FSM's own.
+    #[arg(long)]
+    operator_commands: bool,
     #[command(flatten)]
     wire: WireArgs,
 }
@@ -47,7 +53,14 @@ fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn co
         wire.sender::<FsmStatus>()?,
         wire.sender::<RobotCommand>()?,
     );
-    let serve = fsm_loop(&predictions, &robot, args.lock_step);
+    let operator = args
+        .operator_commands
+        .then(|| wire.receiver::<OperatorCommand>())
+        .transpose()?;
+    let mut serve = fsm_loop(&predictions, &robot, args.lock_step);
+    if let Some(operator) = &operator {
+        serve = serve.input(operator);
+    }
     args.wire.run("fsm", serve, &mut handler)?;
     Ok(())
 }

@@ -7,7 +7,7 @@ mod fsm;
 mod predictor;
 mod robot_driver;
 
-pub use fsm::{FsmHandler, fsm_loop};
+pub use fsm::{FsmHandler, OPERATOR_STREAM, OperatorRefusal, fsm_loop};
 pub use predictor::{PredictorHandler, predictor_loop};
 pub use robot_driver::{ROBOT_TICK, RobotDriverHandler, robot_driver_loop};
 
