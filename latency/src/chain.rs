@@ -407,11 +407,15 @@ fn supervise(
     // The chain starts away from the hog's CPU (its processes inherit the affinity); this
     // thread, which only polls, then joins the hog.
     let away = hog.as_ref().and_then(Hog::cpu).map(Affinity::away_from);
-    let started = Instant::now();
     let mut supervisors = Vec::new();
+    let mut started = Instant::now();
     for (i, (launch, claim)) in launches.iter().zip(claims).enumerate() {
         if i > 0 {
             std::thread::sleep(SETTLE);
+        }
+        // The chain's time runs from the start of the last launch, whose sensor sends.
+        if i + 1 == launches.len() {
+            started = Instant::now();
         }
         match Supervisor::start(launch, claim, &mut on_event) {
             Ok(s) => supervisors.push(s),

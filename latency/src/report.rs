@@ -281,22 +281,24 @@ pub fn ratios(runs: &[RunReport]) -> Vec<Ratio> {
     out
 }
 
-/// The way across two hosts beside the same chain on one: where a frame first meets the stages
-/// (the predictor on one host; the robot PC's bridge, then its predictor, on two).
+/// The way across two hosts beside the same chain on one, from the frame's sampling to the
+/// predictor: on one host the predictor's age of the frame; on two, the way across (sampled on the
+/// sensor PC → the robot PC's bridge) and the bridge's hop to the predictor.
 #[derive(Debug, Clone, Serialize)]
 pub struct Crossing {
     /// The one-host run.
     pub one_host: String,
     /// The two-hosts run.
     pub two_hosts: String,
-    /// One host: sensor → predictor.
-    pub one_hop: Percentiles,
-    /// Two hosts: sensor → robot PC's bridge, across ROS 2.
+    /// One host: sampled → predictor.
+    pub one_host_age: Percentiles,
+    /// Two hosts: sampled → robot PC's bridge, across ROS 2.
     pub across: Percentiles,
     /// Two hosts: the robot PC's bridge → predictor.
     pub bridge_hop: Percentiles,
-    /// What the way across adds before the predictor at p50, ns: `across` + `bridge_hop` −
-    /// `one_hop`, each at p50 (a sum of percentiles: an estimate, not a percentile of the sum).
+    /// What two hosts add before the predictor at p50, ns: `across` + `bridge_hop` −
+    /// `one_host_age`, each at p50 (a sum of percentiles: an estimate, not a percentile of the
+    /// sum).
     pub added_p50_ns: i64,
     /// The same at p99.
     pub added_p99_ns: i64,
@@ -304,8 +306,6 @@ pub struct Crossing {
 
 /// The two-hosts runs, each beside the one-host run of the same transport, pacing and load.
 pub fn crossings(runs: &[RunReport]) -> Vec<Crossing> {
-    let across = "sensor → bridge-in (ROS 2)";
-    let hop = "sensor → predictor";
     let mut out = Vec::new();
     for two in runs.iter().filter(|r| r.two_hosts) {
         let one = runs.iter().find(|r| {
@@ -313,15 +313,21 @@ pub fn crossings(runs: &[RunReport]) -> Vec<Crossing> {
                 && (r.transport, r.spin_us, r.pacing, r.hog)
                     == (two.transport, two.spin_us, two.pacing, two.hog)
         });
-        let (Some(one), Some(a), Some(b)) = (one, two.stage(across), two.stage(hop)) else {
+        let (Some(one), Some(a), Some(b)) = (
+            one,
+            two.stage("sensor → bridge-in (ROS 2)"),
+            two.stage("sensor → predictor"),
+        ) else {
             continue;
         };
-        let Some(h) = one.stage(hop) else { continue };
+        let Some(h) = one.stage("sampled → predictor") else {
+            continue;
+        };
         let added = |x: u64, y: u64, z: u64| x as i64 + y as i64 - z as i64;
         out.push(Crossing {
             one_host: one.name.clone(),
             two_hosts: two.name.clone(),
-            one_hop: *h,
+            one_host_age: *h,
             across: *a,
             bridge_hop: *b,
             added_p50_ns: added(a.p50_ns, b.p50_ns, h.p50_ns),
@@ -342,7 +348,7 @@ pub fn crossings_table(crossings: &[Crossing]) -> String {
             "µs", "stage", "p50", "p99", "p99.9"
         );
         for (run, stage, p) in [
-            (&c.one_host, "sensor → predictor", &c.one_hop),
+            (&c.one_host, "sampled → predictor", &c.one_host_age),
             (&c.two_hosts, "sensor → bridge-in (ROS 2)", &c.across),
             (&c.two_hosts, "bridge-in → predictor", &c.bridge_hop),
         ] {
@@ -358,7 +364,7 @@ pub fn crossings_table(crossings: &[Crossing]) -> String {
         }
         let _ = writeln!(
             t,
-            "  the way across adds ~{:.1} µs at p50, ~{:.1} µs at p99 before the predictor",
+            "  two hosts add ~{:.1} µs at p50, ~{:.1} µs at p99 before the predictor",
             c.added_p50_ns as f64 / 1e3,
             c.added_p99_ns as f64 / 1e3
         );
@@ -530,7 +536,7 @@ mod tests {
     #[test]
     fn a_two_hosts_run_is_set_beside_the_one_host_run_of_its_kind() {
         let runs = [
-            hops(false, &[("sensor → predictor", 30_000)]),
+            hops(false, &[("sampled → predictor", 30_000)]),
             hops(
                 true,
                 &[
@@ -547,7 +553,7 @@ mod tests {
         );
         // 200 + 40 − 30 µs, to the histograms' 3 significant digits.
         assert!((c[0].added_p50_ns - 210_000).abs() < 300, "{:?}", c[0]);
-        assert!(crossings_table(&c).contains("adds ~210"));
+        assert!(crossings_table(&c).contains("add ~210"));
         assert!(ratios(&runs).is_empty(), "no uds run, no ratio");
     }
 

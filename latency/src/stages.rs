@@ -53,7 +53,7 @@ const fn stage(
 /// Every stage, in pipeline order. In a run on two hosts ([`crate::chain`]) the robot PC's
 /// stages count from the frame's arrival there: `sensor → predictor` is then from the bridge, and
 /// the way across is `sensor → bridge-in (ROS 2)`.
-pub const STAGES: [Stage; 15] = [
+pub const STAGES: [Stage; 16] = [
     stage("predictor step", Kind::Step, "fsm", "prediction.step"),
     stage(
         "predictor step + publish",
@@ -80,6 +80,12 @@ pub const STAGES: [Stage; 15] = [
         Kind::Hop,
         "predictor",
         "sensor-frame.hop",
+    ),
+    stage(
+        "sampled → predictor",
+        Kind::EndToEnd,
+        "predictor",
+        "sensor-frame.age",
     ),
     stage("predictor → fsm", Kind::Hop, "fsm", "prediction.hop"),
     stage(

@@ -59,7 +59,8 @@ impl Clock {
 }
 
 impl Clock {
-    /// The monotonic time of stamp `t`, by this clock; 0 for a stamp before its start.
+    /// The monotonic time of stamp `t`, by this clock; 0 for one before the monotonic clock's
+    /// zero (the machine's boot).
     pub fn monotonic(&self, t: Time) -> u64 {
         u64::try_from(t.as_nanos() - self.offset_ns).unwrap_or(0)
     }
@@ -105,6 +106,8 @@ pub fn emg(frame: &SensorFrame, clock: &Clock) -> Emg {
             stamp: clock.stamp(frame.t_sensor_ns),
             frame_id: EMG_FRAME_ID.into(),
         },
+        stream: frame.stream,
+        seq: frame.seq,
         envelope,
     }
 }
@@ -288,6 +291,7 @@ mod tests {
         assert_eq!(e.envelope[0], 6.5);
         assert_eq!(e.envelope[8], 20.5);
         assert_eq!(e.envelope[15], 27.5);
+        assert_eq!((e.stream, e.seq), (1, 2));
     }
 
     #[test]

@@ -7,28 +7,36 @@
 //! | `/reachcast/command` | `reachcast_msgs/msg/Command` | reliable, keep last 10 | `operator-command` |
 //!
 //! A frame's three messages are joined by their stamp ([`crate::join`]) into a [`SensorFrame`] of
-//! a stream of this host's ([`Restamp`]), numbered from 0. As it enters the serve loop it carries
-//! its sender's stamp in this host's monotonic time, so the bridge's probe measures the way from
-//! the other host (`sensor-frame.age`: sampled there → here) — a figure only hosts whose clocks
-//! agree can read (two namespaces of one machine, or hosts under PTP). It goes out stamped with
-//! its arrival instead ([`InHandler`]): the stages' ages and the robot driver's deadline then
-//! count from a time of this host's clock, whatever the other host's clock says.
+//! a stream of this host's ([`Restamp`]). As it enters the serve loop it carries its sender's
+//! stamp in this host's monotonic time, so the bridge's probe measures the way from the other host
+//! (`sensor-frame.age`: sampled there → here) — a figure only hosts whose clocks agree can read
+//! (two namespaces of one machine, or hosts under PTP). It goes out stamped with its arrival
+//! instead ([`InHandler`]): the stages' ages and the robot driver's deadline then count from a
+//! time of this host's clock, whatever the other host's clock says.
 //!
-//! A gap of more than [`GAP_NS`] between the stamps of consecutive frames — frames lost on the
-//! way, a link that was down, a sensor that restarted — or a stamp that goes back starts a new
-//! stream: the stages drop what
-//! they had accumulated and start over, so no decision mixes evidence from before the gap with
-//! evidence after it.
+//! The stages see what was lost on the way as they would on one host. A frame's number follows
+//! its sender's (the `Emg` carries it), so a frame lost on the way — or dropped by the joiner for a
+//! lost part — is a hole in the numbers, which sends the decision stage home. A frame held up on
+//! the way (a sender that stalled, then let a queue go) is dropped: one that took more than
+//! [`GAP_NS`] longer than the fastest frame so far is no longer the present, whatever the
+//! clocks say (the difference of two of its trips needs no common clock). And a new stream
+//! starts, so the stages drop what they had accumulated and start over, when the sender's stream
+//! changes (a restarted sensor), when the stamps of consecutive frames are more than [`GAP_NS`]
+//! apart (a link that was down) or go back (a sender whose clock was set back).
+//!
+//! Each topic's parts are taken from one writer at a time: while it sends, another writer on the
+//! same topic — a second cell on the same ROS 2 domain — is refused and reported (a cell needs a
+//! domain of its own); a writer silent for [`GAP_NS`] gives way to the next (a restarted bridge).
 //!
 //! A command is checked ([`convert::command`]: a class of the model, stamped within a second of this
-//! host's clock) and goes to the FSM as an [`OperatorCommand`], which the FSM checks as its own.
+//! host's wall clock, read as it arrives) and goes to the FSM as an [`OperatorCommand`], which the FSM checks as its own.
 //!
 //! The subscriptions wake the serve loop through one file descriptor: they are registered with a
 //! mio `Poll` (epoll), and the loop's WaitSet waits on the `Poll`'s descriptor like on any input.
 
 use core::cell::{Cell, RefCell};
 use std::os::fd::AsRawFd;
-use std::time::Duration;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::prelude::*;
 use reachcast_motion::online::Stamp;
@@ -38,61 +46,137 @@ use reachcast_shared_types::seam::FrameOrigin;
 use reachcast_shared_types::serve::{Attachment, Flow, Handler, Ports, Publish, Receive, Source};
 use reachcast_shared_types::transport::{Topic, TransportError, now_ns};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
-use ros2_client::{Node, Subscription};
+use ros2_client::{Gid, Node, Subscription};
 use serde::de::DeserializeOwned;
 
 use crate::convert::{self, Clock};
-use crate::join::{FrameJoiner, Joined};
+use crate::join::{FrameJoiner, Joined, Refused};
 use crate::messages::{Command, Emg, Imu, Time};
 use crate::out::{TopicError, command_qos, sensor_qos, topic};
 
-/// The longest gap between the stamps of two consecutive frames within one stream: ten frames.
+/// The longest gap between the stamps of two consecutive frames within one stream, and the most
+/// a frame may be held up on the way beyond the fastest of its stream: ten frames.
 pub const GAP_NS: i128 = 100_000_000;
 
 /// Numbers joined frames into streams of this host; see the module's documentation.
 #[derive(Debug, Clone)]
 pub struct Restamp {
     stream: u64,
-    seq: u64,
-    last: Option<Time>,
-    /// Streams started after a gap or a step back.
+    last: Option<Sent>,
+    /// The least arrival-minus-stamp so far: the sender's clock's offset from ours plus the
+    /// fastest way across (measured anew when the sender's clock is set back).
+    fastest: Option<i128>,
+    /// Streams started after a gap, a step back or a restarted sensor.
     pub gaps: u64,
+    /// Frames dropped for being held up on the way.
+    pub late: u64,
+}
+
+/// The last frame out: its sender's stamp, stream and number, and its number here.
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    stamp: Time,
+    stream: u64,
+    seq: u64,
+    ours: u64,
 }
 
 impl Restamp {
-    /// Frames from stream `first`; each gap starts the next number.
+    /// Frames from stream `first`; each new stream takes the next number.
     pub fn new(first: u64) -> Self {
         Self {
             stream: first,
-            seq: 0,
             last: None,
+            fastest: None,
             gaps: 0,
+            late: 0,
         }
     }
 
-    /// The frame of `joined`, stamped `t_sensor_ns`.
-    pub fn frame(&mut self, joined: &Joined, t_sensor_ns: u64) -> SensorFrame {
-        // Joined frames come in stamp order, unless their sender started over (crate::join).
+    /// The frame of `joined`, which arrived at wall-clock time `arrived`, stamped `t_sensor_ns`;
+    /// `None` for one held up on the way.
+    pub fn frame(
+        &mut self,
+        joined: &Joined,
+        arrived: Time,
+        t_sensor_ns: u64,
+    ) -> Option<SensorFrame> {
+        let trip = arrived.as_nanos() - joined.stamp.as_nanos();
         let step = self
             .last
-            .map(|last| joined.stamp.as_nanos() - last.as_nanos());
-        if step.is_some_and(|step| step > GAP_NS || step <= 0) {
-            self.stream = self.stream.wrapping_add(1);
-            self.seq = 0;
-            self.gaps += 1;
+            .map(|last| joined.stamp.as_nanos() - last.stamp.as_nanos());
+        if step.is_some_and(|step| step <= 0) {
+            // The sender's clock was set back: its trips are measured anew.
+            self.fastest = None;
         }
-        self.last = Some(joined.stamp);
+        if self.fastest.is_some_and(|fastest| trip - fastest > GAP_NS) {
+            self.late += 1;
+            return None;
+        }
+        let seq = match (self.last, step) {
+            (Some(last), Some(step))
+                if last.stream == joined.stream
+                    && joined.seq > last.seq
+                    && (1..=GAP_NS).contains(&step) =>
+            {
+                last.ours + (joined.seq - last.seq)
+            }
+            (Some(_), _) => {
+                self.stream = self.stream.wrapping_add(1);
+                self.gaps += 1;
+                0
+            }
+            (None, _) => 0,
+        };
+        self.fastest = Some(self.fastest.map_or(trip, |f| f.min(trip)));
+        self.last = Some(Sent {
+            stamp: joined.stamp,
+            stream: joined.stream,
+            seq: joined.seq,
+            ours: seq,
+        });
         let origin = FrameOrigin {
             stamp: Stamp {
                 stream: self.stream,
-                seq: self.seq,
+                seq,
             },
             t_sensor_ns,
         };
-        self.seq += 1;
         let mut frame = SensorFrame::new(origin, joined.values);
         frame.t_sent_ns = t_sensor_ns;
-        frame
+        Some(frame)
+    }
+}
+
+/// The wall clock now, as a ROS 2 stamp.
+fn wall_now() -> Time {
+    let now = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    Time {
+        sec: i32::try_from(now.as_secs()).unwrap_or(i32::MAX),
+        nanosec: now.subsec_nanos(),
+    }
+}
+
+/// The one writer a topic's messages are taken from; see the module's documentation.
+#[derive(Debug, Clone, Copy, Default)]
+struct Writer {
+    gid: Option<Gid>,
+    last_ns: u64,
+}
+
+impl Writer {
+    /// Whether a message of writer `gid`, arrived at `now_ns`, is taken.
+    fn admits(&mut self, gid: Gid, now_ns: u64) -> bool {
+        let silent = i128::from(now_ns.saturating_sub(self.last_ns)) > GAP_NS;
+        if self.gid.is_none_or(|g| g == gid) || silent {
+            self.gid = Some(gid);
+            self.last_ns = now_ns;
+            true
+        } else {
+            false
+        }
     }
 }
 
@@ -169,17 +253,33 @@ fn subscription<M: 'static + DeserializeOwned>(
         .map_err(|e| TopicError::new(namespace, name, format!("{e:?}")))
 }
 
-/// Every message `subscription` holds, in order; one that does not decode is counted.
+/// Every message `subscription` holds, in order, with its writer; one that does not decode is
+/// counted.
 fn take_all<M: 'static + DeserializeOwned>(
     subscription: &Subscription<M>,
     undecodable: &Cell<u64>,
-    mut each: impl FnMut(M),
+    mut each: impl FnMut(M, Gid),
 ) {
     loop {
         match subscription.take() {
-            Ok(Some((message, _))) => each(message),
+            Ok(Some((message, info))) => each(message, info.publisher_gid()),
             Ok(None) => return,
             Err(_) => undecodable.set(undecodable.get() + 1),
+        }
+    }
+}
+
+/// One part of a frame, as taken.
+enum Part {
+    Imu(Imu),
+    Emg(Emg),
+}
+
+impl Part {
+    fn stamp(&self) -> Time {
+        match self {
+            Part::Imu(m) => m.header.stamp,
+            Part::Emg(m) => m.header.stamp,
         }
     }
 }
@@ -195,8 +295,12 @@ pub struct FrameCounts {
     pub refused: u64,
     /// Messages that did not decode.
     pub undecodable: u64,
-    /// New streams after a gap or a step back.
+    /// Messages of a second writer on a topic.
+    pub other_writers: u64,
+    /// New streams after a gap, a step back or a restarted sensor.
     pub gaps: u64,
+    /// Frames dropped for being held up on the way.
+    pub late: u64,
 }
 
 /// The frames from ROS 2, as a serve loop's input of `sensor-frame`.
@@ -206,9 +310,11 @@ pub struct FrameSource {
     emg: Subscription<Emg>,
     joiner: RefCell<FrameJoiner>,
     restamp: RefCell<Restamp>,
+    writers: RefCell<[Writer; 3]>,
     clock: Clock,
     frames: Cell<u64>,
     undecodable: Cell<u64>,
+    other_writers: RefCell<Throttle>,
     last_ns: Cell<Option<u64>>,
 }
 
@@ -217,7 +323,9 @@ impl FrameSource {
     /// `clock`.
     pub fn new(node: &mut Node, first_stream: u64, clock: Clock) -> Result<Self, TopicError> {
         let qos = sensor_qos();
-        let readiness = Readiness::new().map_err(|e| TopicError::new("", "poll", e.to_string()))?;
+        let readiness = Readiness::new().map_err(|e| {
+            TopicError::new("/reachcast", "{upper_arm,forearm}/imu, emg", e.to_string())
+        })?;
         let imu = ("sensor_msgs", "Imu");
         let mut this = Self {
             readiness,
@@ -228,9 +336,11 @@ impl FrameSource {
             emg: subscription(node, ("/reachcast", "emg"), ("reachcast_msgs", "Emg"), &qos)?,
             joiner: RefCell::new(FrameJoiner::new()),
             restamp: RefCell::new(Restamp::new(first_stream)),
+            writers: RefCell::default(),
             clock,
             frames: Cell::new(0),
             undecodable: Cell::new(0),
+            other_writers: RefCell::new(Throttle::default()),
             last_ns: Cell::new(None),
         };
         let registered = |this: &mut Self| -> Result<(), TransportError> {
@@ -239,7 +349,9 @@ impl FrameSource {
             this.readiness.register(fore, 1)?;
             this.readiness.register(&mut this.emg, 2)
         };
-        registered(&mut this).map_err(|e| TopicError::new("/reachcast", "imu", e.to_string()))?;
+        registered(&mut this).map_err(|e| {
+            TopicError::new("/reachcast", "{upper_arm,forearm}/imu, emg", e.to_string())
+        })?;
         Ok(this)
     }
 
@@ -251,7 +363,9 @@ impl FrameSource {
             lost: joiner.lost,
             refused: joiner.refused,
             undecodable: self.undecodable.get(),
+            other_writers: self.other_writers.borrow().occurrences(),
             gaps: self.restamp.borrow().gaps,
+            late: self.restamp.borrow().late,
         }
     }
 }
@@ -263,35 +377,66 @@ impl Source<SensorFrame> for FrameSource {
 
     fn drain(&self, each: &mut dyn FnMut(&SensorFrame)) -> Result<usize, TransportError> {
         self.readiness.clear()?;
-        let mut joined = Vec::new();
+        let now = now_ns();
+        let mut parts = Vec::new();
         {
-            let mut joiner = self.joiner.borrow_mut();
-            // Each armband's topic is told apart by its messages' frame ids, not by the topic.
-            for subscription in &self.imu {
-                take_all(subscription, &self.undecodable, |m| {
-                    if let Ok(Some(j)) = joiner.imu(&m) {
-                        joined.push(j);
+            let mut writers = self.writers.borrow_mut();
+            let mut other = self.other_writers.borrow_mut();
+            let mut admitted = |topic: usize, gid: Gid| {
+                let admits = writers[topic].admits(gid, now);
+                if !admits {
+                    other.warn(|| {
+                        "ros2-bridge: a second writer publishes the armbands' topics on this \
+                         domain (another cell?): its messages are refused; give each cell a \
+                         ROS_DOMAIN_ID of its own"
+                            .into()
+                    });
+                }
+                admits
+            };
+            for (topic, subscription) in self.imu.iter().enumerate() {
+                take_all(subscription, &self.undecodable, |m, gid| {
+                    if admitted(topic, gid) {
+                        parts.push(Part::Imu(m));
                     }
                 });
             }
-            take_all(&self.emg, &self.undecodable, |m| {
-                if let Ok(Some(j)) = joiner.emg(&m) {
-                    joined.push(j);
+            take_all(&self.emg, &self.undecodable, |m, gid| {
+                if admitted(2, gid) {
+                    parts.push(Part::Emg(m));
                 }
             });
         }
-        // Parts of one topic are taken before the next's, so frames complete out of stamp order
-        // only across topics: put them back in it.
-        joined.sort_by_key(|j| j.stamp.as_nanos());
+        // Joined in stamp order across the three topics, so no frame completes before an older
+        // one whose last part is among them.
+        parts.sort_by_key(|p| p.stamp().as_nanos());
+        let mut joined = Vec::new();
+        {
+            let mut joiner = self.joiner.borrow_mut();
+            for part in &parts {
+                let done: Result<Option<Joined>, Refused> = match part {
+                    Part::Imu(m) => joiner.imu(m),
+                    Part::Emg(m) => joiner.emg(m),
+                };
+                if let Ok(Some(j)) = done {
+                    joined.push(j);
+                }
+            }
+        }
+        let arrived = wall_now();
         let mut restamp = self.restamp.borrow_mut();
+        let mut count = 0;
         for j in &joined {
-            each(&restamp.frame(j, self.clock.monotonic(j.stamp)));
+            if let Some(frame) = restamp.frame(j, arrived, self.clock.monotonic(j.stamp)) {
+                each(&frame);
+                count += 1;
+            }
         }
-        if !joined.is_empty() {
-            self.frames.set(self.frames.get() + joined.len() as u64);
-            self.last_ns.set(Some(now_ns()));
+        if count > 0 {
+            self.frames.set(self.frames.get() + count as u64);
+            self.last_ns.set(Some(now));
         }
-        Ok(joined.len())
+        Ok(count)
     }
 
     /// 1 while frames came within the last [`GAP_NS`].
@@ -309,16 +454,16 @@ pub struct CommandSource {
     readiness: Readiness,
     commands: Subscription<Command>,
     classes: Vec<String>,
-    clock: Clock,
     seq: Cell<u64>,
     undecodable: Cell<u64>,
     refused: RefCell<Throttle>,
 }
 
 impl CommandSource {
-    /// Subscribes on `node`; targets are named by `classes`, stamps compared with `clock`.
-    pub fn new(node: &mut Node, classes: Vec<String>, clock: Clock) -> Result<Self, TopicError> {
-        let readiness = Readiness::new().map_err(|e| TopicError::new("", "poll", e.to_string()))?;
+    /// Subscribes on `node`; targets are named by `classes`.
+    pub fn new(node: &mut Node, classes: Vec<String>) -> Result<Self, TopicError> {
+        let readiness = Readiness::new()
+            .map_err(|e| TopicError::new("/reachcast", "command", e.to_string()))?;
         let mut commands = subscription(
             node,
             ("/reachcast", "command"),
@@ -332,7 +477,6 @@ impl CommandSource {
             readiness,
             commands,
             classes,
-            clock,
             seq: Cell::new(0),
             undecodable: Cell::new(0),
             refused: RefCell::new(Throttle::default()),
@@ -353,14 +497,17 @@ impl Source<OperatorCommand> for CommandSource {
     fn drain(&self, each: &mut dyn FnMut(&OperatorCommand)) -> Result<usize, TransportError> {
         self.readiness.clear()?;
         let mut count = 0;
-        take_all(&self.commands, &self.undecodable, |m| {
+        take_all(&self.commands, &self.undecodable, |m, _| {
             let now = now_ns();
-            match convert::command(&m, &self.classes, self.clock.stamp(now)) {
+            match convert::command(&m, &self.classes, wall_now()) {
                 Ok(action) => {
                     let seq = self.seq.get();
                     self.seq.set(seq + 1);
                     eprintln!("ros2-bridge: command {seq}: {} {}", m.kind, m.target);
-                    each(&OperatorCommand::new(seq, now, action));
+                    let mut asked = OperatorCommand::new(seq, now, action);
+                    // What the serve loop's probe reads as its send: its arrival.
+                    asked.t_sent_ns = now;
+                    each(&asked);
                     count += 1;
                 }
                 Err(why) => self
@@ -433,46 +580,96 @@ impl<F, C: Publish<OperatorCommand>> Receive<OperatorCommand> for InHandler<F, C
 mod tests {
     use super::*;
 
-    fn joined(ms: i64) -> Joined {
+    fn at(ms: i64) -> Time {
         let ns = 1_700_000_000_000_000_000i128 + i128::from(ms) * 1_000_000;
+        Time {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
+    }
+
+    /// Frame `seq` of sender stream `stream`, stamped `ms`.
+    fn joined(stream: u64, seq: u64, ms: i64) -> Joined {
         Joined {
-            stamp: Time {
-                sec: (ns / 1_000_000_000) as i32,
-                nanosec: (ns % 1_000_000_000) as u32,
-            },
+            stamp: at(ms),
+            stream,
+            seq,
             values: [ms as f64; reachcast_motion::CHANNELS],
         }
     }
 
+    /// What `sut` makes of frames (sender stream, seq, stamp ms, arrival ms): (stream, seq, value).
+    fn restamped(sut: &mut Restamp, frames: &[(u64, u64, i64, i64)]) -> Vec<(u64, u64, f64)> {
+        frames
+            .iter()
+            .filter_map(|&(stream, seq, ms, arrived)| {
+                sut.frame(&joined(stream, seq, ms), at(arrived), 0)
+            })
+            .map(|f| (f.stream, f.seq, f.values[0]))
+            .collect()
+    }
+
     #[test]
-    fn frames_are_numbered_on_arrival_and_a_gap_starts_the_next_stream() {
+    fn frames_keep_their_senders_numbering_and_a_gap_step_back_or_new_sensor_starts_a_stream() {
         let mut sut = Restamp::new(40);
-        let out: Vec<_> = [0, 10, 20, 120, 221, 231, 31]
-            .into_iter()
-            .enumerate()
-            .map(|(i, ms)| sut.frame(&joined(ms), 5_000 + i as u64))
-            .map(|f| (f.stream, f.seq, f.t_sensor_ns, f.values[0]))
-            .collect();
+        let out = restamped(
+            &mut sut,
+            &[
+                (7, 100, 0, 1),
+                (7, 101, 10, 11),
+                // Frames 102 and 103 lost on the way: a hole, as on one host.
+                (7, 104, 40, 41),
+                (7, 114, 140, 141),
+                // 101 ms after the last: a gap.
+                (7, 115, 241, 242),
+                // The stamp goes back: the sender's clock was set back.
+                (7, 116, 31, 500),
+                // Another run of the sensor.
+                (8, 0, 41, 510),
+            ],
+        );
         assert_eq!(
             out,
             [
-                (40, 0, 5_000, 0.0),
-                (40, 1, 5_001, 10.0),
-                (40, 2, 5_002, 20.0),
-                (40, 3, 5_003, 120.0),
-                (41, 0, 5_004, 221.0),
-                (41, 1, 5_005, 231.0),
-                (42, 0, 5_006, 31.0),
-            ],
-            "100 ms between stamps is one stream, 101 ms is a gap, and so is a step back"
+                (40, 0, 0.0),
+                (40, 1, 10.0),
+                (40, 4, 40.0),
+                (40, 14, 140.0),
+                (41, 0, 241.0),
+                (42, 0, 31.0),
+                (43, 0, 41.0),
+            ]
         );
-        assert_eq!(sut.gaps, 2);
+        assert_eq!((sut.gaps, sut.late), (3, 0));
+    }
+
+    #[test]
+    fn a_frame_held_up_on_the_way_is_dropped_and_the_fresh_ones_after_it_start_over() {
+        let mut sut = Restamp::new(1);
+        let out = restamped(
+            &mut sut,
+            &[
+                (7, 0, 0, 2),
+                (7, 1, 10, 12),
+                // A stalled sender lets three frames go at once, 300 ms late.
+                (7, 2, 20, 320),
+                (7, 3, 30, 321),
+                (7, 4, 40, 322),
+                // 101 ms late and 100 ms late: the first is dropped, the second taken.
+                (7, 5, 50, 153),
+                (7, 6, 60, 162),
+            ],
+        );
+        assert_eq!(out, [(1, 0, 0.0), (1, 1, 10.0), (1, 6, 60.0)]);
+        assert_eq!(sut.late, 4);
     }
 
     #[test]
     fn frames_go_out_stamped_with_their_arrival_and_commands_as_they_came() {
         let mut sut = InHandler::new(Some(Vec::new()), Some(Vec::new()));
-        let frame = Restamp::new(3).frame(&joined(0), 1_000);
+        let frame = Restamp::new(3)
+            .frame(&joined(5, 0, 0), at(1), 1_000)
+            .unwrap();
         assert_eq!((frame.t_sensor_ns, frame.t_sent_ns), (1_000, 1_000));
         sut.receive(&frame, 7_000).unwrap();
         let asked = OperatorCommand::new(0, 6_500, reachcast_motion::fsm::Action::GoHome);

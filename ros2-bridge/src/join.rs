@@ -5,8 +5,8 @@
 //! some never do. A [`FrameJoiner`] holds the parts of the last [`PENDING`] stamps; a frame is out
 //! as soon as its third part arrives, and the incomplete ones stamped before it are dropped then
 //! (counted as lost): frames go out in stamp order, and a frame that lost a part never waits
-//! behind a later one. A part with a foreign frame id, a value that is not finite or a stamp behind
-//! the last frame out is refused ([`Refused`]) — unless it is more than [`RESTART_NS`] behind: its
+//! behind a later one. A part with a foreign frame id, a value that is not finite, a stamp that is
+//! not one (nanoseconds past a second) or a stamp behind the last frame out is refused ([`Refused`]) — unless it is more than [`RESTART_NS`] behind: its
 //! sender started over on a clock that was set back, and the joiner starts over with it.
 
 use std::collections::VecDeque;
@@ -23,11 +23,16 @@ pub const PENDING: usize = 64;
 /// than any part is ever delayed on its way.
 pub const RESTART_NS: i128 = 1_000_000_000;
 
-/// A frame whose parts all came: its values and the stamp they shared.
+/// A frame whose parts all came: its values, the stamp they shared, and the stream and number its
+/// sender gave it (the `Emg` carries them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Joined {
     /// When the frame was sampled, by its sender's clock.
     pub stamp: Time,
+    /// Its stream at the sender.
+    pub stream: u64,
+    /// Its number there.
+    pub seq: u64,
     /// Its 28 channels.
     pub values: Frame,
 }
@@ -36,23 +41,28 @@ pub struct Joined {
 #[derive(Debug, Clone, Default)]
 struct Parts {
     imu: [Option<([f64; 3], [f64; 3])>; 2],
-    emg: Option<[f64; 16]>,
+    emg: Option<Emg>,
 }
 
 impl Parts {
-    fn frame(&self) -> Option<Frame> {
+    fn joined(&self, stamp: Time) -> Option<Joined> {
         let [Some(upper), Some(fore)] = self.imu else {
             return None;
         };
-        let emg = self.emg?;
+        let emg = self.emg.as_ref()?;
         let mut values = [0.0; CHANNELS];
         for (band, (gyro, accel)) in Armband::ALL.into_iter().zip([upper, fore]) {
             values[band.gyro()].copy_from_slice(&gyro);
             values[band.accel()].copy_from_slice(&accel);
         }
-        values[Armband::UpperArm.emg()].copy_from_slice(&emg[..8]);
-        values[Armband::Forearm.emg()].copy_from_slice(&emg[8..]);
-        Some(values)
+        values[Armband::UpperArm.emg()].copy_from_slice(&emg.envelope[..8]);
+        values[Armband::Forearm.emg()].copy_from_slice(&emg.envelope[8..]);
+        Some(Joined {
+            stamp,
+            stream: emg.stream,
+            seq: emg.seq,
+            values,
+        })
     }
 }
 
@@ -68,6 +78,9 @@ pub enum Refused {
     /// Its stamp is at or before the last frame out.
     #[error("stamped at or before the last frame out")]
     Late,
+    /// Its stamp's nanoseconds are a second or more.
+    #[error("a stamp whose nanoseconds are a second or more")]
+    BadStamp,
 }
 
 /// Joins parts into frames; see the module's documentation.
@@ -117,8 +130,7 @@ impl FrameJoiner {
         if emg.envelope.iter().any(|v| !v.is_finite()) {
             return self.refuse(Refused::NotFinite);
         }
-        let envelope = emg.envelope;
-        self.part(emg.header.stamp, |parts| parts.emg = Some(envelope))
+        self.part(emg.header.stamp, |parts| parts.emg = Some(emg.clone()))
     }
 
     fn refuse(&mut self, why: Refused) -> Result<Option<Joined>, Refused> {
@@ -131,6 +143,9 @@ impl FrameJoiner {
         stamp: Time,
         add: impl FnOnce(&mut Parts),
     ) -> Result<Option<Joined>, Refused> {
+        if stamp.nanosec >= 1_000_000_000 {
+            return self.refuse(Refused::BadStamp);
+        }
         if let Some(last) = self.last_out {
             if last.as_nanos() - stamp.as_nanos() > RESTART_NS {
                 self.pending.clear();
@@ -151,7 +166,7 @@ impl FrameJoiner {
             }
         };
         add(&mut self.pending[at].1);
-        let Some(values) = self.pending[at].1.frame() else {
+        let Some(joined) = self.pending[at].1.joined(stamp) else {
             if self.pending.len() > PENDING {
                 self.pending.pop_front();
                 self.lost += 1;
@@ -162,7 +177,7 @@ impl FrameJoiner {
         self.lost += at as u64;
         self.pending.drain(..=at);
         self.last_out = Some(stamp);
-        Ok(Some(Joined { stamp, values }))
+        Ok(Some(joined))
     }
 }
 
@@ -207,6 +222,7 @@ mod tests {
         };
         assert!(same(&joined.values, &frame.values), "{joined:?}");
         assert_eq!(joined.stamp, upper.header.stamp);
+        assert_eq!((joined.stream, joined.seq), (1, 0));
         assert_eq!((sut.lost, sut.refused), (0, 0));
     }
 
@@ -249,7 +265,10 @@ mod tests {
         assert_eq!(sut.imu(&upper), Err(Refused::ForeignFrame));
         e.envelope[3] = f64::NAN;
         assert_eq!(sut.emg(&e), Err(Refused::NotFinite));
-        assert_eq!(sut.refused, 2);
+        let (_, mut upper, _, _) = parts(0);
+        upper.header.stamp.nanosec = 1_000_000_000;
+        assert_eq!(sut.imu(&upper), Err(Refused::BadStamp));
+        assert_eq!(sut.refused, 3);
         for seq in 0..(PENDING as u64 + 10) {
             let (_, upper, _, _) = parts(seq);
             assert_eq!(sut.imu(&upper), Ok(None));

@@ -79,6 +79,10 @@ pub struct Imu {
 pub struct Emg {
     /// Stamp; frame `reachcast_armbands`.
     pub header: Header,
+    /// The frame's stream.
+    pub stream: u64,
+    /// The frame's number.
+    pub seq: u64,
     /// The upper arm's 8 electrodes, then the forearm's 8: envelope counts.
     pub envelope: [f64; 16],
 }

@@ -115,11 +115,15 @@ fn start(isolation: &Isolation, program: &str, args: &[&str]) -> Child {
         .expect("the process starts")
 }
 
-/// Kills and reaps `processes`.
-fn stop(processes: &mut [Child]) {
-    for process in processes {
-        let _ = process.kill();
-        let _ = process.wait();
+/// Processes killed and reaped when dropped, also when the test fails.
+struct Running(Vec<Child>);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        for process in &mut self.0 {
+            let _ = process.kill();
+            let _ = process.wait();
+        }
     }
 }
 
@@ -146,8 +150,10 @@ fn received(peer: Child) -> serde_json::Value {
 }
 
 #[test]
-fn the_bridge_process_republishes_a_running_pipelines_frames_and_predictions_on_ros_2() {
+fn the_bridge_process_republishes_a_running_pipelines_frames_predictions_statuses_and_commands() {
     let Some(python) = peer_python() else { return };
+    // Built before a peer's time starts.
+    reachcast_tests::process_binaries();
     let domain = 160 + (std::process::id() % 40) as u16;
     let dir = std::env::temp_dir().join(format!("reachcast-bridge-{}", std::process::id()));
     let model_file = reachcast_tests::saved_model(&dir, 4, 3);
@@ -155,19 +161,28 @@ fn the_bridge_process_republishes_a_running_pipelines_frames_and_predictions_on_
     let isolation = Isolation::private("bridge-test");
     let spawn = |program: &str, args: &[&str]| start(&isolation, program, args);
     let imu_peer = peer(&python, domain, "imu", "reachcast/forearm/imu");
+    let emg_peer = peer(&python, domain, "emg", "reachcast/emg");
     let prediction_peer = peer(&python, domain, "prediction", "reachcast/prediction");
+    let status_peer = peer(&python, domain, "fsm_status", "reachcast/fsm_status");
+    let command_peer = peer(&python, domain, "robot_command", "reachcast/robot_command");
     let domain_arg = domain.to_string();
-    let mut processes = [
+    let processes = Running(vec![
         spawn(
             "ros2-bridge",
             &["out", "--model", model_arg, "--domain", &domain_arg],
         ),
         spawn("predictor", &["--model", model_arg]),
+        spawn("fsm", &["--model", model_arg]),
+        spawn("robot-driver", &["--model", model_arg]),
         spawn("sensor", &reachcast_tests::SIM_SESSION),
-    ];
+    ]);
     let imu = received(imu_peer);
+    let emg = received(emg_peer);
     let prediction = received(prediction_peer);
-    stop(&mut processes);
+    let status = received(status_peer);
+    // The session's first movement comes some seconds in.
+    let command = received(command_peer);
+    drop(processes);
 
     assert_eq!(imu["frame_id"], "reachcast_forearm");
     // At rest on the bench: little rotation, and gravity, 1 g, in m/s².
@@ -199,11 +214,32 @@ fn the_bridge_process_republishes_a_running_pipelines_frames_and_predictions_on_
     );
     let p_motion = prediction["p_motion"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&p_motion), "{prediction}");
+
+    assert_eq!(emg["frame_id"], "reachcast_armbands");
+    let envelope: Vec<f64> = serde_json::from_value(emg["envelope"].clone()).unwrap();
+    assert!(
+        envelope.len() == 16 && envelope.iter().all(|v| v.is_finite() && *v >= 0.0),
+        "{emg}"
+    );
+    let states = [
+        "HOME",
+        "EVIDENCE_ACCUMULATION",
+        "SEND_COMMAND",
+        "ON_TARGET",
+        "BACK_MOVEMENT",
+    ];
+    for key in ["from_state", "to_state"] {
+        assert!(states.contains(&status[key].as_str().unwrap()), "{status}");
+    }
+    assert!(status["prediction"].as_u64().unwrap() < 4, "{status}");
+    // The first command of a session is to a target: the subject reaches before coming back.
+    assert_eq!(command["kind"], "GO_TO", "{command}");
+    assert!(command["target"].as_u64().unwrap() < 4, "{command}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
-fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
+fn a_cyclone_dds_peers_commands_reach_the_pipeline_through_the_bridges_and_the_fsms_checks() {
     use iceoryx2::prelude::*;
     use reachcast_motion::fsm::Action;
     use reachcast_shared_types::messages::RobotCommand;
@@ -211,6 +247,7 @@ fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
     use reachcast_subscribers::handlers::OPERATOR_STREAM;
 
     let Some(python) = peer_python() else { return };
+    reachcast_tests::process_binaries();
     let domain = 200 + (std::process::id() % 32) as u16;
     let dir = std::env::temp_dir().join(format!("reachcast-command-{}", std::process::id()));
     let model_file = reachcast_tests::saved_model(&dir, 4, 3);
@@ -221,7 +258,7 @@ fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
     let commands = receiver::<_, RobotCommand>(&observer).unwrap();
     let spawn = |program: &str, args: &[&str]| start(&isolation, program, args);
     let domain_arg = domain.to_string();
-    let mut processes = [
+    let processes = Running(vec![
         spawn("fsm", &["--model", model_arg, "--operator-commands"]),
         spawn(
             "ros2-bridge",
@@ -235,12 +272,12 @@ fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
                 "operator-command",
             ],
         ),
-    ];
-    // A target the model does not have, one it has, and a kind that is none.
+    ]);
+    // A target the model does not have, one it has, a kind that is none, and home stamped 5 s ago.
     let mut peer = Command::new(python)
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer.py"))
         .args([&domain_arg, "command", "reachcast/command", "30"])
-        .args(["GO_TO:X", "GO_TO:S", "STOP:"])
+        .args(["GO_TO:X", "GO_TO:S", "STOP:", "GO_HOME::5"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -255,7 +292,7 @@ fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
     }
     let _ = peer.kill();
     let peer = peer.wait_with_output().unwrap();
-    stop(&mut processes);
+    drop(processes);
     drop(commands);
     drop(observer);
     claim.release().unwrap();
@@ -272,7 +309,7 @@ fn a_cyclone_dds_peers_commands_reach_the_robot_through_the_fsms_checks() {
         assert_eq!(
             Action::try_from(c),
             Ok(Action::GoTo { target: 2 }),
-            "S is the model's third class; X and STOP are refused"
+            "S is the model's third class; X, STOP and the stale GO_HOME are refused"
         );
     }
     assert!(

@@ -2,12 +2,14 @@
 
 Subscribes to one topic as ROS 2 names it on DDS (topic `rt/<name>`, type
 `<package>::msg::dds_::<Type>_`) — an armband's `sensor_msgs/msg/Imu` or reachcast's
-`reachcast_msgs/msg/Prediction` — and prints the first message it receives as one JSON line;
+`reachcast_msgs/msg/{Emg,Prediction,FsmStatus,RobotCommand}` — and prints the first message it
+receives as one JSON line;
 or publishes reachcast's `reachcast_msgs/msg/Command`s on one, reliably, each given as
-KIND:TARGET, stamped with the wall clock, in turn every 0.2 s until SECONDS have passed.
+KIND:TARGET[:AGE] and stamped with the wall clock (AGE seconds ago), in turn every 0.2 s until
+SECONDS have passed.
 
-    python peer.py DOMAIN imu|prediction TOPIC SECONDS
-    python peer.py DOMAIN command TOPIC SECONDS KIND:TARGET...
+    python peer.py DOMAIN imu|emg|prediction|fsm_status|robot_command TOPIC SECONDS
+    python peer.py DOMAIN command TOPIC SECONDS KIND:TARGET[:AGE]...
 """
 
 import json
@@ -75,6 +77,35 @@ class Prediction(IdlStruct, typename="reachcast_msgs::msg::dds_::Prediction_"):
 
 
 @dataclass
+class Emg(IdlStruct, typename="reachcast_msgs::msg::dds_::Emg_"):
+    header: Header
+    stream: uint64
+    seq: uint64
+    envelope: array[float64, 16]
+
+
+@dataclass
+class FsmStatus(IdlStruct, typename="reachcast_msgs::msg::dds_::FsmStatus_"):
+    header: Header
+    stream: uint64
+    seq: uint64
+    from_state: str
+    to_state: str
+    samples: uint32
+    prediction: uint32
+    ratio: float64
+
+
+@dataclass
+class RobotCommand(IdlStruct, typename="reachcast_msgs::msg::dds_::RobotCommand_"):
+    header: Header
+    stream: uint64
+    seq: uint64
+    kind: str
+    target: uint32
+
+
+@dataclass
 class Command(IdlStruct, typename="reachcast_msgs::msg::dds_::Command_"):
     header: Header
     kind: str
@@ -113,7 +144,45 @@ def prediction(sample: Prediction) -> dict:
     }
 
 
-KINDS = {"imu": (Imu, imu), "prediction": (Prediction, prediction)}
+def emg(sample: Emg) -> dict:
+    return {
+        "frame_id": sample.header.frame_id,
+        "stream": sample.stream,
+        "seq": sample.seq,
+        "envelope": list(sample.envelope),
+    }
+
+
+def fsm_status(sample: FsmStatus) -> dict:
+    return {
+        "frame_id": sample.header.frame_id,
+        "stream": sample.stream,
+        "seq": sample.seq,
+        "from_state": sample.from_state,
+        "to_state": sample.to_state,
+        "samples": sample.samples,
+        "prediction": sample.prediction,
+        "ratio": sample.ratio,
+    }
+
+
+def robot_command(sample: RobotCommand) -> dict:
+    return {
+        "frame_id": sample.header.frame_id,
+        "stream": sample.stream,
+        "seq": sample.seq,
+        "kind": sample.kind,
+        "target": sample.target,
+    }
+
+
+KINDS = {
+    "imu": (Imu, imu),
+    "emg": (Emg, emg),
+    "prediction": (Prediction, prediction),
+    "fsm_status": (FsmStatus, fsm_status),
+    "robot_command": (RobotCommand, robot_command),
+}
 
 
 def command(participant: DomainParticipant, name: str, seconds: float, asked: list) -> int:
@@ -124,8 +193,8 @@ def command(participant: DomainParticipant, name: str, seconds: float, asked: li
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         for kind_target in asked:
-            kind, target = kind_target.split(":")
-            now = time.time_ns()
+            kind, target, *age = kind_target.split(":")
+            now = time.time_ns() - int(float(age[0] if age else 0) * 1e9)
             stamp = Time(sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
             writer.write(Command(header=Header(stamp=stamp, frame_id=""), kind=kind, target=target))
             time.sleep(0.2)

@@ -112,6 +112,17 @@ impl Drop for Hosts {
         for ns in &self.names {
             let _ = ip(&["netns", "del", ns]);
         }
+        // A pair made but not yet moved into the namespaces.
+        let _ = ip(&["link", "del", &self.names[0]]);
+    }
+}
+
+/// A folder removed when dropped, also when the test fails.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
     }
 }
 
@@ -163,7 +174,7 @@ fn across(
     let mut robot_pc = launch_file("robot-pc.toml", model, &format!("{tag}-robot"));
     hosts.inside(1, &mut robot_pc, domain);
 
-    // The session is ~26 s; the robot PC watches from before the sensor PC starts until after.
+    // The session is 23 s; the robot PC watches from before the sensor PC starts until after.
     let watched = Duration::from_secs(36);
     std::thread::scope(|scope| {
         let robot = scope.spawn(|| pipeline::run(&robot_pc, Until::Elapsed(watched), |_| {}));
@@ -212,8 +223,9 @@ fn two_hosts_give_the_one_host_commands_and_a_cut_link_gives_no_stale_command() 
         return;
     };
     reachcast_tests::process_binaries();
-    let dir = std::env::temp_dir().join(format!("reachcast-two-hosts-{}", std::process::id()));
-    let model = reachcast_tests::saved_model(&dir, 4, 3);
+    let dir =
+        Scratch(std::env::temp_dir().join(format!("reachcast-two-hosts-{}", std::process::id())));
+    let model = reachcast_tests::saved_model(&dir.0, 4, 3);
     let domain = 40 + (std::process::id() % 50) as u16;
 
     // Three runs at once, each a cell of its own: the session on one host, its frames in
@@ -262,14 +274,23 @@ fn two_hosts_give_the_one_host_commands_and_a_cut_link_gives_no_stale_command() 
         during.is_empty(),
         "commands while the link was down: {during:?}"
     );
-    // The frames after the cut are a stream of their own, and the chain decides again in it.
-    let streams: std::collections::BTreeSet<u64> = cut.statuses.iter().map(|s| s.stream).collect();
-    assert_eq!(streams.len(), 2, "{streams:?}");
-    let after = *streams.last().unwrap();
+    // The frames after the cut are of streams of their own, and the chain decides again in them.
+    let streams = |from: u64, to: u64| -> std::collections::BTreeSet<u64> {
+        cut.statuses
+            .iter()
+            .filter(|s| (from..to).contains(&s.t_sent_ns))
+            .map(|s| s.stream)
+            .collect()
+    };
+    let (before, after) = (streams(0, when.down_ns), streams(when.up_ns, u64::MAX));
+    assert!(
+        !after.is_empty() && before.is_disjoint(&after),
+        "{before:?} {after:?}"
+    );
     let targets_after = cut
         .commands
         .iter()
-        .filter(|c| c.stream == after && c.t_sent_ns > when.up_ns)
+        .filter(|c| after.contains(&c.stream) && c.t_sent_ns > when.up_ns)
         .filter(|c| matches!(Action::try_from(*c), Ok(Action::GoTo { .. })))
         .count();
     assert!(targets_after >= 1, "no target commanded after the cut");
@@ -279,5 +300,4 @@ fn two_hosts_give_the_one_host_commands_and_a_cut_link_gives_no_stale_command() 
         cut.commands.len(),
         targets_after
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }

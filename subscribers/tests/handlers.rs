@@ -74,6 +74,9 @@ fn predictor_and_fsm_handlers_give_what_the_chain_gives_in_one_process() {
 type Predictor = PredictorHandler<Vec<Prediction>>;
 type Fsm = FsmHandler<Vec<FsmStatus>, Vec<RobotCommand>>;
 
+/// When [`until_busy`]'s handlers receive their messages.
+const BUSY_AT: u64 = 1_000 * MS;
+
 /// Runs the predictor and fsm handlers over a session until the FSM is On Target, and returns
 /// them with the frame it got there.
 fn until_busy(
@@ -83,8 +86,9 @@ fn until_busy(
     let mut predictor = PredictorHandler::new(model, 1, Vec::new());
     let mut fsm = FsmHandler::new(model, Vec::new(), Vec::new());
     for (i, values) in frames.iter().enumerate() {
-        predictor.receive(&frame(5, i, *values), 0).unwrap();
-        fsm.receive(predictor.output().last().unwrap(), 0).unwrap();
+        predictor.receive(&frame(5, i, *values), BUSY_AT).unwrap();
+        fsm.receive(predictor.output().last().unwrap(), BUSY_AT)
+            .unwrap();
         let step = DecisionStep::try_from(fsm.statuses().last().unwrap()).unwrap();
         if step.fsm.to == FsmState::OnTarget {
             return (predictor, fsm, i);
@@ -369,7 +373,8 @@ fn the_fsm_withholds_commands_while_the_robot_is_faulted_and_sends_them_once_it_
 #[test]
 fn an_operators_command_goes_out_with_the_fsms_checks_and_leaves_its_state_alone() {
     let (model, session) = trained_on_simulation(4, ReducerKind::Fda, 3);
-    let now = 10_000 * MS;
+    // The operator speaks within the decision timeout of the FSM's last prediction.
+    let now = BUSY_AT + 100 * MS;
     let asked = |seq, action| OperatorCommand::new(seq, now - MS, action);
     let (predictor, mut fsm, _) = until_busy(&model, &session.frames);
     let before = fsm.commands().len();
@@ -414,7 +419,7 @@ fn an_operators_command_goes_out_with_the_fsms_checks_and_leaves_its_state_alone
     for (i, values) in session.frames.iter().enumerate() {
         predictor.receive(&frame(5, i, *values), 0).unwrap();
         deciding
-            .receive(predictor.output().last().unwrap(), 0)
+            .receive(predictor.output().last().unwrap(), now)
             .unwrap();
         let to = last_step(&deciding).fsm.to;
         if matches!(to, FsmState::EvidenceAccumulation | FsmState::BackMovement) {
@@ -433,10 +438,30 @@ fn an_operators_command_goes_out_with_the_fsms_checks_and_leaves_its_state_alone
     assert_eq!(deciding.commands().len(), decided + 1);
     assert_eq!(deciding.operator_refused(), 1);
 
+    // A robot on its way to a pose is not sent to another.
+    let moving = RobotStatus::new(None, RobotState::Moving, Pose::Target(0));
+    deciding.receive(&moving, 0).unwrap();
+    let later = now + 300 * MS;
+    let asked_later = |seq, action| OperatorCommand::new(seq, later, action);
+    deciding
+        .receive(&asked_later(7, Action::GoTo { target: 1 }), later)
+        .unwrap();
+    assert_eq!(deciding.operator_refused(), 2);
+    // Its predictions stopped 300 ms ago: the FSM is at Home, and once the robot stands still,
+    // the target goes out.
+    let arrived = RobotStatus::new(None, RobotState::AtPose, Pose::Target(0));
+    deciding.receive(&arrived, 0).unwrap();
+    deciding
+        .receive(&asked_later(8, Action::GoTo { target: 1 }), later)
+        .unwrap();
+    assert_eq!(deciding.commands().len(), decided + 2);
+
     // A faulted robot is told nothing.
     let stopped = RobotStatus::faulted(None, RobotFault::ProtectiveStop, Pose::Home);
     deciding.receive(&stopped, 0).unwrap();
-    deciding.receive(&asked(7, Action::GoHome), now).unwrap();
-    assert_eq!(deciding.commands().len(), decided + 1);
-    assert_eq!(deciding.operator_refused(), 2);
+    deciding
+        .receive(&asked_later(9, Action::GoHome), later)
+        .unwrap();
+    assert_eq!(deciding.commands().len(), decided + 2);
+    assert_eq!(deciding.operator_refused(), 3);
 }

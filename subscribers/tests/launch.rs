@@ -117,7 +117,7 @@ fn the_two_hosts_launch_files_split_the_pipeline_where_its_frames_cross() {
         assert!(find(&sensor_pc, name).is_none(), "{name}");
     }
     // The frames cross once: out of the sensor PC, into the robot PC, and not back.
-    let out = find(&sensor_pc, "ros2-bridge").unwrap();
+    let out = find(&sensor_pc, "bridge-out").unwrap();
     assert_eq!(out.args[0], "out");
     assert_eq!(out.subscribes, ["sensor-frame"]);
     assert_eq!(

@@ -178,7 +178,7 @@ fn inbound<W: Wire>(wire: &W, args: &InArgs) -> Result<(), Failure> {
         .then(|| FrameSource::new(&mut node, now_ns(), clock))
         .transpose()?;
     let commands = wants(OperatorCommand::NAME)
-        .then(|| CommandSource::new(&mut node, model.classes.clone(), clock))
+        .then(|| CommandSource::new(&mut node, model.classes.clone()))
         .transpose()?;
     let mut handler = InHandler::new(
         frames
@@ -206,8 +206,8 @@ fn inbound<W: Wire>(wire: &W, args: &InArgs) -> Result<(), Failure> {
     if let Some(frames) = &frames {
         let c = frames.counts();
         eprintln!(
-            "ros2-bridge: stopped; {} frames in, {} lost a part, {} parts refused, {} messages did not decode, {} gaps",
-            c.frames, c.lost, c.refused, c.undecodable, c.gaps
+            "ros2-bridge: stopped; {} frames in, {} lost a part, {} held up and dropped, {} parts refused, {} messages did not decode, {} of a second writer, {} new streams",
+            c.frames, c.lost, c.late, c.refused, c.undecodable, c.other_writers, c.gaps
         );
     }
     if let Some(commands) = &commands {

@@ -54,6 +54,9 @@ pub enum OperatorRefusal {
     /// told two things at once.
     #[error("the FSM is in {0:?}")]
     Busy(FsmState),
+    /// A target is refused while the robot moves to a pose it was told before.
+    #[error("the robot is moving")]
+    Moving,
     /// The robot is faulted.
     #[error("the robot is faulted ({0:?})")]
     Faulted(RobotFault),
@@ -69,14 +72,17 @@ pub enum OperatorRefusal {
 /// An operator's command ([`OperatorCommand`], when the process subscribes to them) goes out as
 /// the robot's command of stream [`OPERATOR_STREAM`], stamped with its arrival, after the checks
 /// of the FSM's own: a taught target, fresh (within [`DECISION_TIMEOUT`]), a robot that is not
-/// faulted, and — for a target — an FSM at Home or On Target, not deciding or bringing the robot
-/// back. The FSM's state is left as it is: its next movement is decided as before. The robot
+/// faulted, and — for a target — a robot that is not moving and an FSM at Home or On Target, not
+/// deciding or bringing the robot back (an FSM whose predictions stopped for the timeout is at
+/// Home). The FSM's state is left as it is: its next movement is decided as before. The robot
 /// driver takes it only while the FSM's statuses keep coming, as any command.
 #[derive(Debug)]
 pub struct FsmHandler<Statuses, Commands> {
     stage: DecisionStage,
     classes: usize,
     operator_refused: Throttle,
+    last_prediction_ns: Option<u64>,
+    robot_moving: bool,
     refused: Throttle,
     robot_fault: Option<RobotFault>,
     withheld: Throttle,
@@ -91,6 +97,8 @@ impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> FsmHandler<S
             stage: DecisionStage::new(model),
             classes: model.classes.len(),
             operator_refused: Throttle::default(),
+            last_prediction_ns: None,
+            robot_moving: false,
             refused: Throttle::default(),
             robot_fault: None,
             withheld: Throttle::default(),
@@ -141,10 +149,19 @@ impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> FsmHandler<S
 
     /// The robot's command for an operator's, or why there is none.
     fn operator(
-        &self,
+        &mut self,
         asked: &OperatorCommand,
         now_ns: u64,
     ) -> Result<RobotCommand, OperatorRefusal> {
+        // The silence deadline counts operators' commands too: a stage whose predictions stopped
+        // is lost here, not left in the state it was.
+        let timeout = DECISION_TIMEOUT.as_nanos() as u64;
+        if self
+            .last_prediction_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) > timeout)
+        {
+            self.stage.lose_stream();
+        }
         let action = Action::try_from(asked).map_err(|_| OperatorRefusal::Unreadable)?;
         let age_ns = now_ns.saturating_sub(asked.t_received_ns);
         if age_ns > DECISION_TIMEOUT.as_nanos() as u64 {
@@ -162,6 +179,9 @@ impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> FsmHandler<S
             let state = self.stage.state();
             if !matches!(state, FsmState::Home | FsmState::OnTarget) {
                 return Err(OperatorRefusal::Busy(state));
+            }
+            if self.robot_moving {
+                return Err(OperatorRefusal::Moving);
             }
         }
         if let Some(fault) = self.robot_fault {
@@ -196,6 +216,7 @@ impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> Receive<Pred
     for FsmHandler<Statuses, Commands>
 {
     fn receive(&mut self, message: &Prediction, now_ns: u64) -> Result<Flow, TransportError> {
+        self.last_prediction_ns = Some(now_ns);
         let origin = message.origin();
         let prediction = match FramePrediction::try_from(message) {
             Ok(p) => p,
@@ -230,6 +251,7 @@ impl<Statuses: Publish<FsmStatus>, Commands: Publish<RobotCommand>> Receive<Robo
     for FsmHandler<Statuses, Commands>
 {
     fn receive(&mut self, status: &RobotStatus, _now_ns: u64) -> Result<Flow, TransportError> {
+        self.robot_moving = status.state() == Ok(RobotState::Moving);
         let fault = match status.state() {
             // A fault the driver could not name is still a fault.
             Ok(RobotState::Faulted) => {
