@@ -105,9 +105,10 @@ fn a_comparison_runs_every_wait_with_and_without_load_and_writes_its_reports() {
         assert_eq!(logs.len(), 4, "{name}: one log per process");
     }
     let ratios = json["ratios"].as_array().unwrap();
-    // Blocking and spinning iceoryx2 against Unix sockets, at 3 hops and 2 end-to-end stages,
-    // for each pacing and load.
-    assert_eq!(ratios.len(), 2 * 4 * 5, "{ratios:?}");
+    // Blocking and spinning iceoryx2 against Unix sockets, at 3 hops and 3 end-to-end stages
+    // (sampled → predictor, → fsm, → robot-driver), for each pacing and load.
+    assert_eq!(ratios.len(), 2 * 4 * 6, "{ratios:?}");
+    assert!(json["crossings"].as_array().unwrap().is_empty());
     assert!(out.join("end-to-end.png").exists());
     std::fs::remove_dir_all(&out).unwrap();
 }
@@ -129,5 +130,38 @@ fn a_step_over_the_budget_fails_the_check_and_is_named() {
         Some(2),
         "clap refuses a budget that is no duration"
     );
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn two_hosts_are_measured_beside_one_from_the_frames_sampling() {
+    let out = scratch("two-hosts");
+    let ran = latency(&out, &["--paced", "1", "--two-hosts", "--quiet"]);
+    let stdout = String::from_utf8_lossy(&ran.stdout);
+    let stderr = String::from_utf8_lossy(&ran.stderr);
+    assert!(ran.status.success(), "{stdout}\n{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("latency.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    let names: Vec<_> = runs.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["iceoryx2-paced", "iceoryx2-paced-two-hosts"]);
+    let two = &runs[1];
+    let across = stage(two, "sensor → bridge-in (ROS 2)");
+    assert!(across["count"].as_u64().unwrap() > 50, "{across}");
+    // The way across includes the sensor PC's own hop to its bridge.
+    assert!(
+        across["p50_ns"].as_u64() >= stage(two, "sensor → bridge-out")["p50_ns"].as_u64(),
+        "{two}"
+    );
+    for process in ["bridge-in", "bridge-out", "predictor", "robot-driver"] {
+        assert!(
+            two["cpu"][process]["on_cpu_ms"].as_f64().unwrap() > 0.0,
+            "{process}"
+        );
+    }
+    let crossings = json["crossings"].as_array().unwrap();
+    assert_eq!(crossings.len(), 1, "{crossings:?}");
+    assert_eq!(crossings[0]["one_host"], "iceoryx2-paced");
+    assert!(stdout.contains("two hosts (ROS 2) beside one"), "{stdout}");
     std::fs::remove_dir_all(&out).unwrap();
 }
