@@ -5,12 +5,15 @@
 //! of a run moves with the monotonic clock and a step of the wall clock (NTP) does not reorder
 //! them.
 
+use std::time::{SystemTime, UNIX_EPOCH};
+
 use reachcast_motion::Armband;
 use reachcast_motion::decision::DecisionStep;
 use reachcast_motion::fsm::{Action, FsmState, Intention};
 use reachcast_motion::predictor::FramePrediction;
 use reachcast_shared_types::messages::{self as wire, SensorFrame};
 use reachcast_shared_types::seam::WireError;
+use reachcast_shared_types::transport::now_ns;
 
 use crate::messages::{
     Command, Emg, FsmStatus, Header, Imu, Prediction, Quaternion, RobotCommand, Time, Vector3,
@@ -49,13 +52,26 @@ impl Clock {
     /// The stamp of monotonic time `monotonic_ns`; the epoch for a time before it, and the
     /// largest stamp for one past 2038's `i32` seconds.
     pub fn stamp(&self, monotonic_ns: u64) -> Time {
-        let wall = (i128::from(monotonic_ns) + self.offset_ns).max(0);
-        let sec = i32::try_from(wall / 1_000_000_000).unwrap_or(i32::MAX);
-        Time {
-            sec,
-            nanosec: (wall % 1_000_000_000) as u32,
-        }
+        Time::from_nanos(i128::from(monotonic_ns) + self.offset_ns)
     }
+
+    /// The offset between the wall clock and CLOCK_MONOTONIC now.
+    pub fn now() -> Self {
+        Self::new(wall_ns(), now_ns())
+    }
+}
+
+/// The wall clock, ns since the Unix epoch (0 for a clock set before it).
+fn wall_ns() -> u128 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos())
+}
+
+/// The wall clock now, as a ROS 2 stamp: what a command's stamp is compared with as it arrives,
+/// so a step of the clock (NTP, PTP) since the bridge started counts.
+pub fn wall_now() -> Time {
+    Time::from_nanos(wall_ns() as i128)
 }
 
 impl Clock {

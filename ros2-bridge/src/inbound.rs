@@ -36,7 +36,7 @@
 
 use core::cell::{Cell, RefCell};
 use std::os::fd::AsRawFd;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use iceoryx2::prelude::*;
 use reachcast_motion::online::Stamp;
@@ -145,17 +145,6 @@ impl Restamp {
         let mut frame = SensorFrame::new(origin, joined.values);
         frame.t_sent_ns = t_sensor_ns;
         Some(frame)
-    }
-}
-
-/// The wall clock now, as a ROS 2 stamp.
-fn wall_now() -> Time {
-    let now = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
-    Time {
-        sec: i32::try_from(now.as_secs()).unwrap_or(i32::MAX),
-        nanosec: now.subsec_nanos(),
     }
 }
 
@@ -316,6 +305,9 @@ pub struct FrameSource {
     undecodable: Cell<u64>,
     other_writers: RefCell<Throttle>,
     last_ns: Cell<Option<u64>>,
+    /// A drain's parts and frames, kept so a drain does not allocate them anew.
+    parts: RefCell<Vec<Part>>,
+    joined: RefCell<Vec<Joined>>,
 }
 
 impl FrameSource {
@@ -342,6 +334,8 @@ impl FrameSource {
             undecodable: Cell::new(0),
             other_writers: RefCell::new(Throttle::default()),
             last_ns: Cell::new(None),
+            parts: RefCell::default(),
+            joined: RefCell::default(),
         };
         let registered = |this: &mut Self| -> Result<(), TransportError> {
             let [upper, fore] = &mut this.imu;
@@ -378,7 +372,10 @@ impl Source<SensorFrame> for FrameSource {
     fn drain(&self, each: &mut dyn FnMut(&SensorFrame)) -> Result<usize, TransportError> {
         self.readiness.clear()?;
         let now = now_ns();
-        let mut parts = Vec::new();
+        let mut parts = self.parts.borrow_mut();
+        let mut joined = self.joined.borrow_mut();
+        parts.clear();
+        joined.clear();
         {
             let mut writers = self.writers.borrow_mut();
             let mut other = self.other_writers.borrow_mut();
@@ -410,10 +407,9 @@ impl Source<SensorFrame> for FrameSource {
         // Joined in stamp order across the three topics, so no frame completes before an older
         // one whose last part is among them.
         parts.sort_by_key(|p| p.stamp().as_nanos());
-        let mut joined = Vec::new();
         {
             let mut joiner = self.joiner.borrow_mut();
-            for part in &parts {
+            for part in parts.iter() {
                 let done: Result<Option<Joined>, Refused> = match part {
                     Part::Imu(m) => joiner.imu(m),
                     Part::Emg(m) => joiner.emg(m),
@@ -423,10 +419,10 @@ impl Source<SensorFrame> for FrameSource {
                 }
             }
         }
-        let arrived = wall_now();
+        let arrived = convert::wall_now();
         let mut restamp = self.restamp.borrow_mut();
         let mut count = 0;
-        for j in &joined {
+        for j in joined.iter() {
             if let Some(frame) = restamp.frame(j, arrived, self.clock.monotonic(j.stamp)) {
                 each(&frame);
                 count += 1;
@@ -499,7 +495,7 @@ impl Source<OperatorCommand> for CommandSource {
         let mut count = 0;
         take_all(&self.commands, &self.undecodable, |m, _| {
             let now = now_ns();
-            match convert::command(&m, &self.classes, wall_now()) {
+            match convert::command(&m, &self.classes, convert::wall_now()) {
                 Ok(action) => {
                     let seq = self.seq.get();
                     self.seq.set(seq + 1);

@@ -41,7 +41,8 @@ pub struct Joined {
 #[derive(Debug, Clone, Default)]
 struct Parts {
     imu: [Option<([f64; 3], [f64; 3])>; 2],
-    emg: Option<Emg>,
+    /// The envelopes, and the frame's stream and number.
+    emg: Option<([f64; 16], u64, u64)>,
 }
 
 impl Parts {
@@ -49,18 +50,18 @@ impl Parts {
         let [Some(upper), Some(fore)] = self.imu else {
             return None;
         };
-        let emg = self.emg.as_ref()?;
+        let (envelope, stream, seq) = self.emg?;
         let mut values = [0.0; CHANNELS];
         for (band, (gyro, accel)) in Armband::ALL.into_iter().zip([upper, fore]) {
             values[band.gyro()].copy_from_slice(&gyro);
             values[band.accel()].copy_from_slice(&accel);
         }
-        values[Armband::UpperArm.emg()].copy_from_slice(&emg.envelope[..8]);
-        values[Armband::Forearm.emg()].copy_from_slice(&emg.envelope[8..]);
+        values[Armband::UpperArm.emg()].copy_from_slice(&envelope[..8]);
+        values[Armband::Forearm.emg()].copy_from_slice(&envelope[8..]);
         Some(Joined {
             stamp,
-            stream: emg.stream,
-            seq: emg.seq,
+            stream,
+            seq,
             values,
         })
     }
@@ -92,10 +93,6 @@ pub struct FrameJoiner {
     pub lost: u64,
     /// Parts refused.
     pub refused: u64,
-}
-
-fn key(t: Time) -> (i32, u32) {
-    (t.sec, t.nanosec)
 }
 
 impl FrameJoiner {
@@ -130,7 +127,8 @@ impl FrameJoiner {
         if emg.envelope.iter().any(|v| !v.is_finite()) {
             return self.refuse(Refused::NotFinite);
         }
-        self.part(emg.header.stamp, |parts| parts.emg = Some(emg.clone()))
+        let part = (emg.envelope, emg.stream, emg.seq);
+        self.part(emg.header.stamp, |parts| parts.emg = Some(part))
     }
 
     fn refuse(&mut self, why: Refused) -> Result<Option<Joined>, Refused> {
@@ -150,12 +148,16 @@ impl FrameJoiner {
             if last.as_nanos() - stamp.as_nanos() > RESTART_NS {
                 self.pending.clear();
                 self.last_out = None;
-            } else if key(stamp) <= key(last) {
+            } else if stamp.as_nanos() <= last.as_nanos() {
                 return self.refuse(Refused::Late);
             }
         }
-        let at = match self.pending.iter().position(|(t, _)| key(*t) >= key(stamp)) {
-            Some(i) if key(self.pending[i].0) == key(stamp) => i,
+        let at = match self
+            .pending
+            .iter()
+            .position(|(t, _)| t.as_nanos() >= stamp.as_nanos())
+        {
+            Some(i) if self.pending[i].0 == stamp => i,
             Some(i) => {
                 self.pending.insert(i, (stamp, Parts::default()));
                 i

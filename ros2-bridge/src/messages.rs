@@ -20,6 +20,16 @@ impl Time {
     pub fn as_nanos(&self) -> i128 {
         i128::from(self.sec) * 1_000_000_000 + i128::from(self.nanosec)
     }
+
+    /// The stamp `ns` nanoseconds after the Unix epoch: the epoch for a time before it, and the
+    /// largest stamp for one past 2038's `i32` seconds.
+    pub fn from_nanos(ns: i128) -> Self {
+        let ns = ns.max(0);
+        Self {
+            sec: i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX),
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
+    }
 }
 
 /// `std_msgs/msg/Header`.

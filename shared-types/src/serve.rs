@@ -501,6 +501,18 @@ impl<'a, H: Handler> Serve<'a, H> {
         self
     }
 
+    /// [`input`](Self::input) `source`, if there is one: an input a process takes only when
+    /// asked to.
+    pub fn input_if<T: Topic, S: Source<T>>(self, source: Option<&'a S>) -> Self
+    where
+        H: Receive<T>,
+    {
+        match source {
+            Some(source) => self.input(source),
+            None => self,
+        }
+    }
+
     /// Calls [`Handler::tick`] every `interval`.
     pub fn interval(mut self, interval: Duration) -> Self {
         self.interval = Some(interval);

@@ -1,8 +1,6 @@
 //! `ros2-bridge`: the local pipeline's messages out to ROS 2, or frames and commands from ROS 2
 //! into it.
 
-use std::time::{SystemTime, UNIX_EPOCH};
-
 use clap::{Args, Parser};
 use iceoryx2::prelude::*;
 use reachcast_motion::model::Model;
@@ -110,10 +108,7 @@ fn ros(common: &Common, name: &str) -> Result<(Node, Clock), Failure> {
             NodeOptions::new(),
         )
         .map_err(|e| format!("creating the ROS 2 node: {e:?}"))?;
-    let wall = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_err(|e| format!("the wall clock is before 1970: {e}"))?;
-    Ok((node, Clock::new(wall.as_nanos(), now_ns())))
+    Ok((node, Clock::now()))
 }
 
 fn bridge<W: Wire>(wire: &W, direction: &Direction) -> Result<(), Failure> {
@@ -142,19 +137,11 @@ fn out<W: Wire>(wire: &W, args: &OutArgs) -> Result<(), Failure> {
         .then(|| wire.receiver::<RobotCommand>())
         .transpose()?;
     let mut handler = OutHandler::new(publishers, clock, model.classes.clone());
-    let mut serve = Serve::new();
-    if let Some(frames) = &frames {
-        serve = serve.input(frames);
-    }
-    if let Some(predictions) = &predictions {
-        serve = serve.input(predictions);
-    }
-    if let Some(statuses) = &statuses {
-        serve = serve.input(statuses);
-    }
-    if let Some(commands) = &commands {
-        serve = serve.input(commands);
-    }
+    let serve = Serve::new()
+        .input_if(frames.as_ref())
+        .input_if(predictions.as_ref())
+        .input_if(statuses.as_ref())
+        .input_if(commands.as_ref());
     eprintln!(
         "ros2-bridge: {} out to ROS 2 domain {}",
         args.topics.join(", "),
@@ -190,13 +177,9 @@ fn inbound<W: Wire>(wire: &W, args: &InArgs) -> Result<(), Failure> {
             .then(|| wire.sender::<OperatorCommand>())
             .transpose()?,
     );
-    let mut serve = Serve::new();
-    if let Some(frames) = &frames {
-        serve = serve.input(frames);
-    }
-    if let Some(commands) = &commands {
-        serve = serve.input(commands);
-    }
+    let serve = Serve::new()
+        .input_if(frames.as_ref())
+        .input_if(commands.as_ref());
     eprintln!(
         "ros2-bridge: {} in from ROS 2 domain {}",
         args.topics.join(", "),

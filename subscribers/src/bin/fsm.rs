@@ -57,10 +57,7 @@ fn serve<W: Wire>(wire: &W, model: &Model, args: &Args) -> Result<(), Box<dyn co
         .operator_commands
         .then(|| wire.receiver::<OperatorCommand>())
         .transpose()?;
-    let mut serve = fsm_loop(&predictions, &robot, args.lock_step);
-    if let Some(operator) = &operator {
-        serve = serve.input(operator);
-    }
+    let serve = fsm_loop(&predictions, &robot, args.lock_step).input_if(operator.as_ref());
     args.wire.run("fsm", serve, &mut handler)?;
     Ok(())
 }
