@@ -5,6 +5,7 @@ use std::path::Path;
 use clap::Args;
 use reachcast_datasets::open;
 use reachcast_evaluation::Subject;
+use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::segmentation_for;
 use reachcast_motion::gmm::DirectionParams;
 
@@ -63,6 +64,15 @@ pub struct FitArgs {
     /// Most Gaussian components per class (chosen by BIC from 1 up to this).
     #[arg(long, default_value_t = 3)]
     pub max_components: usize,
+    /// How movements are dealt into folds: `stratified` (shuffled, the paper's) or `blocked`
+    /// (contiguous runs in time, which predicts a later part of a session). Default: stratified
+    /// for recordings with a protocol, blocked for recordings without one (the two-Myo files).
+    #[arg(long)]
+    pub split: Option<Split>,
+    /// The mean time from onset to decision the chosen thresholds may take, in ms. When no
+    /// thresholds within it reach the confidence, the most accurate within it are taken.
+    #[arg(long)]
+    pub max_decision_ms: Option<f64>,
 }
 
 impl FitArgs {
@@ -72,5 +82,10 @@ impl FitArgs {
             max_components: self.max_components,
             ..DirectionParams::default()
         }
+    }
+
+    /// The time budget, s.
+    pub fn max_decision_s(&self) -> Option<f64> {
+        self.max_decision_ms.map(|ms| ms / 1e3)
     }
 }

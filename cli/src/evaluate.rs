@@ -6,16 +6,20 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::peer::{self, PeerReport};
 use reachcast_evaluation::report::{
-    CURVE_PERCENTS, ClassSetReport, StepTime, TABLE_PERCENTS, class_set, class_sets,
+    CURVE_PERCENTS, ClassSetReport, EvaluateParams, StepTime, TABLE_PERCENTS, class_set,
+    class_sets, folds_of,
 };
+use reachcast_evaluation::train::ALONG_PERCENTS;
 use reachcast_latency::time_online_chain;
 use reachcast_motion::reduce::ReducerKind;
 
 use crate::data::{DataArgs, FitArgs};
 use reachcast_latency::plot::register_font;
 
-use crate::figures::{accuracy_curves, heat_map};
+use crate::figures::{accuracy_curves, front, heat_map};
 
 /// Options of `reachcast evaluate`.
 #[derive(Debug, Args)]
@@ -27,6 +31,11 @@ pub struct EvaluateArgs {
     /// Folder for the figures, tables, `index.md` and `summary.json` (created if missing).
     #[arg(long)]
     out: PathBuf,
+    /// A Python with scikit-learn (`pip install -r tools/reference/requirements.txt`): runs the
+    /// scikit-learn build of the same method on the same folds and draws its front beside
+    /// reachcast's. Without it the movements are written for the peer to be run by hand.
+    #[arg(long, env = "REACHCAST_SKLEARN_PYTHON")]
+    peer_python: Option<PathBuf>,
 }
 
 fn slug(name: &str) -> String {
@@ -40,10 +49,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
     let sets = class_sets(subjects)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     register_font()?;
-    let total: usize = sets
-        .iter()
-        .map(|set| set.subjects.len() * ReducerKind::ALL.len() * args.fit.folds)
-        .sum();
+    let total: usize = sets.iter().map(|set| folds_of(set, args.fit.folds)).sum();
     let bar = ProgressBar::new(total as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -51,12 +57,17 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         )
         .expect("valid template"),
     );
+    let params = EvaluateParams {
+        folds: args.fit.folds,
+        direction: args.fit.direction(),
+        split: args.fit.split,
+        max_decision_s: args.fit.max_decision_s(),
+    };
     let mut reports = Vec::new();
     for set in &sets {
         reports.push(class_set(
             set,
-            args.fit.folds,
-            args.fit.direction(),
+            &params,
             &|| bar.inc(1),
             &|model, recordings| {
                 let s = time_online_chain(model, recordings).summary();
@@ -69,25 +80,41 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         )?);
     }
     bar.finish_and_clear();
+    let mut peers = Vec::new();
+    for (set, report) in sets.iter().zip(&reports) {
+        let movements = args
+            .out
+            .join(format!("movements-{}.csv", slug(&report.name)));
+        std::fs::write(
+            &movements,
+            peer::movements_csv(&set.subjects[0], &report.first_subject_folds),
+        )?;
+        peers.push(match &args.peer_python {
+            Some(python) => Some(run_peer(python, &movements, report, &params, &args.out)?),
+            None => None,
+        });
+    }
 
     let mut index = String::new();
     writeln!(index, "# Offline evaluation\n")?;
     writeln!(
         index,
-        "Data: `{}`, {} subject(s); {}-fold stratified cross-validation per subject; the offline segmentation gives the movements and their onsets. Made in {:.0} s.\n",
+        "Data: `{}`, {} subject(s); {}-fold {} cross-validation per subject; the offline segmentation gives the movements and their onsets. Made in {:.0} s.\n",
         args.data.data.display(),
         reports[0].subjects.len(),
         args.fit.folds,
+        reports[0].splits[0].split.name(),
         started.elapsed().as_secs_f64()
     )?;
-    for report in &reports {
+    for (report, peer) in reports.iter().zip(&peers) {
         write_set(report, &args.out, &mut index)?;
+        write_front(report, peer.as_ref(), &args.out, &mut index)?;
     }
     write_comparison(&reports, &args.out, &mut index)?;
     std::fs::write(args.out.join("index.md"), index)?;
     std::fs::write(
         args.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary(&reports))?,
+        serde_json::to_string_pretty(&summary(&reports, &peers))?,
     )?;
     println!(
         "report written to {} ({:.0} s)",
@@ -111,6 +138,28 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
             1e3 * top.time_s.0,
             100.0 * top.share_of_movement
         );
+        let [used, other] = [&report.splits[0], &report.splits[1]];
+        println!(
+            "    {} folds: {} % at {} % of the movement; {} folds: {} %",
+            used.split.name(),
+            percents(&used.accuracy_along),
+            ALONG_PERCENTS.map(|p| p.to_string()).join("/"),
+            other.split.name(),
+            percents(&other.accuracy_along),
+        );
+    }
+    for (report, peer) in reports.iter().zip(&peers) {
+        if let Some(peer) = peer {
+            let c = peer.selection.cell;
+            println!(
+                "  {}, first subject, scikit-learn peer on the same folds: {} % at {} %; its rule {:.1} % after {:.0} ms",
+                report.name,
+                percents(&ALONG_PERCENTS.map(|p| peer.along(p).unwrap_or(f64::NAN))),
+                ALONG_PERCENTS.map(|p| p.to_string()).join("/"),
+                100.0 * c.accuracy,
+                1e3 * c.time_s
+            );
+        }
     }
     Ok(())
 }
@@ -230,7 +279,7 @@ fn write_set(
                 c.time_s,
                 c.time_std_s,
                 c.share_of_movement,
-                sel.met
+                sel.met()
             )?;
         }
         let sel = s.selections.last().expect("confidences");
@@ -246,7 +295,7 @@ fn write_set(
             c.time_s,
             c.time_std_s,
             100.0 * c.share_of_movement,
-            if sel.met { "yes" } else { "no" }
+            if sel.met() { "yes" } else { "no" }
         )?;
     }
     std::fs::write(out.join(format!("thresholds-{slug}.csv")), csv)?;
@@ -319,10 +368,184 @@ fn write_comparison(
     Ok(())
 }
 
-fn summary(reports: &[ClassSetReport]) -> serde_json::Value {
+/// Runs the scikit-learn peer on the movements of a class set's first subject, at the set's top
+/// confidence and the same budget, and reads its report.
+fn run_peer(
+    python: &Path,
+    movements: &Path,
+    report: &ClassSetReport,
+    params: &EvaluateParams,
+    out: &Path,
+) -> Result<PeerReport, Box<dyn std::error::Error>> {
+    let script = out.join("front_peer.py");
+    std::fs::write(&script, peer::SCRIPT)?;
+    let written = out.join(format!("peer-{}.json", slug(&report.name)));
+    let mut command = std::process::Command::new(python);
+    command
+        .arg(&script)
+        .arg(movements)
+        .arg(&written)
+        .arg("--confidence")
+        .arg(report.confidences.last().expect("confidences").to_string());
+    if let Some(b) = params.max_decision_s {
+        command.arg("--max-decision-ms").arg((1e3 * b).to_string());
+    }
+    let run = command.output().map_err(|e| {
+        format!(
+            "{}: {e}; give a Python with scikit-learn as --peer-python",
+            python.display()
+        )
+    })?;
+    if !run.status.success() {
+        return Err(format!(
+            "the scikit-learn peer failed ({}): {}; install its packages with `pip install -r tools/reference/requirements.txt`",
+            run.status,
+            String::from_utf8_lossy(&run.stderr).trim()
+        )
+        .into());
+    }
+    let text =
+        std::fs::read_to_string(&written).map_err(|e| format!("{}: {e}", written.display()))?;
+    let peer: PeerReport =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", written.display()))?;
+    if peer.movement_folds != report.first_subject_folds {
+        return Err(format!(
+            "{}: the peer read other folds than reachcast tested; rerun evaluate",
+            written.display()
+        )
+        .into());
+    }
+    Ok(peer)
+}
+
+/// The split comparison and the accuracy-time front of one class set.
+fn write_front(
+    report: &ClassSetReport,
+    peer: Option<&PeerReport>,
+    out: &Path,
+    index: &mut String,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let slug = slug(&report.name);
+    writeln!(
+        index,
+        "Cross-validation split (FDA, means over subjects): accuracy along the movement and the rule chosen at {:.0} % confidence. Shuffled (stratified) folds test each movement between training ones; blocked folds test on contiguous runs, as a model is used: on what comes next.\n",
+        100.0 * report.confidences.last().expect("confidences")
+    )?;
+    writeln!(
+        index,
+        "| split | {} | rule acc. [%] | rule time [ms] |",
+        ALONG_PERCENTS.map(|p| format!("{p} %")).join(" | ")
+    )?;
+    writeln!(
+        index,
+        "|---|{}---|---|",
+        "---|".repeat(ALONG_PERCENTS.len())
+    )?;
+    let row = |name: &str, along: &[f64], acc: f64, time_s: f64| {
+        format!(
+            "| {name} | {} | {:.1} | {:.0} |",
+            along
+                .iter()
+                .map(|a| format!("{:.1}", 100.0 * a))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            100.0 * acc,
+            1e3 * time_s
+        )
+    };
+    for s in &report.splits {
+        writeln!(
+            index,
+            "{}",
+            row(
+                s.split.name(),
+                &s.accuracy_along,
+                s.rule_accuracy,
+                s.rule_time_s
+            )
+        )?;
+    }
+    let of = |split| {
+        report
+            .splits
+            .iter()
+            .find(|s| s.split == split)
+            .expect("both splits")
+    };
+    let (shuffled, blocked) = (of(Split::Stratified), of(Split::Blocked));
+    // + 0.0 turns a −0.0 into 0.0.
+    let gap: Vec<f64> = (0..ALONG_PERCENTS.len())
+        .map(|i| shuffled.accuracy_along[i] - blocked.accuracy_along[i] + 0.0)
+        .collect();
+    writeln!(
+        index,
+        "{}",
+        row(
+            "gap, stratified − blocked",
+            &gap,
+            shuffled.rule_accuracy - blocked.rule_accuracy + 0.0,
+            shuffled.rule_time_s - blocked.rule_time_s + 0.0
+        )
+    )?;
+    if let Some(peer) = peer {
+        let along: Vec<f64> = ALONG_PERCENTS
+            .iter()
+            .map(|&p| peer.along(p).unwrap_or(f64::NAN))
+            .collect();
+        writeln!(
+            index,
+            "{}",
+            row(
+                &format!(
+                    "scikit-learn, {} (first subject)",
+                    report.splits[0].split.name()
+                ),
+                &along,
+                peer.selection.cell.accuracy,
+                peer.selection.cell.time_s
+            )
+        )?;
+    }
+
+    let figure = format!("front-{slug}.png");
+    let chosen = report.selections[0].selections.last().expect("confidences");
+    front(report, chosen, peer, &out.join(&figure))?;
+    writeln!(
+        index,
+        "\nThe accuracy-time front of subject {} (FDA, {} folds): every (th_r, th_s) of the grid, the cells no other beats on both, and the chosen one ({}){}.\n\n![accuracy-time front]({figure})\n",
+        report.subjects[0],
+        report.splits[0].split.name(),
+        chosen.describe(),
+        if peer.is_some() {
+            ", beside the scikit-learn build of the same method on the same folds"
+        } else {
+            "; give `--peer-python` to draw the scikit-learn build of the same method beside it"
+        }
+    )?;
+    let mut csv = String::from("source,th_r,th_s,accuracy,time_s\n");
+    for c in &report.first_subject_front {
+        writeln!(
+            csv,
+            "reachcast,{},{},{:.4},{:.4}",
+            c.ratio_threshold, c.sum_threshold, c.accuracy, c.time_s
+        )?;
+    }
+    for c in peer.iter().flat_map(|p| &p.front) {
+        writeln!(
+            csv,
+            "scikit-learn,{},{},{:.4},{:.4}",
+            c.ratio_threshold, c.sum_threshold, c.accuracy, c.time_s
+        )?;
+    }
+    std::fs::write(out.join(format!("front-{slug}.csv")), csv)?;
+    Ok(())
+}
+
+fn summary(reports: &[ClassSetReport], peers: &[Option<PeerReport>]) -> serde_json::Value {
     let sets: Vec<serde_json::Value> = reports
         .iter()
-        .map(|r| {
+        .zip(peers)
+        .map(|(r, peer)| {
             let curves: serde_json::Map<String, serde_json::Value> = r
                 .curves
                 .iter()
@@ -343,8 +566,25 @@ fn summary(reports: &[ClassSetReport]) -> serde_json::Value {
                 "comparison": r.comparison,
                 "correct_at_pct": TABLE_PERCENTS.iter().zip(&r.correct_at).map(|(p, c)| (p.to_string(), serde_json::json!(c))).collect::<serde_json::Map<_, _>>(),
                 "step_time_us": { "p50": r.step_time.p50_us, "p99": r.step_time.p99_us, "steps": r.step_time.steps },
+                "splits": r.splits,
+                "first_subject_front": r.first_subject_front,
+                "first_subject_selection": r.selections[0].selections.last(),
+                "peer": peer.as_ref().map(|p| serde_json::json!({
+                    "peer": p.peer,
+                    "accuracy_along": p.accuracy_along,
+                    "selection": { "th_r": p.selection.cell.ratio_threshold, "th_s": p.selection.cell.sum_threshold, "accuracy": p.selection.cell.accuracy, "time_s": p.selection.cell.time_s, "choice": p.selection.choice },
+                })),
             })
         })
         .collect();
     serde_json::json!({ "class_sets": sets })
+}
+
+/// Shares as percentages, `a / b / c`.
+fn percents(shares: &[f64]) -> String {
+    shares
+        .iter()
+        .map(|a| format!("{:.1}", 100.0 * a))
+        .collect::<Vec<_>>()
+        .join(" / ")
 }

@@ -1,9 +1,12 @@
-//! Figures of the evaluation report: accuracy along the movement, and the threshold grid as heat maps.
+//! Figures of the evaluation report: accuracy along the movement, the threshold grid as heat maps,
+//! and the grid's accuracy-time front.
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
-use reachcast_evaluation::grid::{CellStats, Grid};
+use reachcast_evaluation::grid::{CellStats, Grid, Selection};
+use reachcast_evaluation::peer::PeerReport;
 use reachcast_evaluation::report::{CURVE_PERCENTS, ClassSetReport};
 use reachcast_latency::plot::COLOURS;
 
@@ -66,6 +69,15 @@ pub fn accuracy_curves(
                 .map(|(&x, m)| Circle::new((x, 100.0 * m), 3, colour.filled())),
         )?;
     }
+    legend(&mut chart)?;
+    root.present()?;
+    Ok(())
+}
+
+/// The series' labels in the lower right corner, where both figures' lines leave room.
+fn legend<'a>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+) -> Result<(), Box<dyn std::error::Error>> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
@@ -73,7 +85,6 @@ pub fn accuracy_curves(
         .border_style(BLACK.mix(0.3))
         .label_font(("sans-serif", 14))
         .draw()?;
-    root.present()?;
     Ok(())
 }
 
@@ -158,6 +169,129 @@ pub fn heat_map(
             )))?;
         }
     }
+    root.present()?;
+    Ok(())
+}
+
+/// Accuracy against mean time to decision: every cell of the first subject's FDA grid, its front,
+/// the chosen cell, and the scikit-learn peer's front and choice on the same folds when it ran.
+pub fn front(
+    report: &ClassSetReport,
+    chosen: &Selection,
+    peer: Option<&PeerReport>,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let cells: Vec<&CellStats> = report.first_subject_grid.iter().flatten().collect();
+    let peer_front: Vec<(f64, f64)> = peer
+        .iter()
+        .flat_map(|p| &p.front)
+        .map(|c| (1e3 * c.time_s, 100.0 * c.accuracy))
+        .collect();
+    let slowest = cells
+        .iter()
+        .map(|c| 1e3 * c.time_s)
+        .chain(peer_front.iter().map(|p| p.0))
+        .fold(100.0, f64::max);
+    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{} — {}, FDA: accuracy against time to decision, every (th_r, th_s)",
+                report.name, report.subjects[0]
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..1.05 * slowest, 0.0..100.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("mean time from onset to decision [ms]")
+        .y_desc("cross-validated accuracy [%]")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    let grey = BLACK.mix(0.25);
+    chart
+        .draw_series(
+            cells
+                .iter()
+                .map(|c| Circle::new((1e3 * c.time_s, 100.0 * c.accuracy), 2, grey.filled())),
+        )?
+        .label("a grid cell")
+        .legend(move |(x, y)| Circle::new((x + 9, y), 3, grey.filled()));
+    let ours = COLOURS[0];
+    let step = |points: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        // A front is a staircase: each cell's accuracy holds until the next, slower one.
+        let mut line = Vec::new();
+        for (i, &(t, a)) in points.iter().enumerate() {
+            if i > 0 {
+                line.push((t, points[i - 1].1));
+            }
+            line.push((t, a));
+        }
+        line
+    };
+    let front: Vec<(f64, f64)> = report
+        .first_subject_front
+        .iter()
+        .map(|c| (1e3 * c.time_s, 100.0 * c.accuracy))
+        .collect();
+    chart
+        .draw_series(LineSeries::new(step(&front), ours.stroke_width(2)))?
+        .label("reachcast front")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ours.stroke_width(3)));
+    let c = chosen.cell;
+    chart
+        .draw_series(std::iter::once(TriangleMarker::new(
+            (1e3 * c.time_s, 100.0 * c.accuracy),
+            9,
+            ours.filled(),
+        )))?
+        .label(format!(
+            "chosen: th_r {:.2}, th_s {:.0} → {:.1} % in {:.0} ms",
+            c.ratio_threshold,
+            c.sum_threshold,
+            100.0 * c.accuracy,
+            1e3 * c.time_s
+        ))
+        .legend(move |(x, y)| TriangleMarker::new((x + 9, y), 6, ours.filled()));
+    if let Some(peer) = peer {
+        let theirs = COLOURS[1];
+        chart
+            .draw_series(LineSeries::new(step(&peer_front), theirs.stroke_width(2)))?
+            .label("scikit-learn, same folds")
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], theirs.stroke_width(3))
+            });
+        let p = peer.selection.cell;
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new(
+                (1e3 * p.time_s, 100.0 * p.accuracy),
+                9,
+                theirs.filled(),
+            )))?
+            .label(format!(
+                "its choice: {:.1} % in {:.0} ms",
+                100.0 * p.accuracy,
+                1e3 * p.time_s
+            ))
+            .legend(move |(x, y)| TriangleMarker::new((x + 9, y), 6, theirs.filled()));
+    }
+    if let Some(b) = chosen.max_decision_s {
+        let b = 1e3 * b;
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(b, 0.0), (b, 100.0)],
+                6,
+                4,
+                BLACK.mix(0.6).stroke_width(1),
+            ))?
+            .label(format!("budget {b:.0} ms"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.6)));
+    }
+    legend(&mut chart)?;
     root.present()?;
     Ok(())
 }

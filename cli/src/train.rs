@@ -5,7 +5,8 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use reachcast_evaluation::train::TrainOptions;
+use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::train::{ALONG_PERCENTS, TrainOptions, Trained, Validation};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::data::{DataArgs, FitArgs};
@@ -48,6 +49,8 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut options = TrainOptions::new(ReducerParams::new(args.reducer));
     options.rule.confidence = args.confidence;
     options.rule.folds = args.fit.folds;
+    options.rule.split = args.fit.split;
+    options.rule.max_decision_s = args.fit.max_decision_s();
     options.direction = args.fit.direction();
     options.intention_order = args.intention_order;
     // Checked before the recordings are read: a bad option fails at once.
@@ -58,7 +61,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     }
     for subject in &subjects {
         let started = Instant::now();
-        let bar = fold_bar(&subject.name, options.rule().folds());
+        let bar = fold_bar(&subject.name, 2 * options.rule().folds());
         let trained = options.fit(subject, &|| bar.inc(1))?;
         bar.finish_and_clear();
         let path = if subjects.len() > 1 {
@@ -67,12 +70,14 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             args.out.clone()
         };
         trained.model.save(&path)?;
-        let cell = trained.selection.cell;
+        let (chosen, other) = (&trained.chosen, &trained.other);
+        let cell = chosen.selection.cell;
         println!(
-            "{}: {} movements of {} classes; th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement){}; X = {}, Y = {}; {} ({:.1} s)",
+            "{}: {} movements of {} classes; {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}; {} ({:.1} s)",
             subject.name,
             trained.movements,
             subject.classes.len(),
+            chosen.split.name(),
             cell.ratio_threshold,
             cell.sum_threshold,
             100.0 * cell.accuracy,
@@ -80,19 +85,53 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             1e3 * cell.time_s,
             1e3 * cell.time_std_s,
             100.0 * cell.share_of_movement,
-            if trained.selection.met {
-                String::new()
-            } else {
-                format!(
-                    " — no thresholds reach {:.0} %, the most accurate were taken",
-                    100.0 * args.confidence
-                )
-            },
+            chosen.selection.describe(),
             trained.model.fsm.x,
             trained.model.fsm.y,
             path.display(),
             started.elapsed().as_secs_f64()
         );
+        for v in [chosen, other] {
+            println!("  {}", along(v));
+        }
+        println!(
+            "  gap, stratified − blocked: {} points at {} % of the movement; {:+.1} points for the chosen rule",
+            ALONG_PERCENTS
+                .iter()
+                .enumerate()
+                .map(|(i, _)| format!("{:+.1}", 100.0 * (gap(&trained, |v| v.accuracy_along[i]))))
+                .collect::<Vec<_>>()
+                .join(" / "),
+            ALONG_PERCENTS.map(|p| p.to_string()).join("/"),
+            100.0 * gap(&trained, |v| v.selection.cell.accuracy)
+        );
     }
     Ok(())
+}
+
+/// One split's accuracy along the movement and its selected rule, in one line.
+fn along(v: &Validation) -> String {
+    let c = v.selection.cell;
+    format!(
+        "{:>10} folds: {} % at {} % of the movement; rule {:.1} % in {:.0} ms",
+        v.split.name(),
+        v.accuracy_along
+            .iter()
+            .map(|a| format!("{:.1}", 100.0 * a))
+            .collect::<Vec<_>>()
+            .join(" / "),
+        ALONG_PERCENTS.map(|p| p.to_string()).join("/"),
+        100.0 * c.accuracy,
+        1e3 * c.time_s
+    )
+}
+
+/// Stratified minus blocked of one figure.
+fn gap(trained: &Trained, figure: impl Fn(&Validation) -> f64) -> f64 {
+    let sign = match trained.chosen.split {
+        Split::Stratified => 1.0,
+        Split::Blocked => -1.0,
+    };
+    // + 0.0 turns a −0.0 into 0.0.
+    sign * (figure(&trained.chosen) - figure(&trained.other)) + 0.0
 }

@@ -179,7 +179,12 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
     ]);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
-        stdout.contains("s1: 32 movements of 8 classes") && stdout.contains("th_r = "),
+        stdout.contains("s1: 32 movements of 8 classes; stratified folds: th_r = "),
+        "{stdout}"
+    );
+    // The other split beside it, and the gap between the two.
+    assert!(
+        stdout.contains("   blocked folds: ") && stdout.contains("gap, stratified − blocked: "),
         "{stdout}"
     );
     let model = models.join("s2.model.json");
@@ -247,6 +252,10 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         "## Comparison",
         "accuracy-8-classes.png",
         "grid-time-4-classes.png",
+        "| stratified | ",
+        "| blocked | ",
+        "| gap, stratified − blocked | ",
+        "![accuracy-time front](front-8-classes.png)",
     ] {
         assert!(index.contains(part), "index.md lacks {part}");
     }
@@ -255,12 +264,31 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         "grid-accuracy-8-classes.png",
         "thresholds-8-classes.csv",
         "comparison.csv",
+        "front-4-classes.png",
+        "front-8-classes.csv",
+        "movements-8-classes.csv",
     ] {
         assert!(out.join(file).is_file(), "{file}");
+    }
+    // The scikit-learn peer runs where a Python with it is given (CI's peers venv).
+    if std::env::var_os("REACHCAST_SKLEARN_PYTHON").is_some() {
+        let peer: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("peer-4-classes.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(peer["movements"], 24);
+        assert!(index.contains("| scikit-learn, stratified (first subject) | "));
+    } else {
+        eprintln!("REACHCAST_SKLEARN_PYTHON not set: the scikit-learn peer of evaluate is not run");
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["class_sets"].as_array().unwrap().len(), 2);
+    let splits = summary["class_sets"][0]["splits"].as_array().unwrap();
+    assert_eq!(
+        (&splits[0]["split"], &splits[1]["split"]),
+        (&"stratified".into(), &"blocked".into())
+    );
     assert_eq!(
         summary["class_sets"][1]["comparison"]
             .as_array()

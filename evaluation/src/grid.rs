@@ -3,7 +3,9 @@
 
 use reachcast_motion::evidence::{DecisionRule, RuleError};
 
+use crate::Subject;
 use crate::curves::EvidenceCurve;
+use crate::folds::Split;
 
 /// The thresholds tried.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -104,6 +106,15 @@ pub fn cell(
     }
 }
 
+/// Share of scored movements whose accumulated prediction at `percent` % of the movement is right.
+pub fn accuracy_at(scored: &[Scored], percent: u32) -> f64 {
+    let correct = scored
+        .iter()
+        .filter(|s| s.curve.prediction_at(f64::from(percent) / 100.0) == s.class)
+        .count();
+    correct as f64 / scored.len().max(1) as f64
+}
+
 /// Mean and population standard deviation; zeros for an empty slice.
 pub fn mean_std(v: &[f64]) -> (f64, f64) {
     if v.is_empty() {
@@ -127,70 +138,147 @@ pub fn evaluate(grid: &Grid, scored: &[Scored], folds: usize, rate_hz: f64) -> V
         .collect()
 }
 
-/// The selected pair and whether it met the requested confidence.
+/// The cells no other cell beats on both counts (the accuracy-time Pareto front), fastest first:
+/// each is more accurate than every faster one. Of cells with the same accuracy and time, the first
+/// in grid order stands for them.
+pub fn front(cells: &[Vec<CellStats>]) -> Vec<CellStats> {
+    let mut all: Vec<CellStats> = cells.iter().flatten().copied().collect();
+    // Fastest first; at equal time the most accurate first, so it is the one kept.
+    all.sort_by(|a, b| {
+        a.time_s
+            .total_cmp(&b.time_s)
+            .then(b.accuracy.total_cmp(&a.accuracy))
+    });
+    let mut front: Vec<CellStats> = Vec::new();
+    for c in all {
+        if front.last().is_none_or(|best| c.accuracy > best.accuracy) {
+            front.push(c);
+        }
+    }
+    front
+}
+
+/// Why the selected cell was chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Choice {
+    /// The fastest cell that reaches the requested confidence (within the budget, if one was set):
+    /// the paper's rule.
+    Met,
+    /// No cell within the budget reaches the confidence: the most accurate one within it.
+    MostAccurateInBudget,
+    /// No cell reaches the confidence and no budget was set: the most accurate one of all.
+    MostAccurate,
+    /// No cell decides within the budget: the fastest one.
+    Fastest,
+}
+
+impl Choice {
+    /// What the choice means, for the output of `train` and `evaluate`.
+    pub fn describe(self, confidence: f64, max_decision_s: Option<f64>) -> String {
+        let (confidence, budget) = (
+            100.0 * confidence,
+            max_decision_s.map_or(String::new(), |b| format!("{:.0} ms", 1e3 * b)),
+        );
+        match self {
+            Choice::Met if budget.is_empty() => format!("the fastest at ≥ {confidence:.0} %"),
+            Choice::Met => format!("the fastest at ≥ {confidence:.0} % within {budget}"),
+            Choice::MostAccurateInBudget => format!(
+                "no thresholds reach {confidence:.0} % within {budget}: the most accurate within it"
+            ),
+            Choice::MostAccurate => {
+                format!("no thresholds reach {confidence:.0} %: the most accurate of all")
+            }
+            Choice::Fastest => format!("no thresholds decide within {budget}: the fastest"),
+        }
+    }
+}
+
+/// The selected pair and why.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Selection {
     /// The cell chosen.
     pub cell: CellStats,
     /// The accuracy asked for.
     pub confidence: f64,
-    /// Whether the chosen cell reaches it (if no cell does, the most accurate one is chosen).
-    pub met: bool,
+    /// The mean time to decision allowed, s, if any.
+    pub max_decision_s: Option<f64>,
+    /// Why this cell.
+    pub choice: Choice,
 }
 
-/// The paper's rule: the least mean time to decision among the cells whose mean accuracy reaches
-/// `confidence`; if none does, the most accurate cell (ties: the faster). `cells` must not be empty,
-/// as the grid of a checked [`RuleParams`] is not.
-pub fn select(cells: &[Vec<CellStats>], confidence: f64) -> Selection {
-    let all = cells.iter().flatten();
-    let faster = |a: &&CellStats, b: &&CellStats| a.time_s.total_cmp(&b.time_s);
-    match all
-        .clone()
-        .filter(|c| c.accuracy >= confidence)
-        .min_by(faster)
-    {
-        Some(cell) => Selection {
-            cell: *cell,
-            confidence,
-            met: true,
-        },
-        None => Selection {
-            cell: *all
-                .min_by(|a, b| {
-                    b.accuracy
-                        .total_cmp(&a.accuracy)
-                        .then(a.time_s.total_cmp(&b.time_s))
-                })
-                .expect("the grid has cells"),
-            confidence,
-            met: false,
-        },
+impl Selection {
+    /// Whether the chosen cell reaches the requested confidence.
+    pub fn met(&self) -> bool {
+        self.choice == Choice::Met
+    }
+
+    /// What was chosen and why, in words.
+    pub fn describe(&self) -> String {
+        self.choice.describe(self.confidence, self.max_decision_s)
+    }
+}
+
+/// The paper's rule with a budget: among the cells whose mean time to decision is within
+/// `max_decision_s` (all cells without a budget), the fastest whose mean accuracy reaches
+/// `confidence`; if none does, the most accurate of them (ties: the faster); if no cell is within
+/// the budget, the fastest of all. The cell chosen is always on the [`front`], so the choice never
+/// falls into a corner that another cell beats on accuracy and time. `cells` must not be empty, as
+/// the grid of a checked [`RuleParams`] is not.
+pub fn select(cells: &[Vec<CellStats>], confidence: f64, max_decision_s: Option<f64>) -> Selection {
+    let front = front(cells);
+    let within: Vec<&CellStats> = front
+        .iter()
+        .filter(|c| max_decision_s.is_none_or(|b| c.time_s <= b))
+        .collect();
+    let (cell, choice) = match (
+        within.iter().find(|c| c.accuracy >= confidence),
+        within.last(),
+    ) {
+        (Some(met), _) => (**met, Choice::Met),
+        (None, Some(best)) if max_decision_s.is_some() => (**best, Choice::MostAccurateInBudget),
+        (None, Some(best)) => (**best, Choice::MostAccurate),
+        (None, None) => (front[0], Choice::Fastest),
+    };
+    Selection {
+        cell,
+        confidence,
+        max_decision_s,
+        choice,
     }
 }
 
 /// How the stopping rule's thresholds are chosen: the cross-validated accuracy they must reach, the
-/// pairs tried, and the stratified fold split they are scored on. Unchecked; see
+/// time they may take, the pairs tried, and the fold split they are scored on. Unchecked; see
 /// [`RuleParams::check`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct RuleParams {
     /// The accuracy the selected pair must reach, in (0, 1].
     pub confidence: f64,
+    /// The mean time from onset to decision the selected pair may take, s; `None`: no limit.
+    pub max_decision_s: Option<f64>,
     /// The pairs tried.
     pub grid: Grid,
     /// Cross-validation folds, at least 2.
     pub folds: usize,
     /// Seed of the fold split.
     pub seed: u64,
+    /// How movements are dealt into folds; `None`: as suits the recordings
+    /// ([`Split::for_subject`]).
+    pub split: Option<Split>,
 }
 
 impl Default for RuleParams {
-    /// The paper's procedure: 95 % confidence, the default grid, 5 folds.
+    /// The paper's procedure: 95 % confidence, no time limit, the default grid, 5 folds, the split
+    /// that suits the recordings.
     fn default() -> Self {
         Self {
             confidence: 0.95,
+            max_decision_s: None,
             grid: Grid::default(),
             folds: 5,
             seed: 0,
+            split: None,
         }
     }
 }
@@ -201,6 +289,9 @@ pub enum RuleParamsError {
     /// An accuracy no selection can be held to.
     #[error("confidence {0} must be in (0, 1]")]
     Confidence(f64),
+    /// A time budget no decision can keep.
+    #[error("the decision time budget must be a positive number of milliseconds, not {} ms", 1e3 * .0)]
+    Budget(f64),
     /// No threshold pair to try.
     #[error("the threshold grid is empty; give at least one th_r and one th_s")]
     EmptyGrid,
@@ -213,10 +304,13 @@ pub enum RuleParamsError {
 }
 
 impl RuleParams {
-    /// Checks the confidence, that the grid holds pairs a model may carry, and the fold count.
+    /// Checks the confidence, the budget, that the grid holds pairs a model may carry, and the fold count.
     pub fn check(&self) -> Result<RuleValidParams, RuleParamsError> {
         if !(self.confidence > 0.0 && self.confidence <= 1.0) {
             return Err(RuleParamsError::Confidence(self.confidence));
+        }
+        if let Some(b) = self.max_decision_s.filter(|b| !(b.is_finite() && *b > 0.0)) {
+            return Err(RuleParamsError::Budget(b));
         }
         let (Some(&ratio), Some(&sum)) = (self.grid.ratios.first(), self.grid.sums.first()) else {
             return Err(RuleParamsError::EmptyGrid);
@@ -260,11 +354,26 @@ impl RuleValidParams {
         self.0.seed
     }
 
+    /// The split asked for, or else the one that suits `subject`.
+    pub fn split_for(&self, subject: &Subject) -> Split {
+        self.0.split.unwrap_or_else(|| Split::for_subject(subject))
+    }
+
+    /// The confidence asked for.
+    pub fn confidence(&self) -> f64 {
+        self.0.confidence
+    }
+
+    /// The time budget, s, if any.
+    pub fn max_decision_s(&self) -> Option<f64> {
+        self.0.max_decision_s
+    }
+
     /// Scores every pair of the grid on movements cross-validated over [`folds`](Self::folds)
-    /// folds at `rate_hz`, and selects by the paper's rule ([`select`]).
+    /// folds at `rate_hz`, and selects by the paper's rule within the budget ([`select`]).
     pub fn fit(&self, scored: &[Scored], rate_hz: f64) -> RuleSelection {
         let cells = evaluate(&self.0.grid, scored, self.0.folds, rate_hz);
-        let selection = select(&cells, self.0.confidence);
+        let selection = select(&cells, self.0.confidence, self.0.max_decision_s);
         RuleSelection {
             rule: DecisionRule::new(selection.cell.ratio_threshold, selection.cell.sum_threshold),
             cells,
@@ -309,11 +418,114 @@ mod tests {
         assert_eq!(by_count.accuracy, 1.0); // both decided at t = 2, class 0
 
         let cells = vec![vec![hasty, by_count], vec![early, never]];
-        let chosen = select(&cells, 0.9);
-        assert!(chosen.met);
+        let chosen = select(&cells, 0.9, None);
+        assert!(chosen.met());
         assert_eq!(chosen.cell, early);
-        let impossible = select(&[vec![hasty, never]], 0.9);
-        assert!(!impossible.met);
+        let impossible = select(&[vec![hasty, never]], 0.9, None);
+        assert!(!impossible.met());
+    }
+
+    /// A cell with only what the front and the selection read.
+    fn at(accuracy: f64, time_ms: f64) -> CellStats {
+        CellStats {
+            ratio_threshold: accuracy,
+            sum_threshold: time_ms,
+            accuracy,
+            accuracy_std: 0.0,
+            time_s: time_ms / 1e3,
+            time_std_s: 0.0,
+            share_of_movement: 0.0,
+            undecided: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_front_keeps_the_cells_no_other_beats_on_accuracy_and_time() {
+        let cells = vec![
+            vec![at(0.5, 100.0), at(0.7, 200.0), at(0.6, 250.0)],
+            vec![at(0.5, 150.0), at(0.9, 400.0), at(0.9, 500.0)],
+            vec![at(0.8, 200.0), at(0.4, 50.0), at(0.95, 900.0)],
+        ];
+        let sut: Vec<(f64, f64)> = front(&cells)
+            .iter()
+            .map(|c| (c.accuracy, 1e3 * c.time_s))
+            .collect();
+        assert_eq!(
+            sut,
+            [
+                (0.4, 50.0),
+                (0.5, 100.0),
+                (0.8, 200.0),
+                (0.9, 400.0),
+                (0.95, 900.0)
+            ]
+        );
+    }
+
+    #[test]
+    fn a_budget_takes_the_most_accurate_cell_within_it_and_says_so() {
+        let cells = vec![vec![
+            at(0.6, 100.0),
+            at(0.8, 240.0),
+            at(0.93, 300.0),
+            at(0.96, 460.0),
+        ]];
+        // The paper's rule: the fastest at 95 %, whatever it takes.
+        let paper = select(&cells, 0.95, None);
+        assert_eq!((paper.cell, paper.choice), (at(0.96, 460.0), Choice::Met));
+        // Within 250 ms nothing reaches 95 %: the most accurate within it, not the corner.
+        let budget = select(&cells, 0.95, Some(0.25));
+        assert_eq!(
+            (budget.cell, budget.choice),
+            (at(0.8, 240.0), Choice::MostAccurateInBudget)
+        );
+        assert!(!budget.met());
+        assert!(
+            budget.describe().contains("within 250 ms"),
+            "{}",
+            budget.describe()
+        );
+        // Met within the budget: the fastest that meets it.
+        let met = select(&cells, 0.75, Some(0.25));
+        assert_eq!((met.cell, met.choice), (at(0.8, 240.0), Choice::Met));
+        // Without a budget and out of reach: the most accurate of all.
+        let out_of_reach = select(&cells, 0.99, None);
+        assert_eq!(
+            (out_of_reach.cell, out_of_reach.choice),
+            (at(0.96, 460.0), Choice::MostAccurate)
+        );
+        // A budget below every cell: the fastest, said so.
+        let tight = select(&cells, 0.95, Some(0.05));
+        assert_eq!(
+            (tight.cell, tight.choice),
+            (at(0.6, 100.0), Choice::Fastest)
+        );
+        assert!(
+            tight.describe().contains("decide within 50 ms"),
+            "{}",
+            tight.describe()
+        );
+    }
+
+    #[test]
+    fn a_budget_that_is_not_a_positive_time_is_refused() {
+        for b in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+            let params = RuleParams {
+                max_decision_s: Some(b),
+                ..RuleParams::default()
+            };
+            assert!(
+                matches!(params.check(), Err(RuleParamsError::Budget(x)) if x.to_bits() == b.to_bits()),
+                "{b}"
+            );
+        }
+        let err = RuleParams {
+            max_decision_s: Some(-0.25),
+            ..RuleParams::default()
+        }
+        .check()
+        .unwrap_err();
+        assert!(err.to_string().contains("not -250 ms"), "{err}");
     }
 
     #[test]
@@ -409,11 +621,11 @@ mod tests {
                 sums: vec![50.0],
             },
             folds: 2,
-            seed: 0,
+            ..RuleParams::default()
         };
         let fitted = params.check().unwrap().fit(&scored, 100.0);
         assert_eq!(fitted.rule, DecisionRule::new(0.5, 50.0));
-        assert!(fitted.selection.met);
+        assert!(fitted.selection.met());
         assert_eq!(fitted.cells.len(), 2);
         assert_eq!(fitted.cells[0][0], fitted.selection.cell);
         assert!((fitted.selection.cell.time_s - 0.01).abs() < 1e-12);

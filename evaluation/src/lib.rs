@@ -10,9 +10,10 @@
 
 pub mod curves;
 pub mod fit;
-mod folds;
+pub mod folds;
 pub mod grid;
 pub mod movements;
+pub mod peer;
 pub mod report;
 pub mod test;
 pub mod timing;

@@ -7,8 +7,14 @@ use reachcast_motion::gmm::DirectionParams;
 use reachcast_motion::model::Model;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::grid::{CellStats, Grid, RuleParams, Scored, Selection, evaluate, mean_std, select};
-use crate::train::{TrainOptions, TrainValidOptions, cross_validate, train};
+use crate::folds::Split;
+use crate::grid::{
+    CellStats, Grid, RuleParams, Scored, Selection, accuracy_at, evaluate, front, mean_std, select,
+};
+use crate::train::{
+    ALONG_PERCENTS, TrainOptions, TrainValidOptions, Validation, cross_validate, movement_folds,
+    train,
+};
 use crate::{EvalError, Subject};
 
 /// The paper's 4-class set within the 8 recorded directions.
@@ -122,6 +128,12 @@ pub struct ClassSetReport {
     pub grid: Grid,
     /// The FDA grid of the first subject, `[ratio][sum]`.
     pub first_subject_grid: Vec<Vec<CellStats>>,
+    /// Its accuracy-time front, fastest first.
+    pub first_subject_front: Vec<CellStats>,
+    /// The fold each of the first subject's movements was tested in.
+    pub first_subject_folds: Vec<usize>,
+    /// FDA over the split of the curves and over the other one, in that order.
+    pub splits: Vec<SplitRow>,
     /// The requested confidences.
     pub confidences: Vec<f64>,
     /// Per subject, FDA.
@@ -132,6 +144,50 @@ pub struct ClassSetReport {
     pub correct_at: Vec<f64>,
     /// Time of one predictor + decision step with the first subject's FDA model, over its sessions.
     pub step_time: StepTime,
+}
+
+/// How one fold split scores FDA, means across subjects.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SplitRow {
+    /// The split.
+    pub split: Split,
+    /// Accuracy of the accumulated prediction at [`ALONG_PERCENTS`] of the movement.
+    pub accuracy_along: Vec<f64>,
+    /// Accuracy of the thresholds selected at the top confidence.
+    pub rule_accuracy: f64,
+    /// Their mean time to decision, s.
+    pub rule_time_s: f64,
+}
+
+impl SplitRow {
+    /// The means of the subjects' validations over `split`.
+    fn mean(split: Split, per_subject: &[Validation]) -> Self {
+        let mean = |f: &dyn Fn(&Validation) -> f64| {
+            mean_std(&per_subject.iter().map(f).collect::<Vec<_>>()).0
+        };
+        Self {
+            split,
+            accuracy_along: (0..ALONG_PERCENTS.len())
+                .map(|i| mean(&|v| v.accuracy_along[i]))
+                .collect(),
+            rule_accuracy: mean(&|v| v.selection.cell.accuracy),
+            rule_time_s: mean(&|v| v.selection.cell.time_s),
+        }
+    }
+}
+
+/// How a class set is evaluated: the folds, the GMMs, the split and the time budget of the
+/// selection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvaluateParams {
+    /// Cross-validation folds.
+    pub folds: usize,
+    /// The per-class GMMs.
+    pub direction: DirectionParams,
+    /// The split of the curves and selections; `None`: as suits the first subject's recordings.
+    pub split: Option<Split>,
+    /// The mean time to decision the selected thresholds may take, s.
+    pub max_decision_s: Option<f64>,
 }
 
 /// Percentiles of one online step.
@@ -145,36 +201,40 @@ pub struct StepTime {
     pub p99_us: f64,
 }
 
-/// Share of scored movements whose accumulated prediction at `percent` % is right.
-fn accuracy_at(scored: &[Scored], percent: u32) -> f64 {
-    let correct = scored
-        .iter()
-        .filter(|s| s.curve.prediction_at(f64::from(percent) / 100.0) == s.class)
-        .count();
-    correct as f64 / scored.len().max(1) as f64
-}
-
 /// How the comparison table's processing time per step is measured: `time_steps(model, frames)`
 /// runs the online chain of `model` over each recording and times every step (the latency crate
 /// does; evaluation does not time anything itself).
 pub type StepTimer<'a> = &'a dyn Fn(&Model, &[&[Frame]]) -> StepTime;
 
+/// Cross-validation folds [`class_set`] runs for `set`: 5 reducers and FDA again over the other
+/// split, per subject.
+pub fn folds_of(set: &ClassSet, folds: usize) -> usize {
+    set.subjects.len() * (ReducerKind::ALL.len() + 1) * folds
+}
+
 /// Evaluates one class set. `on_fold` is called after every cross-validation fold of any subject
-/// and reducer (5 reducers × subjects × folds in all); `time_steps` times the FDA model of the
-/// first subject over its recordings.
+/// and reducer ([`folds_of`] in all); `time_steps` times the FDA model of the first subject over its
+/// recordings.
 pub fn class_set(
     set: &ClassSet,
-    folds: usize,
-    direction: DirectionParams,
+    params: &EvaluateParams,
     on_fold: &(dyn Fn() + Sync),
     time_steps: StepTimer<'_>,
 ) -> Result<ClassSetReport, EvalError> {
+    let EvaluateParams {
+        folds,
+        direction,
+        split,
+        max_decision_s,
+    } = *params;
     let (subjects, confidences) = (&set.subjects, &set.confidences);
     let first = subjects.first().ok_or(EvalError::NoSubject)?;
     let grid = Grid::default();
     let options = |kind| {
         let mut options = TrainOptions::new(ReducerParams::new(kind));
         options.rule.folds = folds;
+        options.rule.split = split;
+        options.rule.max_decision_s = max_decision_s;
         options.direction = direction;
         options
     };
@@ -187,17 +247,29 @@ pub fn class_set(
         RuleParams {
             confidence,
             folds,
+            max_decision_s,
             ..RuleParams::default()
         }
         .check()?;
     }
-    let jobs: Vec<(usize, usize)> = (0..ReducerKind::ALL.len())
+    let fda = ReducerKind::ALL
+        .iter()
+        .position(|&r| r == ReducerKind::Fda)
+        .expect("listed");
+    // One split for the whole set, so that its subjects' figures are comparable.
+    let split = checked[fda].rule().split_for(first);
+    // Every reducer over each subject's split, then FDA over the other one (reducer index ALL.len()).
+    let jobs: Vec<(usize, usize)> = (0..=ReducerKind::ALL.len())
         .flat_map(|k| (0..subjects.len()).map(move |s| (k, s)))
         .collect();
     let scored: Vec<Vec<Scored>> = jobs
         .par_iter()
-        .map(|&(k, s)| cross_validate(&subjects[s], &checked[k], on_fold))
+        .map(|&(k, s)| match checked.get(k) {
+            Some(options) => cross_validate(&subjects[s], options, split, on_fold),
+            None => cross_validate(&subjects[s], &checked[fda], split.other(), on_fold),
+        })
         .collect::<Result<_, _>>()?;
+    let other_split = &scored[ReducerKind::ALL.len() * subjects.len()..];
     let scored_of = |kind: ReducerKind, s: usize| {
         let k = ReducerKind::ALL
             .iter()
@@ -238,9 +310,33 @@ pub fn class_set(
         .zip(&grids)
         .map(|(subject, cells)| SubjectSelections {
             subject: subject.name.clone(),
-            selections: confidences.iter().map(|&c| select(cells, c)).collect(),
+            selections: confidences
+                .iter()
+                .map(|&c| select(cells, c, max_decision_s))
+                .collect(),
         })
         .collect();
+    let top = *confidences.last().expect("confidences");
+    let split_row = |split: Split, scored: Vec<&[Scored]>| {
+        let per: Vec<Validation> = scored
+            .iter()
+            .map(|s| {
+                let cells = evaluate(&grid, s, folds, rate);
+                Validation::of(split, select(&cells, top, max_decision_s), s)
+            })
+            .collect();
+        SplitRow::mean(split, &per)
+    };
+    let splits = vec![
+        split_row(
+            split,
+            (0..subjects.len())
+                .map(|s| &scored_of(ReducerKind::Fda, s)[..])
+                .collect(),
+        ),
+        split_row(split.other(), other_split.iter().map(|s| &s[..]).collect()),
+    ];
+    let first_subject_folds = movement_folds(first, &checked[fda], split)?;
     let comparison = confidences
         .iter()
         .enumerate()
@@ -254,7 +350,7 @@ pub fn class_set(
                 accuracy: of(|s| s.cell.accuracy),
                 time_s: of(|s| s.cell.time_s),
                 share_of_movement: of(|s| s.cell.share_of_movement).0,
-                subjects_met: chosen.iter().filter(|s| s.met).count(),
+                subjects_met: chosen.iter().filter(|s| s.met()).count(),
             }
         })
         .collect();
@@ -277,7 +373,10 @@ pub fn class_set(
         subjects: subjects.iter().map(|s| s.name.clone()).collect(),
         curves,
         grid,
+        first_subject_front: front(&grids[0]),
         first_subject_grid: grids.into_iter().next().expect("one subject at least"),
+        first_subject_folds,
+        splits,
         confidences: confidences.clone(),
         selections,
         comparison,

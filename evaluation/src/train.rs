@@ -12,9 +12,12 @@ use crate::curves::EvidenceCurve;
 use crate::fit::{
     INTENTION_BAND, TrainingError, TrainingParams, TrainingParamsError, fit_direction, fit_labelled,
 };
-use crate::grid::{CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection};
+use crate::folds::Split;
+use crate::grid::{
+    CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection, accuracy_at,
+};
 use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
-use crate::{EvalError, Subject, folds};
+use crate::{EvalError, Subject};
 
 /// How to train. Unchecked; see [`TrainOptions::check`].
 #[derive(Debug, Clone, PartialEq)]
@@ -109,21 +112,16 @@ fn samples(
     )
 }
 
-/// Stratified cross-validation of motion direction: per fold, the reducer and GMMs are fitted on the
-/// other folds' movements and every test movement's evidence curve is computed. Folds run in
-/// parallel; `on_fold` is called as each finishes.
+/// Cross-validation of motion direction over the folds of `split`: per fold, the reducer and GMMs
+/// are fitted on the other folds' movements and every test movement's evidence curve is computed.
+/// Folds run in parallel; `on_fold` is called as each finishes.
 pub fn cross_validate(
     subject: &Subject,
     options: &TrainValidOptions,
+    split: Split,
     on_fold: &(dyn Fn() + Sync),
 ) -> Result<Vec<Scored>, EvalError> {
-    let classes: Vec<usize> = subject.movements.iter().map(|m| m.class).collect();
-    let split = folds::stratified(
-        &classes,
-        &subject.classes,
-        options.rule.folds(),
-        options.rule.seed(),
-    )?;
+    let split = fold_split(subject, options, split)?;
     let per_fold: Vec<Vec<Scored>> = split
         .par_iter()
         .enumerate()
@@ -159,15 +157,77 @@ pub fn cross_validate(
     Ok(per_fold.into_iter().flatten().collect())
 }
 
+/// The test movements of each fold of `split`, by index into `subject.movements`.
+fn fold_split(
+    subject: &Subject,
+    options: &TrainValidOptions,
+    split: Split,
+) -> Result<Vec<Vec<usize>>, EvalError> {
+    let classes: Vec<usize> = subject.movements.iter().map(|m| m.class).collect();
+    split.folds(
+        &classes,
+        &subject.classes,
+        options.rule.folds(),
+        options.rule.seed(),
+    )
+}
+
+/// The fold each of `subject`'s movements is tested in under `split`, as [`cross_validate`] deals
+/// them: what an independent peer needs to test on the same folds.
+pub fn movement_folds(
+    subject: &Subject,
+    options: &TrainValidOptions,
+    split: Split,
+) -> Result<Vec<usize>, EvalError> {
+    let mut fold_of = vec![0; subject.movements.len()];
+    for (f, test) in fold_split(subject, options, split)?.iter().enumerate() {
+        for &m in test {
+            fold_of[m] = f;
+        }
+    }
+    Ok(fold_of)
+}
+
+/// Percentages of the movement at which training reports the accumulated prediction's accuracy.
+pub const ALONG_PERCENTS: [u32; 5] = [10, 20, 30, 50, 100];
+
+/// What cross-validation over one split found.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Validation {
+    /// The split.
+    pub split: Split,
+    /// The thresholds its grid gives.
+    pub selection: Selection,
+    /// Accuracy of the accumulated prediction at each of [`ALONG_PERCENTS`] of the movement.
+    pub accuracy_along: Vec<f64>,
+}
+
+impl Validation {
+    /// The validation of `selection`, made from the grid of `scored`.
+    pub fn of(split: Split, selection: Selection, scored: &[Scored]) -> Self {
+        Self {
+            split,
+            selection,
+            accuracy_along: ALONG_PERCENTS
+                .iter()
+                .map(|&p| accuracy_at(scored, p))
+                .collect(),
+        }
+    }
+}
+
 /// What training found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trained {
     /// The model, fitted on every movement.
     pub model: Model,
-    /// The cross-validated grid, `[ratio][sum]`.
+    /// The cross-validated grid of the split the thresholds come from, `[ratio][sum]`.
     pub cells: Vec<Vec<CellStats>>,
-    /// The thresholds chosen from it.
-    pub selection: Selection,
+    /// That split's validation, whose selection the model carries.
+    pub chosen: Validation,
+    /// The same over the other split, for the gap between the two: how much of the score comes
+    /// from testing on movements between training ones.
+    pub other: Validation,
     /// Labelled movements used.
     pub movements: usize,
 }
@@ -179,8 +239,9 @@ impl TrainValidOptions {
     }
 
     /// The whole procedure for one subject: cross-validated grid search and selection of
-    /// (th_r, th_s), X and Y from the segmentation, then the model fitted on all the subject's
-    /// recordings. `on_fold` is called as each fold finishes.
+    /// (th_r, th_s) over the split asked for (or that suits the recordings), the same over the
+    /// other split for comparison, X and Y from the segmentation, then the model fitted on all the
+    /// subject's recordings. `on_fold` is called as each fold of either split finishes.
     pub fn fit(
         &self,
         subject: &Subject,
@@ -199,8 +260,17 @@ impl TrainValidOptions {
             subject.sample_rate_hz(),
         )
         .map_err(|e| TrainingError::Params(TrainingParamsError::IntentionFilter(e)))?;
-        let scored = cross_validate(subject, self, on_fold)?;
+        let split = self.rule.split_for(subject);
+        let scored = cross_validate(subject, self, split, on_fold)?;
         let chosen = self.rule.fit(&scored, subject.sample_rate_hz());
+        let other_scored = cross_validate(subject, self, split.other(), on_fold)?;
+        let other = Validation::of(
+            split.other(),
+            self.rule
+                .fit(&other_scored, subject.sample_rate_hz())
+                .selection,
+            &other_scored,
+        );
         let mut params = TrainingParams::new(
             *self.reducer.params(),
             chosen.rule,
@@ -217,8 +287,9 @@ impl TrainValidOptions {
         )?;
         Ok(Trained {
             model,
+            chosen: Validation::of(split, chosen.selection, &scored),
             cells: chosen.cells,
-            selection: chosen.selection,
+            other,
             movements: subject.movements.len(),
         })
     }

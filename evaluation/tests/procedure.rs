@@ -4,6 +4,7 @@ use reachcast_datasets::Session;
 use reachcast_datasets::record::{Prompt, ProtocolParams, Recorder, Schedule, Timing};
 use reachcast_datasets::simulate::cued::{CuedSubject, Goal, Move};
 use reachcast_datasets::simulate::{FRAME_RATE_HZ, SimParams, simulate_subject};
+use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::test::{live, segmented};
 use reachcast_evaluation::timing::FsmTimingParams;
 use reachcast_evaluation::train::{TrainOptions, train};
@@ -115,17 +116,27 @@ fn trained_thresholds_hold_on_held_out_sessions() {
         folds.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     })
     .unwrap();
-    assert_eq!(folds.into_inner(), 5);
-    assert!(trained.selection.met, "{:?}", trained.selection);
-    assert!(trained.selection.cell.accuracy >= 0.95);
+    // 5 folds of the split that suits a protocol, then 5 of the other for the gap.
+    assert_eq!(folds.into_inner(), 10);
+    assert_eq!(
+        (trained.chosen.split, trained.other.split),
+        (Split::Stratified, Split::Blocked)
+    );
+    assert_eq!(trained.other.accuracy_along.len(), 5);
+    assert!(
+        trained.chosen.selection.met(),
+        "{:?}",
+        trained.chosen.selection
+    );
+    assert!(trained.chosen.selection.cell.accuracy >= 0.95);
     let model = &trained.model;
     assert_eq!(
         model.rule.ratio_threshold,
-        trained.selection.cell.ratio_threshold
+        trained.chosen.selection.cell.ratio_threshold
     );
     assert_eq!(
         model.rule.sum_threshold,
-        trained.selection.cell.sum_threshold
+        trained.chosen.selection.cell.sum_threshold
     );
     let timing = FsmTimingParams::default().check().unwrap();
     assert_eq!(model.fsm, timing.fit(&subject));

@@ -1,0 +1,166 @@
+"""The paper's direction method built on scikit-learn, run on the folds reachcast used: the
+independent peer of `reachcast evaluate`'s accuracy-time front.
+
+    pip install -r tools/reference/requirements.txt
+    python3 tools/reference/front_peer.py MOVEMENTS.csv OUT.json [--confidence 0.9] [--max-decision-ms 250]
+
+MOVEMENTS.csv is what `reachcast evaluate` writes as `movements-<class set>.csv`: a `# classes: …;
+rate_hz: …` line, then one row per frame, `movement,fold,class` and the frame's 28 channels. Per
+fold, on the other folds' frames: `LinearDiscriminantAnalysis(solver="eigen")` to C − 1 dimensions,
+one `GaussianMixture` (full covariances, 1-3 components by BIC) per class; then, along every test
+movement from its onset, the normalised class likelihoods are summed (evidence accumulation), and
+every (th_r, th_s) of reachcast's default grid is scored by rule T as reachcast scores it. OUT.json
+holds the cells, their front, the selection and the accuracy along the movement.
+"""
+
+import argparse
+import json
+import pathlib
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+from sklearn.mixture import GaussianMixture
+
+RATIOS = [0.05 * i for i in range(1, 20)] + [0.99]
+SUMS = [5.0 * i for i in range(1, 31)]
+ALONG = [10, 20, 30, 50, 100]
+
+
+def read(path):
+    with open(path) as f:
+        header = f.readline().lstrip("# ").strip()
+    meta = dict(part.strip().split(": ", 1) for part in header.split(";"))
+    rows = np.loadtxt(path, delimiter=",", comments="#", skiprows=2)
+    return meta["classes"].split(","), float(meta["rate_hz"]), rows
+
+
+def gmm(x):
+    """The class model: 1-3 full-covariance components, the lowest BIC."""
+    fits = [
+        GaussianMixture(n_components=k, covariance_type="full", reg_covar=1e-6, random_state=0).fit(x)
+        for k in range(1, 4)
+        if len(x) > k
+    ]
+    return min(fits, key=lambda g: g.bic(x))
+
+
+def curves(train, test_movements, classes):
+    """The prediction and the ratio criterion after every sample of each test movement."""
+    x, y = train[:, 3:], train[:, 2].astype(int)
+    lda = LinearDiscriminantAnalysis(solver="eigen", n_components=len(classes) - 1).fit(x, y)
+    models = [gmm(lda.transform(x[y == c])) for c in range(len(classes))]
+    out = []
+    for frames in test_movements:
+        z = lda.transform(frames)
+        log_p = np.stack([m.score_samples(z) for m in models], axis=1)
+        rho = np.exp(log_p - logsumexp(log_p, axis=1, keepdims=True))
+        alpha = np.cumsum(rho, axis=0)
+        alpha /= alpha.sum(axis=1, keepdims=True)
+        top = np.sort(alpha, axis=1)
+        ratio = 1.0 - top[:, -2] / top[:, -1]
+        out.append((np.argmax(alpha, axis=1), ratio))
+    return out
+
+
+def decision(prediction, ratio, th_r, th_s):
+    """Rule T with C_s the sample count: the first sample with C_r > th_r before ⌊th_s⌋, else ⌊th_s⌋."""
+    by_sum = min(int(np.floor(th_s)), len(prediction))
+    hits = np.nonzero(ratio[:by_sum] > th_r)[0]
+    t = int(hits[0]) if len(hits) else by_sum
+    return (t, int(prediction[t])) if t < len(prediction) else None
+
+
+def cell(scored, folds, th_r, th_s, rate):
+    correct, count, times = np.zeros(folds), np.zeros(folds), []
+    for fold, cls, (prediction, ratio) in scored:
+        count[fold] += 1
+        d = decision(prediction, ratio, th_r, th_s)
+        if d is None:
+            t = len(prediction)
+        else:
+            t = d[0]
+            correct[fold] += d[1] == cls
+        times.append(t / rate)
+    per_fold = correct[count > 0] / count[count > 0]
+    return {
+        "ratio_threshold": th_r,
+        "sum_threshold": th_s,
+        "accuracy": float(per_fold.mean()),
+        "time_s": float(np.mean(times)),
+    }
+
+
+def front(cells):
+    ordered = sorted(cells, key=lambda c: (c["time_s"], -c["accuracy"]))
+    out = []
+    for c in ordered:
+        if not out or c["accuracy"] > out[-1]["accuracy"]:
+            out.append(c)
+    return out
+
+
+def select(front_cells, confidence, budget_s):
+    within = [c for c in front_cells if budget_s is None or c["time_s"] <= budget_s]
+    met = [c for c in within if c["accuracy"] >= confidence]
+    if met:
+        return dict(met[0], choice="met")
+    if within:
+        return dict(within[-1], choice="most-accurate-in-budget" if budget_s else "most-accurate")
+    return dict(front_cells[0], choice="fastest")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("movements", type=pathlib.Path)
+    parser.add_argument("out", type=pathlib.Path)
+    parser.add_argument("--confidence", type=float, default=0.9)
+    parser.add_argument("--max-decision-ms", type=float)
+    args = parser.parse_args()
+
+    classes, rate, rows = read(args.movements)
+    movement = rows[:, 0].astype(int)
+    ids = np.unique(movement)
+    fold_of = {m: int(rows[movement == m][0, 1]) for m in ids}
+    class_of = {m: int(rows[movement == m][0, 2]) for m in ids}
+    folds = max(fold_of.values()) + 1
+    scored = []
+    for f in range(folds):
+        test = [m for m in ids if fold_of[m] == f]
+        train = rows[np.isin(movement, test, invert=True)]
+        for m, c in zip(test, curves(train, [rows[movement == m][:, 3:] for m in test], classes)):
+            scored.append((f, class_of[m], c))
+    cells = [cell(scored, folds, r, s, rate) for r in RATIOS for s in SUMS]
+    front_cells = front(cells)
+    budget = None if args.max_decision_ms is None else args.max_decision_ms / 1e3
+
+    def along(p):
+        hits = [
+            pred[min(max(int(np.ceil(p / 100 * len(pred))), 1), len(pred)) - 1] == cls
+            for _, cls, (pred, _) in scored
+        ]
+        return float(np.mean(hits))
+
+    json.dump(
+        {
+            "peer": "scikit-learn LinearDiscriminantAnalysis(eigen) + GaussianMixture(full, BIC 1-3)",
+            "classes": classes,
+            "movements": len(ids),
+            "folds": folds,
+            "movement_folds": [fold_of[m] for m in ids],
+            "accuracy_along": {str(p): along(p) for p in ALONG},
+            "cells": cells,
+            "front": front_cells,
+            "selection": dict(
+                select(front_cells, args.confidence, budget),
+                confidence=args.confidence,
+                max_decision_s=budget,
+            ),
+        },
+        open(args.out, "w"),
+        indent=1,
+    )
+
+
+if __name__ == "__main__":
+    main()
