@@ -21,12 +21,37 @@ pub struct DataArgs {
     /// Only these session numbers, comma-separated (e.g. `0,1,2,3`; default: all).
     #[arg(long, value_delimiter = ',')]
     pub sessions: Vec<u32>,
+    /// Only this part of every recording, `FROM:TO` as shares of its frames: `0:0.65` trains on the
+    /// first 65 % of each and `0.65:1` tests on the rest, as a model meets the later part of a
+    /// session (default: all of it).
+    #[arg(long, value_parser = parse_part)]
+    pub part: Option<(f64, f64)>,
+}
+
+/// Reads `FROM:TO`, two shares in 0-1 with FROM < TO.
+fn parse_part(text: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("'{text}' is not FROM:TO with 0 ≤ FROM < TO ≤ 1 (e.g. 0.65:1)");
+    let (from, to) = text.split_once(':').ok_or_else(bad)?;
+    let (from, to): (f64, f64) = (
+        from.trim().parse().map_err(|_| bad())?,
+        to.trim().parse().map_err(|_| bad())?,
+    );
+    if (0.0..1.0).contains(&from) && from < to && to <= 1.0 {
+        Ok((from, to))
+    } else {
+        Err(bad())
+    }
 }
 
 impl DataArgs {
     /// Opens, filters, segments and labels.
     pub fn subjects(&self) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
-        load(&self.data, self.subject.as_deref(), &self.sessions)
+        load(
+            &self.data,
+            self.subject.as_deref(),
+            &self.sessions,
+            self.part,
+        )
     }
 }
 
@@ -34,6 +59,7 @@ fn load(
     dir: &Path,
     subject: Option<&str>,
     sessions: &[u32],
+    part: Option<(f64, f64)>,
 ) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
     let dataset = open(dir)?;
     let mut chosen: Vec<_> = dataset
@@ -41,6 +67,10 @@ fn load(
         .into_iter()
         .filter(|s| subject.is_none_or(|name| s.subject == name))
         .filter(|s| sessions.is_empty() || sessions.contains(&s.session))
+        .map(|s| match part {
+            Some((from, to)) => s.part(from, to),
+            None => s,
+        })
         .collect();
     if chosen.is_empty() {
         return Err(format!(
@@ -87,5 +117,22 @@ impl FitArgs {
     /// The time budget, s.
     pub fn max_decision_s(&self) -> Option<f64> {
         self.max_decision_ms.map(|ms| ms / 1e3)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_part_is_two_ordered_shares_and_anything_else_is_refused() {
+        assert_eq!(parse_part("0:0.65"), Ok((0.0, 0.65)));
+        assert_eq!(parse_part(" 0.65 : 1 "), Ok((0.65, 1.0)));
+        for bad in [
+            "0.65", "0.5:0.5", "0.7:0.2", "-0.1:0.5", "0:1.5", "a:b", "1:1",
+        ] {
+            let err = parse_part(bad).unwrap_err();
+            assert!(err.contains("FROM:TO"), "{bad}: {err}");
+        }
     }
 }

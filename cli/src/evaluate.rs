@@ -6,7 +6,9 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use reachcast_evaluation::fit::TrainingParams;
 use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::intention::{self, IntentionScore, VARIANTS};
 use reachcast_evaluation::peer::{self, PeerReport};
 use reachcast_evaluation::report::{
     CURVE_PERCENTS, ClassSetReport, EvaluateParams, StepTime, TABLE_PERCENTS, class_set,
@@ -14,7 +16,7 @@ use reachcast_evaluation::report::{
 };
 use reachcast_evaluation::train::ALONG_PERCENTS;
 use reachcast_latency::time_online_chain;
-use reachcast_motion::reduce::ReducerKind;
+use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::data::{DataArgs, FitArgs};
 use reachcast_latency::plot::register_font;
@@ -80,6 +82,12 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         )?);
     }
     bar.finish_and_clear();
+    // Motion intention does not depend on the class set: held to the segmentation of every
+    // recording, on the set with all the classes.
+    let intention = intention::compare(
+        &sets.last().expect("one set at least").subjects,
+        &TrainingParams::demo(ReducerParams::new(ReducerKind::Fda)),
+    )?;
     let mut peers = Vec::new();
     for (set, report) in sets.iter().zip(&reports) {
         let movements = args
@@ -110,11 +118,12 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         write_set(report, &args.out, &mut index)?;
         write_front(report, peer.as_ref(), &args.out, &mut index)?;
     }
+    write_intention(&intention, &mut index)?;
     write_comparison(&reports, &args.out, &mut index)?;
     std::fs::write(args.out.join("index.md"), index)?;
     std::fs::write(
         args.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary(&reports, &peers))?,
+        serde_json::to_string_pretty(&summary(&reports, &peers, &intention))?,
     )?;
     println!(
         "report written to {} ({:.0} s)",
@@ -541,7 +550,48 @@ fn write_front(
     Ok(())
 }
 
-fn summary(reports: &[ClassSetReport], peers: &[Option<PeerReport>]) -> serde_json::Value {
+/// The intention detectors side by side.
+fn write_intention(
+    scores: &[IntentionScore],
+    index: &mut String,
+) -> Result<(), Box<dyn std::error::Error>> {
+    writeln!(index, "## Motion intention\n")?;
+    writeln!(
+        index,
+        "Each detector fitted on all but one recording and run online over that one (leave-one-recording-out{}), held to its offline segmentation; means over subjects. A movement is detected when the detector switches from REST to MOTION between {} frames before its segmented onset and its end: the switch that starts the FSM's evidence. Delay is from the segmented onset to that switch.\n",
+        if scores.iter().all(|s| s.held_out) {
+            ""
+        } else {
+            "; a subject with one recording is fitted and scored on it"
+        },
+        intention::EARLY_FRAMES
+    )?;
+    writeln!(
+        index,
+        "| detector | agreement [%] | movements detected [%] | onset delay [ms] | false onsets per minute |"
+    )?;
+    writeln!(index, "|---|---|---|---|---|")?;
+    for (v, s) in VARIANTS.iter().zip(scores) {
+        writeln!(
+            index,
+            "| {} | {:.1} | {:.1} | {:.0} ± {:.0} | {:.1} |",
+            v.name,
+            100.0 * s.agreement,
+            100.0 * s.detected,
+            s.onset_delay_ms,
+            s.onset_delay_std_ms,
+            s.false_onsets_per_min
+        )?;
+    }
+    index.push('\n');
+    Ok(())
+}
+
+fn summary(
+    reports: &[ClassSetReport],
+    peers: &[Option<PeerReport>],
+    intention: &[IntentionScore],
+) -> serde_json::Value {
     let sets: Vec<serde_json::Value> = reports
         .iter()
         .zip(peers)
@@ -577,7 +627,12 @@ fn summary(reports: &[ClassSetReport], peers: &[Option<PeerReport>]) -> serde_js
             })
         })
         .collect();
-    serde_json::json!({ "class_sets": sets })
+    let intention: Vec<serde_json::Value> = VARIANTS
+        .iter()
+        .zip(intention)
+        .map(|(v, s)| serde_json::json!({ "variant": v.name, "order": v.order, "detector": v.detector, "score": s }))
+        .collect();
+    serde_json::json!({ "class_sets": sets, "intention": intention })
 }
 
 /// Shares as percentages, `a / b / c`.

@@ -6,7 +6,10 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::folds::Split;
-use reachcast_evaluation::train::{ALONG_PERCENTS, TrainOptions, Trained, Validation};
+use reachcast_evaluation::train::{
+    ALONG_PERCENTS, IntentionOrder, TrainOptions, Trained, Validation,
+};
+use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::data::{DataArgs, FitArgs};
@@ -25,12 +28,42 @@ pub struct TrainArgs {
     #[command(flatten)]
     fit: FitArgs,
     /// Order of the causal intention band-pass: 4 is the paper's; lower orders detect the onset
-    /// sooner (less group delay).
-    #[arg(long, default_value_t = 4)]
-    intention_order: usize,
+    /// sooner (less group delay); `auto`: of 4, 2 and 1, the one whose detector sees the movements'
+    /// starts soonest on held-out recordings without missing more or seeing more false starts than
+    /// the paper's. Default: 4 for recordings with a protocol, `auto` for recordings without one.
+    #[arg(long, value_parser = parse_order)]
+    intention_order: Option<IntentionOrder>,
+    /// What reads REST or MOTION from the filtered speed: `hmm` (the paper's HMM filter) or
+    /// `cusum` (a two-sided CUSUM on the HMM's two Gaussians, which forgets a long rest and sees
+    /// the next start sooner).
+    #[arg(long, default_value = "hmm")]
+    intention_detector: Detector,
+    /// The evidence a CUSUM needs for a change, in nats (a likelihood ratio of e^h).
+    #[arg(long, default_value_t = 4.0)]
+    cusum_threshold: f64,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
+}
+
+/// Reads `auto` or an order.
+fn parse_order(text: &str) -> Result<IntentionOrder, String> {
+    match text {
+        "auto" => Ok(IntentionOrder::Chosen),
+        n => n
+            .parse()
+            .map(IntentionOrder::Given)
+            .map_err(|_| format!("'{n}' is neither an order (1-8) nor auto")),
+    }
+}
+
+/// The intention detectors, by name.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Detector {
+    /// The paper's HMM forward filter.
+    Hmm,
+    /// A two-sided CUSUM.
+    Cusum,
 }
 
 /// A progress bar over the folds of one subject.
@@ -52,7 +85,13 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     options.rule.split = args.fit.split;
     options.rule.max_decision_s = args.fit.max_decision_s();
     options.direction = args.fit.direction();
-    options.intention_order = args.intention_order;
+    options.intention_order = args.intention_order.unwrap_or(IntentionOrder::ByRecordings);
+    options.intention_detector = match args.intention_detector {
+        Detector::Hmm => IntentionDetector::Hmm,
+        Detector::Cusum => IntentionDetector::Cusum {
+            threshold: args.cusum_threshold,
+        },
+    };
     // Checked before the recordings are read: a bad option fails at once.
     let options = options.check()?;
     let subjects = args.data.subjects()?;
@@ -73,7 +112,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         let (chosen, other) = (&trained.chosen, &trained.other);
         let cell = chosen.selection.cell;
         println!(
-            "{}: {} movements of {} classes; {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}; {} ({:.1} s)",
+            "{}: {} movements of {} classes; {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
             subject.name,
             trained.movements,
             subject.classes.len(),
@@ -88,6 +127,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             chosen.selection.describe(),
             trained.model.fsm.x,
             trained.model.fsm.y,
+            trained.model.fsm.mode.name(),
             path.display(),
             started.elapsed().as_secs_f64()
         );
@@ -105,6 +145,23 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             ALONG_PERCENTS.map(|p| p.to_string()).join("/"),
             100.0 * gap(&trained, |v| v.selection.cell.accuracy)
         );
+        if !trained.intention.is_empty() {
+            println!(
+                "  intention filter: order {} chosen on held-out recordings ({})",
+                trained.model.intention.order,
+                trained
+                    .intention
+                    .iter()
+                    .map(|(order, s)| format!(
+                        "order {order}: onset seen {:.0} ms after the segmented one, {:.0} % of movements, {:.1} false onsets a minute",
+                        s.onset_delay_ms,
+                        100.0 * s.detected,
+                        s.false_onsets_per_min
+                    ))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
+        }
     }
     Ok(())
 }

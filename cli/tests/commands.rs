@@ -187,6 +187,11 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         stdout.contains("   blocked folds: ") && stdout.contains("gap, stratified − blocked: "),
         "{stdout}"
     );
+    // Protocol recordings keep the paper's intention filter and FSM.
+    assert!(
+        stdout.contains("out-and-back FSM") && !stdout.contains("intention filter: order "),
+        "{stdout}"
+    );
     let model = models.join("s2.model.json");
     assert!(reachcast_motion::model::Model::load(&model).is_ok());
 
@@ -256,6 +261,8 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         "| blocked | ",
         "| gap, stratified − blocked | ",
         "![accuracy-time front](front-8-classes.png)",
+        "## Motion intention",
+        "| paper: HMM, order-4 band-pass | ",
     ] {
         assert!(index.contains(part), "index.md lacks {part}");
     }

@@ -142,6 +142,44 @@ fn check_span(
 }
 
 impl Session {
+    /// The part of the session from `from` to `to`, shares of its frames in 0-1 (`0.65, 1.0`: its
+    /// last 35 %): those frames, and the trials whose known spans all lie within them, shifted to the
+    /// part's first frame. A trial with no known span cannot be placed and is left out of a part
+    /// that is not the whole. Shares outside 0-1 are clamped, and `to` before `from` gives no frame.
+    pub fn part(&self, from: f64, to: f64) -> Session {
+        let n = self.frames.len();
+        let at = |share: f64| ((share.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
+        let (start, end) = (at(from), at(to).max(at(from)));
+        let shift = |r: &Option<Range<usize>>| -> Option<Option<Range<usize>>> {
+            match r {
+                None => Some(None),
+                Some(r) if r.start >= start && r.end <= end => {
+                    Some(Some(r.start - start..r.end - start))
+                }
+                Some(_) => None,
+            }
+        };
+        let whole = start == 0 && end == n;
+        let trials = self
+            .trials
+            .iter()
+            .filter(|t| whole || t.forward.is_some() || t.backward.is_some() || t.cued.is_some())
+            .filter_map(|t| {
+                Some(Trial {
+                    class: t.class,
+                    forward: shift(&t.forward)?,
+                    backward: shift(&t.backward)?,
+                    cued: shift(&t.cued)?,
+                })
+            })
+            .collect();
+        Session {
+            frames: self.frames[start..end].to_vec(),
+            trials,
+            ..self.clone()
+        }
+    }
+
     /// Checks the protocol against the class names and `frames` frames: `movement_class` and every
     /// trial's class are indices into the class names; every span is in order, inside the session,
     /// the way back after the way out and each trial after the one before. Readers of the session
@@ -251,6 +289,37 @@ pub fn check_class_lists(sessions: &[Session]) -> Result<(), ClassListMismatch> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_part_keeps_its_frames_and_the_trials_within_them_shifted() {
+        let trial = |class, a: usize, b: usize| Trial {
+            class,
+            forward: Some(a..a + 10),
+            backward: Some(b..b + 10),
+            cued: None,
+        };
+        let sut = Session {
+            subject: "s1".into(),
+            session: 0,
+            sample_rate_hz: 100.0,
+            classes: vec!["N".into(), "S".into()],
+            movement_class: None,
+            frames: (0..100)
+                .map(|i| [i as f64; reachcast_motion::CHANNELS])
+                .collect(),
+            trials: vec![trial(0, 5, 30), trial(1, 45, 70), trial(0, 60, 85)],
+        };
+        let later = sut.part(0.5, 1.0);
+        assert_eq!(later.frames.len(), 50);
+        assert_eq!(later.frames[0][0], 50.0);
+        // The first trial lies before the part, the second begins before it.
+        assert_eq!(later.trials, [trial(0, 10, 35)]);
+        assert!(later.validate_protocol(later.frames.len()).is_ok());
+        let earlier = sut.part(0.0, 0.5);
+        assert_eq!(earlier.trials, [trial(0, 5, 30)]);
+        assert!(sut.part(0.0, 1.0) == sut, "the whole is the session");
+        assert!(sut.part(0.7, 0.2).frames.is_empty());
+    }
 
     fn session(subject: &str, session: u32, classes: usize) -> Session {
         Session {

@@ -8,6 +8,7 @@
 
 use nalgebra::DMatrix;
 use reachcast_datasets::{ClassListMismatch, Session, check_class_lists};
+use reachcast_motion::cusum::CusumError;
 use reachcast_motion::dsp::{FilterBand, Section};
 use reachcast_motion::evidence::{DecisionRule, RuleError};
 use reachcast_motion::features::{FrameError, gyro_speed, validate_frame};
@@ -15,7 +16,8 @@ use reachcast_motion::fsm::{FsmParams, FsmParamsError};
 use reachcast_motion::gmm::{DirectionModel, DirectionParams, DirectionValidParams, GmmError};
 use reachcast_motion::hmm::{HmmError, HmmParams, HmmValidParams};
 use reachcast_motion::model::{
-    IntentionFilterError, IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model, ModelError,
+    IntentionDetector, IntentionFilterError, IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model,
+    ModelError,
 };
 use reachcast_motion::predictor::SpeedFilter;
 use reachcast_motion::reduce::{ReduceError, Reducer, ReducerParams, ReducerValidParams};
@@ -42,6 +44,8 @@ pub struct TrainingParams {
     pub intention_order: usize,
     /// The intention HMM (2 states).
     pub hmm: HmmParams,
+    /// What reads REST or MOTION online from the HMM's states (the paper's HMM filter).
+    pub intention_detector: IntentionDetector,
     /// The reducer.
     pub reducer: ReducerParams,
     /// The direction GMMs.
@@ -66,6 +70,7 @@ impl TrainingParams {
             intention_band: INTENTION_BAND,
             intention_order: 4,
             hmm: HmmParams::new(2),
+            intention_detector: IntentionDetector::Hmm,
             reducer,
             direction: DirectionParams::default(),
             rule,
@@ -81,7 +86,7 @@ impl TrainingParams {
         Self::new(
             reducer,
             DecisionRule::new(0.9, 40.0),
-            FsmParams { x: 10, y: 60 },
+            FsmParams::new(10, 60),
         )
     }
 
@@ -100,6 +105,7 @@ impl TrainingParams {
         if self.hmm.states() != 2 {
             return Err(TrainingParamsError::IntentionStates(self.hmm.states()));
         }
+        self.intention_detector.check()?;
         self.rule.validate()?;
         self.fsm.validate()?;
         Ok(TrainingValidParams {
@@ -108,6 +114,7 @@ impl TrainingParams {
             intention_order: self.intention_order,
             sections,
             hmm,
+            intention_detector: self.intention_detector,
             reducer: self.reducer.check()?,
             direction: self.direction.check()?,
             rule: self.rule,
@@ -129,6 +136,9 @@ pub enum TrainingParamsError {
     /// The intention HMM must have the two states REST and MOTION.
     #[error("the intention HMM has 2 states (REST and MOTION), not {0}")]
     IntentionStates(usize),
+    /// A detector that cannot run.
+    #[error("intention detector: {0}; give `--cusum-threshold` a positive number of nats")]
+    IntentionDetector(#[from] CusumError),
     /// The HMM's fitting parameters.
     #[error("intention HMM: {0}")]
     Hmm(#[from] HmmError),
@@ -154,6 +164,7 @@ pub struct TrainingValidParams {
     intention_order: usize,
     sections: Vec<Section>,
     hmm: HmmValidParams,
+    intention_detector: IntentionDetector,
     reducer: ReducerValidParams,
     direction: DirectionValidParams,
     rule: DecisionRule,
@@ -252,6 +263,29 @@ pub fn fit_direction(
 }
 
 impl TrainingValidParams {
+    /// Fits motion intention alone on recordings (checked frames): the training mean speed, the
+    /// HMM on the causally filtered speed, and the detector.
+    pub fn fit_intention(&self, recordings: &[&[Frame]]) -> Result<IntentionModel, TrainingError> {
+        let (count, total) = recordings
+            .iter()
+            .flat_map(|r| r.iter().map(gyro_speed))
+            .fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
+        let mean_speed = total / count.max(1) as f64;
+        let features: Vec<Vec<f64>> = recordings
+            .iter()
+            .map(|r| intention_feature(&self.sections, mean_speed, r))
+            .collect();
+        let sequences: Vec<&[f64]> = features.iter().map(Vec::as_slice).collect();
+        Ok(IntentionModel {
+            band: self.intention_band,
+            order: self.intention_order,
+            sections: self.sections.clone(),
+            mean_speed,
+            hmm: self.hmm.fit(&sequences)?,
+            detector: self.intention_detector,
+        })
+    }
+
     /// Fits a model on labelled recordings with class names `classes`.
     pub fn fit(
         &self,
@@ -291,23 +325,8 @@ impl TrainingValidParams {
                 }
             }
         }
-        let (count, total) = recordings
-            .iter()
-            .flat_map(|r| r.frames.iter().map(gyro_speed))
-            .fold((0usize, 0.0), |(n, s), v| (n + 1, s + v));
-        let mean_speed = total / count.max(1) as f64;
-        let features: Vec<Vec<f64>> = recordings
-            .iter()
-            .map(|r| intention_feature(&self.sections, mean_speed, r.frames))
-            .collect();
-        let sequences: Vec<&[f64]> = features.iter().map(Vec::as_slice).collect();
-        let intention = IntentionModel {
-            band: self.intention_band,
-            order: self.intention_order,
-            sections: self.sections.clone(),
-            mean_speed,
-            hmm: self.hmm.fit(&sequences)?,
-        };
+        let frames: Vec<&[Frame]> = recordings.iter().map(|r| r.frames).collect();
+        let intention = self.fit_intention(&frames)?;
 
         let x = DMatrix::from_row_slice(labels.len(), CHANNELS, &rows);
         let (reducer, direction) =
@@ -491,7 +510,7 @@ mod tests {
     #[test]
     fn zero_fsm_counts_are_refused() {
         let err = refused(TrainingParams {
-            fsm: FsmParams { x: 10, y: 0 },
+            fsm: FsmParams::new(10, 0),
             ..demo()
         });
         assert_eq!(
@@ -509,7 +528,7 @@ mod tests {
             TrainingParams::new(
                 reducer,
                 DecisionRule::new(0.9, 40.0),
-                FsmParams { x: 10, y: 60 }
+                FsmParams::new(10, 60)
             )
         );
         assert!(demo.check().is_ok());
@@ -600,7 +619,7 @@ mod tests {
         let model = fit_on_sessions(&sessions, &demo()).unwrap();
         assert_eq!(model.classes, ["N", "E", "S", "W"]);
         assert_eq!(model.rule, DecisionRule::new(0.9, 40.0));
-        assert_eq!(model.fsm, FsmParams { x: 10, y: 60 });
+        assert_eq!(model.fsm, FsmParams::new(10, 60));
         assert_eq!((model.reducer.dim(), model.direction.classes()), (3, 4));
         // REST is the quieter state: its mean filtered speed is below MOTION's.
         let means = model.intention.hmm.means();

@@ -39,14 +39,10 @@ impl Split {
     /// recording of one class throughout, such as the two-Myo files, whose movements follow one
     /// another in a fixed order).
     pub fn for_subject(subject: &Subject) -> Self {
-        if subject
-            .sessions
-            .iter()
-            .any(|s| s.movement_class.is_some() || s.trials.is_empty())
-        {
-            Split::Blocked
-        } else {
+        if subject.has_protocol() {
             Split::Stratified
+        } else {
+            Split::Blocked
         }
     }
 

@@ -135,6 +135,14 @@ pub fn label(
 }
 
 impl Subject {
+    /// Whether every session follows a protocol of trials (the paper's cued out-and-back), rather
+    /// than being a recording of one class throughout.
+    pub fn has_protocol(&self) -> bool {
+        self.sessions
+            .iter()
+            .all(|s| s.movement_class.is_none() && !s.trials.is_empty())
+    }
+
     /// Segments and labels one subject's sessions (all with the same class list).
     pub fn new(
         name: String,

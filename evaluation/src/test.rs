@@ -223,6 +223,7 @@ fn transition_fits(from: FsmState, to: FsmState, phase: Phase) -> bool {
         (EvidenceAccumulation, Home) => phase != Phase::Forward,
         (SendCommand, _) => true,
         (OnTarget, BackMovement) => matches!(phase, Phase::Back | Phase::Forward),
+        (OnTarget, EvidenceAccumulation) => phase == Phase::Forward,
         (BackMovement, Home) => matches!(phase, Phase::Home | Phase::Back),
         _ => false,
     }

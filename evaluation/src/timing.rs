@@ -5,7 +5,7 @@
 //! saying how. Here they are shares of the subject's own mean REST and MOTION runs, so they follow
 //! the subject's pace and the frame rate.
 
-use reachcast_motion::fsm::FsmParams;
+use reachcast_motion::fsm::{FsmMode, FsmParams};
 
 use crate::Subject;
 
@@ -62,12 +62,19 @@ impl FsmTimingParams {
 pub struct FsmTimingValidParams(FsmTimingParams);
 
 impl FsmTimingValidParams {
-    /// X and Y from the subject's segmentation, each at least 1 sample.
+    /// X and Y from the subject's segmentation, each at least 1 sample, and the alternation of
+    /// its recordings: the paper's out and back for protocol recordings, every movement a reach for
+    /// recordings without one (each of whose movements has the recording's class).
     pub fn fit(&self, subject: &Subject) -> FsmParams {
         let (rest, motion) = subject.mean_run_lengths();
         FsmParams {
             x: ((self.0.x_share_of_rest * rest).round() as usize).max(1),
             y: ((self.0.y_share_of_motion * motion).round() as usize).max(1),
+            mode: if subject.has_protocol() {
+                FsmMode::OutAndBack
+            } else {
+                FsmMode::EveryMovement
+            },
         }
     }
 }
@@ -75,7 +82,7 @@ impl FsmTimingValidParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use reachcast_datasets::Session;
+    use reachcast_datasets::{Session, Trial};
     use reachcast_motion::segmentation::Segmentation;
 
     #[test]
@@ -128,7 +135,12 @@ mod tests {
                 classes: vec!["N".into(), "S".into()],
                 movement_class: None,
                 frames: vec![[0.0; reachcast_motion::CHANNELS]; 780],
-                trials: Vec::new(),
+                trials: vec![Trial {
+                    class: 0,
+                    forward: Some(200..280),
+                    backward: Some(430..530),
+                    cued: None,
+                }],
             }],
             segmentations: vec![Segmentation {
                 filtered: Vec::new(),
@@ -145,14 +157,26 @@ mod tests {
         let subject = subject();
         assert_eq!(subject.mean_run_lengths(), (200.0, 90.0));
         let fsm = FsmTimingParams::default().check().unwrap().fit(&subject);
-        assert_eq!(fsm, FsmParams { x: 20, y: 90 });
+        assert_eq!(fsm, FsmParams::new(20, 90));
         let tiny = FsmTimingParams {
             x_share_of_rest: 1e-4,
             y_share_of_motion: 0.5,
         };
+        assert_eq!(tiny.check().unwrap().fit(&subject), FsmParams::new(1, 45));
+    }
+
+    #[test]
+    fn a_recording_without_a_protocol_makes_every_movement_a_reach() {
+        let mut subject = subject();
+        subject.sessions[0].trials.clear();
+        subject.sessions[0].movement_class = Some(1);
+        let fsm = FsmTimingParams::default().check().unwrap().fit(&subject);
         assert_eq!(
-            tiny.check().unwrap().fit(&subject),
-            FsmParams { x: 1, y: 45 }
+            fsm,
+            FsmParams {
+                mode: FsmMode::EveryMovement,
+                ..FsmParams::new(20, 90)
+            }
         );
     }
 }

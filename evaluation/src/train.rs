@@ -3,8 +3,9 @@
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use reachcast_motion::CHANNELS;
+use reachcast_motion::cusum::CusumError;
 use reachcast_motion::gmm::{DirectionParams, DirectionValidParams, GmmError};
-use reachcast_motion::model::{IntentionFilterError, IntentionModel, Model};
+use reachcast_motion::model::{IntentionDetector, IntentionFilterError, IntentionModel, Model};
 use reachcast_motion::predictor::DirectionClassifier;
 use reachcast_motion::reduce::{ReduceError, ReducerParams, ReducerValidParams};
 
@@ -16,8 +17,28 @@ use crate::folds::Split;
 use crate::grid::{
     CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection, accuracy_at,
 };
+use crate::intention::{
+    IntentionScore, IntentionVariant, ORDERS, choose_order, cross_validate_intention,
+};
 use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
 use crate::{EvalError, Subject};
+
+/// The paper's order of the causal intention band-pass.
+pub const PAPER_ORDER: usize = 4;
+
+/// How the intention band-pass's order is set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntentionOrder {
+    /// This order.
+    Given(usize),
+    /// The one of [`ORDERS`] that leave-one-recording-out cross-validation of the intention
+    /// detector prefers ([`choose_order`]).
+    Chosen,
+    /// The paper's for protocol recordings, whose out-and-back reaches start from a rest and
+    /// whose thresholds are chosen from the segmented onsets; chosen for recordings without one
+    /// (continuous tasks), where the paper's order merges movements across short pauses.
+    ByRecordings,
+}
 
 /// How to train. Unchecked; see [`TrainOptions::check`].
 #[derive(Debug, Clone, PartialEq)]
@@ -30,11 +51,13 @@ pub struct TrainOptions {
     pub rule: RuleParams,
     /// How X and Y follow from the segmentation.
     pub fsm_timing: FsmTimingParams,
-    /// Prototype order of the causal intention band-pass (the paper's 4). Each order adds group delay:
-    /// on simulated held-out 4-class sessions the command came 270 ms after the true onset with
-    /// order 4, 190 ms with 2 and 150 ms with 1 at the same accuracy (97.5-100 %); with 8 classes
-    /// deciding that early costs accuracy (one subject: 98.8 % with 4, 97.5 % with 2, 92.5 % with 1).
-    pub intention_order: usize,
+    /// Prototype order of the causal intention band-pass. Each order adds group delay: on
+    /// simulated held-out 4-class sessions the command came 270 ms after the true onset with order
+    /// 4, 190 ms with 2 and 150 ms with 1 at the same accuracy (97.5-100 %); with 8 classes deciding
+    /// that early costs accuracy (one subject: 98.8 % with 4, 97.5 % with 2, 92.5 % with 1).
+    pub intention_order: IntentionOrder,
+    /// What reads REST or MOTION from the filtered speed online (the paper's HMM filter).
+    pub intention_detector: IntentionDetector,
 }
 
 impl TrainOptions {
@@ -45,19 +68,24 @@ impl TrainOptions {
             direction: DirectionParams::default(),
             rule: RuleParams::default(),
             fsm_timing: FsmTimingParams::default(),
-            intention_order: 4,
+            intention_order: IntentionOrder::Given(PAPER_ORDER),
+            intention_detector: IntentionDetector::Hmm,
         }
     }
 
     /// Checks every part before any data is read or fitted.
     pub fn check(&self) -> Result<TrainValidOptions, TrainOptionsError> {
-        IntentionModel::check_order(self.intention_order)?;
+        if let IntentionOrder::Given(order) = self.intention_order {
+            IntentionModel::check_order(order)?;
+        }
+        self.intention_detector.check()?;
         Ok(TrainValidOptions {
             reducer: self.reducer.check()?,
             direction: self.direction.check()?,
             rule: self.rule.check()?,
             fsm_timing: self.fsm_timing.check()?,
             intention_order: self.intention_order,
+            intention_detector: self.intention_detector,
         })
     }
 }
@@ -80,6 +108,9 @@ pub enum TrainOptionsError {
     /// An intention filter order out of range.
     #[error("{0}")]
     IntentionOrder(#[from] IntentionFilterError),
+    /// An intention detector that cannot run.
+    #[error("intention detector: {0}; give `--cusum-threshold` a positive number of nats")]
+    IntentionDetector(#[from] CusumError),
 }
 
 /// Checked [`TrainOptions`].
@@ -89,7 +120,8 @@ pub struct TrainValidOptions {
     direction: DirectionValidParams,
     rule: RuleValidParams,
     fsm_timing: FsmTimingValidParams,
-    intention_order: usize,
+    intention_order: IntentionOrder,
+    intention_detector: IntentionDetector,
 }
 
 /// Stacks the frames of the given movements with their classes.
@@ -230,6 +262,9 @@ pub struct Trained {
     pub other: Validation,
     /// Labelled movements used.
     pub movements: usize,
+    /// When the intention filter's order was chosen: each order tried and how its detector did
+    /// on held-out recordings; empty when the order was given.
+    pub intention: Vec<(usize, IntentionScore)>,
 }
 
 impl TrainValidOptions {
@@ -254,12 +289,37 @@ impl TrainValidOptions {
         }
         // The intention filter at the recordings' rate, before the folds: the cross-validation scores
         // motion direction alone and would not show a filter the predictor cannot use.
-        IntentionModel::design(
-            self.intention_order,
-            INTENTION_BAND,
-            subject.sample_rate_hz(),
-        )
-        .map_err(|e| TrainingError::Params(TrainingParamsError::IntentionFilter(e)))?;
+        let given = match self.intention_order {
+            IntentionOrder::Given(order) => Some(order),
+            IntentionOrder::Chosen => None,
+            IntentionOrder::ByRecordings => subject.has_protocol().then_some(PAPER_ORDER),
+        };
+        let orders = match given {
+            Some(order) => vec![order],
+            None => ORDERS.to_vec(),
+        };
+        for &order in &orders {
+            IntentionModel::design(order, INTENTION_BAND, subject.sample_rate_hz())
+                .map_err(|e| TrainingError::Params(TrainingParamsError::IntentionFilter(e)))?;
+        }
+        let intention = match given {
+            Some(_) => Vec::new(),
+            None => {
+                let base = TrainingParams::demo(*self.reducer.params());
+                orders
+                    .iter()
+                    .map(|&order| {
+                        let variant = IntentionVariant {
+                            name: "",
+                            order,
+                            detector: self.intention_detector,
+                        };
+                        Ok((order, cross_validate_intention(subject, &base, &variant)?))
+                    })
+                    .collect::<Result<Vec<_>, EvalError>>()?
+            }
+        };
+        let intention_order = given.unwrap_or_else(|| choose_order(&intention));
         let split = self.rule.split_for(subject);
         let scored = cross_validate(subject, self, split, on_fold)?;
         let chosen = self.rule.fit(&scored, subject.sample_rate_hz());
@@ -278,7 +338,8 @@ impl TrainValidOptions {
         );
         params.direction = *self.direction.params();
         params.sample_rate_hz = subject.sample_rate_hz();
-        params.intention_order = self.intention_order;
+        params.intention_order = intention_order;
+        params.intention_detector = self.intention_detector;
         let model = fit_labelled(
             &subject.sessions,
             &subject.frame_labels(),
@@ -291,6 +352,7 @@ impl TrainValidOptions {
             cells: chosen.cells,
             other,
             movements: subject.movements.len(),
+            intention,
         })
     }
 }
@@ -322,7 +384,7 @@ mod tests {
     #[test]
     fn an_intention_order_of_0_or_above_the_maximum_is_refused_before_any_data() {
         let zero = TrainOptions {
-            intention_order: 0,
+            intention_order: IntentionOrder::Given(0),
             ..options()
         };
         assert_eq!(
@@ -332,7 +394,7 @@ mod tests {
             ))
         );
         let fifty = TrainOptions {
-            intention_order: 50,
+            intention_order: IntentionOrder::Given(50),
             ..options()
         };
         let err = fifty.check().unwrap_err();

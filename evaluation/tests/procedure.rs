@@ -5,9 +5,10 @@ use reachcast_datasets::record::{Prompt, ProtocolParams, Recorder, Schedule, Tim
 use reachcast_datasets::simulate::cued::{CuedSubject, Goal, Move};
 use reachcast_datasets::simulate::{FRAME_RATE_HZ, SimParams, simulate_subject};
 use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::intention::{ORDERS, choose_order};
 use reachcast_evaluation::test::{live, segmented};
 use reachcast_evaluation::timing::FsmTimingParams;
-use reachcast_evaluation::train::{TrainOptions, train};
+use reachcast_evaluation::train::{IntentionOrder, TrainOptions, train};
 use reachcast_evaluation::{EvalError, Subject};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_motion::segmentation::SegmentationParams;
@@ -257,4 +258,47 @@ fn a_session_whose_protocol_or_rate_contradicts_the_others_is_refused_before_seg
         matches!(&err, EvalError::MixedRates { session: 1, rate_hz, first_rate_hz, .. } if *rate_hz == 50.0 && *first_rate_hz == 100.0),
         "{err}"
     );
+}
+
+#[test]
+fn a_chosen_intention_order_is_the_one_its_held_out_scores_prefer() {
+    let subject = Subject::new(
+        "s1".into(),
+        sessions(4, 3, 3, 21),
+        &SegmentationParams::default(),
+    )
+    .unwrap();
+    let options = TrainOptions {
+        intention_order: IntentionOrder::Chosen,
+        ..TrainOptions::new(ReducerParams::new(ReducerKind::Fda))
+    };
+    let trained = train(&subject, &options, &|| {}).unwrap();
+    let tried: Vec<usize> = trained.intention.iter().map(|(order, _)| *order).collect();
+    assert_eq!(tried, ORDERS);
+    for (order, score) in &trained.intention {
+        assert!(
+            score.held_out && score.recordings == 3,
+            "{order}: {score:?}"
+        );
+        assert!(score.detected > 0.9, "{order}: {score:?}");
+    }
+    // Lower orders see the onset sooner: the delays fall with the order.
+    let delays: Vec<f64> = trained
+        .intention
+        .iter()
+        .map(|(_, s)| s.onset_delay_ms)
+        .collect();
+    assert!(delays[0] > delays[1] && delays[1] > delays[2], "{delays:?}");
+    assert_eq!(
+        trained.model.intention.order,
+        choose_order(&trained.intention)
+    );
+    // Protocol recordings keep the paper's order unless asked.
+    let by_recordings = TrainOptions {
+        intention_order: IntentionOrder::ByRecordings,
+        ..options
+    };
+    let paper = train(&subject, &by_recordings, &|| {}).unwrap();
+    assert!(paper.intention.is_empty());
+    assert_eq!(paper.model.intention.order, 4);
 }

@@ -10,6 +10,11 @@
 //!    └──────────────────────────── BackMovement ◀───────────────────────────────────────┘ emits "go home"
 //! ```
 //!
+//! That is the paper's protocol ([`FsmMode::OutAndBack`]). In a continuous task
+//! ([`FsmMode::EveryMovement`]) every movement goes to a target: On Target, once arrived, goes to
+//! Evidence Accumulation on the first MOTION sample, as Home does, and Back Movement is never
+//! entered.
+//!
 //! Counts are of consecutive samples within the current state (every state change restarts them).
 //! Two choices where the paper's text is silent:
 //! - On Target is entered while the forward movement may still be going on (a command is sent early,
@@ -68,13 +73,40 @@ pub enum Action {
     GoHome,
 }
 
-/// X and Y of the paper, in samples.
+/// Which movements are reaches to a target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FsmMode {
+    /// The paper's protocol: home → target, rest, target → home. After On Target the next
+    /// movement is the way back (Back Movement, "go home").
+    #[default]
+    OutAndBack,
+    /// A continuous task (pick, carry, place, …): every movement goes to a target. After On Target
+    /// the next movement's first MOTION sample starts a new Evidence Accumulation, as Home's does,
+    /// and the robot follows from target to target.
+    EveryMovement,
+}
+
+impl FsmMode {
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            FsmMode::OutAndBack => "out-and-back",
+            FsmMode::EveryMovement => "every-movement",
+        }
+    }
+}
+
+/// X and Y of the paper, in samples, and which movements are reaches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct FsmParams {
     /// Consecutive samples of one HMM state that a(0) and a(1) need.
     pub x: usize,
     /// MOTION samples without a decision after which b(1) gives up to On Target.
     pub y: usize,
+    /// The task's alternation; model files without one have the paper's.
+    #[serde(default)]
+    pub mode: FsmMode,
 }
 
 /// FSM counts that the machine cannot run on.
@@ -91,6 +123,15 @@ pub enum FsmParamsError {
 }
 
 impl FsmParams {
+    /// X and Y for the paper's out-and-back protocol.
+    pub const fn new(x: usize, y: usize) -> Self {
+        Self {
+            x,
+            y,
+            mode: FsmMode::OutAndBack,
+        }
+    }
+
     /// Checks that both counts are at least 1; used on models read from disk too.
     pub fn validate(&self) -> Result<(), FsmParamsError> {
         if self.x == 0 || self.y == 0 {
@@ -154,13 +195,20 @@ impl Fsm {
     }
 
     /// Whether a step with this intention accumulates evidence: in EvidenceAccumulation, or entering
-    /// it from Home.
+    /// it.
     pub fn accumulates(&self, intention: Intention) -> bool {
-        match self.state {
-            FsmState::EvidenceAccumulation => true,
-            FsmState::Home => intention == Intention::Motion,
-            _ => false,
-        }
+        self.state == FsmState::EvidenceAccumulation || self.starts_accumulation(intention)
+    }
+
+    /// Whether this intention starts an Evidence Accumulation: the first MOTION sample at Home, or
+    /// (in [`FsmMode::EveryMovement`]) on target once arrived.
+    fn starts_accumulation(&self, intention: Intention) -> bool {
+        intention == Intention::Motion
+            && match self.state {
+                FsmState::Home => true,
+                FsmState::OnTarget => self.arrived && self.params.mode == FsmMode::EveryMovement,
+                _ => false,
+            }
     }
 
     fn enter(&mut self, state: FsmState) {
@@ -175,7 +223,7 @@ impl Fsm {
     /// decided class (ignored outside evidence accumulation).
     pub fn step(&mut self, intention: Intention, decision: Option<usize>) -> FsmStep {
         let from = self.state;
-        if from == FsmState::Home && intention == Intention::Motion {
+        if self.starts_accumulation(intention) {
             self.enter(FsmState::EvidenceAccumulation);
         }
         match intention {
@@ -235,7 +283,7 @@ mod tests {
     use Intention::{Motion as M, Rest as R};
     use proptest::prelude::*;
 
-    const PARAMS: FsmParams = FsmParams { x: 3, y: 5 };
+    const PARAMS: FsmParams = FsmParams::new(3, 5);
 
     type Inputs = Vec<(Intention, Option<usize>)>;
     type Row = (
@@ -296,6 +344,63 @@ mod tests {
     }
 
     #[test]
+    fn in_a_continuous_task_every_movement_after_arrival_starts_a_new_accumulation() {
+        let params = FsmParams {
+            mode: FsmMode::EveryMovement,
+            ..PARAMS
+        };
+        let mut sut = Fsm::new(params);
+        let mut run = |inputs: &[(Intention, Option<usize>)]| {
+            inputs
+                .iter()
+                .map(|&(i, d)| {
+                    let accumulates = sut.accumulates(i);
+                    (sut.step(i, d), accumulates)
+                })
+                .collect::<Vec<_>>()
+        };
+        // A reach decided on its second sample, then on target: MOTION before arrival is the tail
+        // of the reach and starts nothing.
+        let first = run(&[(M, None), (M, Some(2)), (M, None), (M, Some(1))]);
+        assert_eq!(first[1].0.action, Some(Action::GoTo { target: 2 }));
+        assert_eq!((first[3].0.to, first[3].1), (OnTarget, false));
+        // Arrived after X = 3 REST samples; the next MOTION sample starts the next reach's evidence
+        // and can decide at once.
+        let second = run(&[(R, None), (R, None), (R, None), (M, Some(0))]);
+        assert!(second[..3].iter().all(|(s, a)| s.to == OnTarget && !a));
+        assert_eq!(
+            (
+                second[3].0.from,
+                second[3].0.to,
+                second[3].0.action,
+                second[3].1
+            ),
+            (
+                OnTarget,
+                SendCommand,
+                Some(Action::GoTo { target: 0 }),
+                true
+            )
+        );
+        // Never a way back: MOTION × X after arrival is the next reach, not Back Movement.
+        let third = run(&[
+            (M, None),
+            (R, None),
+            (R, None),
+            (R, None),
+            (M, None),
+            (M, None),
+            (M, None),
+        ]);
+        assert!(
+            third
+                .iter()
+                .all(|(s, _)| s.to != BackMovement && s.action != Some(Action::GoHome))
+        );
+        assert_eq!(third[4].0.to, EvidenceAccumulation);
+    }
+
+    #[test]
     fn reset_returns_home_and_forgets_the_counts() {
         let mut sut = after(&[(M, None), (M, None), (M, None), (M, None)]);
         sut.reset();
@@ -310,11 +415,11 @@ mod tests {
     #[test]
     fn a_zero_x_or_y_is_refused() {
         assert_eq!(
-            FsmParams { x: 0, y: 3 }.validate(),
+            FsmParams::new(0, 3).validate(),
             Err(FsmParamsError::ZeroCount { x: 0, y: 3 })
         );
         assert_eq!(
-            FsmParams { x: 2, y: 0 }.validate(),
+            FsmParams::new(2, 0).validate(),
             Err(FsmParamsError::ZeroCount { x: 2, y: 0 })
         );
         assert_eq!(PARAMS.validate(), Ok(()));
@@ -327,7 +432,7 @@ mod tests {
             x in 1usize..6,
             y in 1usize..12,
         ) {
-            let mut sut = Fsm::new(FsmParams { x, y });
+            let mut sut = Fsm::new(FsmParams::new(x, y));
             for (motion, decision) in inputs {
                 let intention = if motion { M } else { R };
                 let was_accumulating = sut.accumulates(intention);

@@ -9,6 +9,7 @@
 //! fitted part from training to the processes; `reachcast-evaluation` fits one from labelled frames.
 
 pub mod channels;
+pub mod cusum;
 pub mod decision;
 mod dimension;
 pub mod dsp;

@@ -8,6 +8,7 @@ use std::path::Path;
 
 use crate::CHANNELS;
 
+use crate::cusum::{Cusum, CusumError};
 use crate::dsp::{
     ButterworthError, FilterBand, Section, UnstableSection, butterworth, check_stable,
 };
@@ -24,6 +25,43 @@ pub const MODEL_FORMAT: &str = "reachcast-model";
 /// The version this build reads and writes.
 pub const MODEL_VERSION: u32 = 1;
 
+/// What decides REST or MOTION from the filtered speed, both on the fitted HMM's two Gaussians.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntentionDetector {
+    /// The paper's: the HMM's forward filter, MOTION while P(MOTION) > 0.5.
+    #[default]
+    Hmm,
+    /// A two-sided CUSUM of the log-likelihood ratio of the HMM's MOTION and REST Gaussians
+    /// ([`Cusum`]): a change once its evidence exceeds `threshold` nats, however long the state
+    /// before it lasted.
+    Cusum {
+        /// h, nats.
+        threshold: f64,
+    },
+}
+
+impl IntentionDetector {
+    /// Checks what the detector carries (a CUSUM's threshold), before any data is read.
+    pub fn check(&self) -> Result<(), CusumError> {
+        match *self {
+            IntentionDetector::Hmm => Ok(()),
+            IntentionDetector::Cusum { threshold } if threshold.is_finite() && threshold > 0.0 => {
+                Ok(())
+            }
+            IntentionDetector::Cusum { threshold } => Err(CusumError::Threshold(threshold)),
+        }
+    }
+
+    /// The name used on the command line and in reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            IntentionDetector::Hmm => "hmm",
+            IntentionDetector::Cusum { .. } => "cusum",
+        }
+    }
+}
+
 /// Motion intention: the causal band-pass and the two-state HMM on its output.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IntentionModel {
@@ -37,6 +75,9 @@ pub struct IntentionModel {
     pub mean_speed: f64,
     /// State 0 REST, state 1 MOTION.
     pub hmm: Hmm,
+    /// What reads the HMM's states online; model files without one use the HMM.
+    #[serde(default)]
+    pub detector: IntentionDetector,
 }
 
 /// The highest prototype order of the intention filter; the paper uses 4.
@@ -105,7 +146,16 @@ impl IntentionModel {
                 motion: means[1],
             });
         }
+        if let IntentionDetector::Cusum { threshold } = self.detector {
+            self.cusum(threshold)?;
+        }
         Ok(())
+    }
+
+    /// The CUSUM between the HMM's REST and MOTION Gaussians, with threshold `threshold` nats.
+    pub fn cusum(&self, threshold: f64) -> Result<Cusum, CusumError> {
+        let (m, v) = (self.hmm.means(), self.hmm.variances());
+        Cusum::new([m[0], m[1]], [v[0], v[1]], threshold)
     }
 
     /// Designs the causal intention band-pass, `order` (1 to [`MAX_INTENTION_ORDER`]) over `band` at
@@ -276,6 +326,9 @@ pub enum Misfit {
         /// Mean of state 1.
         motion: f64,
     },
+    /// A CUSUM detector that cannot run.
+    #[error("intention.detector: {0}")]
+    Cusum(#[from] CusumError),
     /// The intention HMM is malformed.
     #[error("intention.hmm: {0}")]
     Hmm(#[from] HmmError),
@@ -463,11 +516,12 @@ mod tests {
                     vec![1.0, 1.0],
                 )
                 .unwrap(),
+                detector: IntentionDetector::Hmm,
             },
             reducer,
             direction,
             rule: DecisionRule::new(0.9, 40.0),
-            fsm: FsmParams { x: 10, y: 60 },
+            fsm: FsmParams::new(10, 60),
         }
     }
 

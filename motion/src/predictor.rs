@@ -1,17 +1,18 @@
 //! The predictor stage: one frame in, P(MOTION) and the class posteriors ρ̃ out.
 //!
 //! Per frame: [`validate_frame`] → gyro speed → causal band-pass
-//! (steady-state start on the first frame) → HMM forward step → P(MOTION); and frame → reducer →
+//! (steady-state start on the first frame) → HMM forward step (or CUSUM step) → P(MOTION); and frame → reducer →
 //! per-class GMM log-likelihoods → ρ̃ by log-sum-exp. Nothing allocates after [`Predictor::new`].
 
 use crate::Frame;
 
+use crate::cusum::{Cusum, CusumState};
 use crate::dsp::{Section, SosFilter, SosFilterError};
 use crate::features::{FrameError, gyro_speed, validate_frame};
 use crate::fsm::Intention;
 use crate::gmm::{DirectionModel, MAX_CLASSES};
 use crate::hmm::HmmFilter;
-use crate::model::Model;
+use crate::model::{IntentionDetector, IntentionModel, Model};
 use crate::reduce::{MAX_DIM, Reducer};
 
 /// What the predictor says about one frame.
@@ -84,45 +85,73 @@ impl SpeedFilter {
     }
 }
 
-/// Motion intention online: the [`SpeedFilter`] and the HMM forward filter, started in REST as the
-/// paper's sessions are.
+/// Motion intention online: the [`SpeedFilter`] and the model's detector (the HMM forward filter,
+/// or a [`Cusum`] on the HMM's Gaussians), started in REST as the paper's sessions are.
 ///
-/// The HMM observes the filtered speed floored at the REST state's mean. Moving only ever raises the
-/// gyro speed, so a value below the REST level carries no evidence of motion; yet with two Gaussian
-/// states the wide MOTION state explains both tails, and dips below REST (the band-pass's undershoot
-/// after a movement, the drift of its baseline, a noisy first sample) would read as MOTION and put the
-/// FSM out of step with the movements.
+/// The detector observes the filtered speed floored at the REST state's mean. Moving only ever
+/// raises the gyro speed, so a value below the REST level carries no evidence of motion; yet with two
+/// Gaussian states the wide MOTION state explains both tails, and dips below REST (the band-pass's
+/// undershoot after a movement, the drift of its baseline, a noisy first sample) would read as
+/// MOTION and put the FSM out of step with the movements.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IntentionFilter {
     speed: SpeedFilter,
-    hmm: HmmFilter,
+    detector: Detector,
     rest_level: f64,
 }
 
+/// The running part of an [`IntentionDetector`].
+#[derive(Debug, Clone, PartialEq)]
+enum Detector {
+    Hmm(HmmFilter),
+    Cusum(Cusum, CusumState),
+}
+
 impl IntentionFilter {
-    /// The intention stage of a (validated) model.
-    pub fn new(model: &Model) -> Self {
-        let intention = &model.intention;
+    /// The intention stage of a (validated) model's intention part.
+    pub fn new(intention: &IntentionModel) -> Self {
         Self {
             speed: SpeedFilter::new(intention.sections.clone(), intention.mean_speed)
                 .expect("validated models have sections"),
-            hmm: intention.hmm.filter_from(0),
+            detector: match intention.detector {
+                IntentionDetector::Hmm => Detector::Hmm(intention.hmm.filter_from(0)),
+                IntentionDetector::Cusum { threshold } => Detector::Cusum(
+                    intention
+                        .cusum(threshold)
+                        .expect("validated models have a CUSUM that runs"),
+                    CusumState::default(),
+                ),
+            },
             rest_level: intention.hmm.means()[0],
         }
     }
 
-    /// Filters one gyro speed (rad/s); returns the filtered value and P(MOTION).
+    /// Filters one gyro speed (rad/s); returns the filtered value and P(MOTION) (for a CUSUM, its
+    /// progress towards a change: [`Cusum::p_motion`]).
     #[inline]
     pub fn step(&mut self, speed: f64) -> (f64, f64) {
         let feature = self.speed.step(speed);
-        let posterior = self.hmm.step(feature.max(self.rest_level));
-        (feature, posterior[posterior.len() - 1])
+        let x = feature.max(self.rest_level);
+        let p_motion = match &mut self.detector {
+            Detector::Hmm(hmm) => {
+                let posterior = hmm.step(x);
+                posterior[posterior.len() - 1]
+            }
+            Detector::Cusum(cusum, state) => {
+                cusum.step(state, x);
+                cusum.p_motion(state)
+            }
+        };
+        (feature, p_motion)
     }
 
-    /// Forgets the stream: the next value restarts the filter and the HMM.
+    /// Forgets the stream: the next value restarts the filter and the detector.
     pub fn reset(&mut self) {
         self.speed.reset();
-        self.hmm.reset();
+        match &mut self.detector {
+            Detector::Hmm(hmm) => hmm.reset(),
+            Detector::Cusum(_, state) => state.reset(),
+        }
     }
 }
 
@@ -166,7 +195,7 @@ impl Predictor {
     /// A predictor for a (validated) model.
     pub fn new(model: &Model) -> Self {
         Self {
-            intention: IntentionFilter::new(model),
+            intention: IntentionFilter::new(&model.intention),
             direction: DirectionClassifier::new(model.reducer.clone(), model.direction.clone()),
         }
     }
