@@ -68,10 +68,15 @@ fn load(
         .filter(|s| subject.is_none_or(|name| s.subject == name))
         .filter(|s| sessions.is_empty() || sessions.contains(&s.session))
         .map(|s| match part {
-            Some((from, to)) => s.part(from, to),
-            None => s,
+            Some((from, to)) => s.part(from, to).map_err(|e| {
+                format!(
+                    "{} session {}: --part {from}:{to}: {e}",
+                    s.subject, s.session
+                )
+            }),
+            None => Ok(s),
         })
-        .collect();
+        .collect::<Result<_, _>>()?;
     if chosen.is_empty() {
         return Err(format!(
             "{}: no session matches (subject {}, sessions {:?})",
@@ -100,7 +105,8 @@ pub struct FitArgs {
     #[arg(long)]
     pub split: Option<Split>,
     /// The mean time from onset to decision the chosen thresholds may take, in ms. When no
-    /// thresholds within it reach the confidence, the most accurate within it are taken.
+    /// thresholds within it reach the confidence, the most accurate within it are taken; when
+    /// none decides within it, the fastest.
     #[arg(long)]
     pub max_decision_ms: Option<f64>,
 }

@@ -8,6 +8,7 @@ use clap::Args;
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
 use reachcast_evaluation::test::{CommandScore, Verdict, judge};
+use reachcast_evaluation::train::{CHOSEN_UP_TO, PAPER_ORDER};
 use reachcast_motion::fsm::Action;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_shared_types::probe::Latency;
@@ -44,6 +45,11 @@ pub struct DemoArgs {
     /// Feature reducer: none, pca, pca-nmf, fda, fda-imu.
     #[arg(long, default_value = "fda")]
     reducer: ReducerKind,
+    /// Order of the causal intention band-pass. Default: 1 for up to 4 classes (on the simulator
+    /// it sees the onset ~115 ms sooner than the paper's 4 at equal accuracy), the paper's 4 for
+    /// more (where deciding that early costs accuracy).
+    #[arg(long)]
+    intention_order: Option<usize>,
     /// Repetitions of each direction in the held-out session.
     #[arg(long, default_value_t = 2)]
     repetitions: usize,
@@ -104,7 +110,14 @@ pub fn run(args: &DemoArgs) -> Result<(), Box<dyn std::error::Error>> {
     )?
     .pop()
     .ok_or("the simulator made no session")?;
-    let params = TrainingParams::demo(ReducerParams::new(args.reducer));
+    let mut params = TrainingParams::demo(ReducerParams::new(args.reducer));
+    params.intention_order = args
+        .intention_order
+        .unwrap_or(if args.classes <= CHOSEN_UP_TO {
+            1
+        } else {
+            PAPER_ORDER
+        });
     let model = fit_on_sessions(&training, &params)?;
     std::fs::create_dir_all(&args.out)?;
     let model_path = args.out.join("model.json");

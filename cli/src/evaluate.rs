@@ -97,10 +97,14 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
             &movements,
             peer::movements_csv(&set.subjects[0], &report.first_subject_folds),
         )?;
-        peers.push(match &args.peer_python {
-            Some(python) => Some(run_peer(python, &movements, report, &params, &args.out)?),
-            None => None,
-        });
+        // A peer that cannot run costs its figure's line, not the evaluation.
+        peers.push(args.peer_python.as_ref().and_then(|python| {
+            run_peer(python, &movements, report, &args.fit, &args.out)
+                .inspect_err(|e| {
+                    eprintln!("{}: the scikit-learn peer is left out: {e}", report.name)
+                })
+                .ok()
+        }));
     }
 
     let mut index = String::new();
@@ -383,7 +387,7 @@ fn run_peer(
     python: &Path,
     movements: &Path,
     report: &ClassSetReport,
-    params: &EvaluateParams,
+    fit: &FitArgs,
     out: &Path,
 ) -> Result<PeerReport, Box<dyn std::error::Error>> {
     let script = out.join("front_peer.py");
@@ -395,9 +399,11 @@ fn run_peer(
         .arg(movements)
         .arg(&written)
         .arg("--confidence")
-        .arg(report.confidences.last().expect("confidences").to_string());
-    if let Some(b) = params.max_decision_s {
-        command.arg("--max-decision-ms").arg((1e3 * b).to_string());
+        .arg(report.confidences.last().expect("confidences").to_string())
+        .arg("--max-components")
+        .arg(fit.max_components.to_string());
+    if let Some(ms) = fit.max_decision_ms {
+        command.arg("--max-decision-ms").arg(ms.to_string());
     }
     let run = command.output().map_err(|e| {
         format!(
@@ -558,7 +564,7 @@ fn write_intention(
     writeln!(index, "## Motion intention\n")?;
     writeln!(
         index,
-        "Each detector fitted on all but one recording and run online over that one (leave-one-recording-out{}), held to its offline segmentation; means over subjects. A movement is detected when the detector switches from REST to MOTION between {} frames before its segmented onset and its end: the switch that starts the FSM's evidence. Delay is from the segmented onset to that switch.\n",
+        "Each detector fitted on all but one recording and run online over that one (leave-one-recording-out{}), held to its offline segmentation; means over subjects. A movement is detected when the detector switches from REST to MOTION between {} frames before its segmented onset and its end: the switch that starts the FSM's evidence. Delay is from the segmented onset to that switch (± the subjects' mean standard deviation).\n",
         if scores.iter().all(|s| s.held_out) {
             ""
         } else {
@@ -574,12 +580,14 @@ fn write_intention(
     for (v, s) in VARIANTS.iter().zip(scores) {
         writeln!(
             index,
-            "| {} | {:.1} | {:.1} | {:.0} ± {:.0} | {:.1} |",
+            "| {} | {:.1} | {:.1} | {} | {:.1} |",
             v.name,
             100.0 * s.agreement,
             100.0 * s.detected,
-            s.onset_delay_ms,
-            s.onset_delay_std_ms,
+            match (s.onset_delay_ms, s.onset_delay_std_ms) {
+                (Some(m), Some(sd)) => format!("{m:.0} ± {sd:.0}"),
+                _ => "—".into(),
+            },
             s.false_onsets_per_min
         )?;
     }

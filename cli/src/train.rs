@@ -30,12 +30,13 @@ pub struct TrainArgs {
     /// Order of the causal intention band-pass: 4 is the paper's; lower orders detect the onset
     /// sooner (less group delay); `auto`: of 4, 2 and 1, the one whose detector sees the movements'
     /// starts soonest on held-out recordings without missing more or seeing more false starts than
-    /// the paper's. Default: 4 for recordings with a protocol, `auto` for recordings without one.
+    /// the paper's. Default: `auto`, but 4 for protocol recordings of more than 4 classes, where
+    /// an earlier start costs live accuracy that the choice does not see.
     #[arg(long, value_parser = parse_order)]
     intention_order: Option<IntentionOrder>,
     /// What reads REST or MOTION from the filtered speed: `hmm` (the paper's HMM filter) or
-    /// `cusum` (a two-sided CUSUM on the HMM's two Gaussians, which forgets a long rest and sees
-    /// the next start sooner).
+    /// `cusum` (a two-sided CUSUM on the HMM's two Gaussians, which forgets a long rest; on the
+    /// same filter it detects as soon as the HMM).
     #[arg(long, default_value = "hmm")]
     intention_detector: Detector,
     /// The evidence a CUSUM needs for a change, in nats (a likelihood ratio of e^h).
@@ -147,14 +148,20 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         );
         if !trained.intention.is_empty() {
             println!(
-                "  intention filter: order {} chosen on held-out recordings ({})",
+                "  intention filter: order {} chosen on {} ({})",
                 trained.model.intention.order,
+                if trained.intention.iter().all(|(_, s)| s.held_out) {
+                    "held-out recordings"
+                } else {
+                    "its one recording, not held out"
+                },
                 trained
                     .intention
                     .iter()
                     .map(|(order, s)| format!(
-                        "order {order}: onset seen {:.0} ms after the segmented one, {:.0} % of movements, {:.1} false onsets a minute",
-                        s.onset_delay_ms,
+                        "order {order}: onset seen {} after the segmented one, {:.0} % of movements, {:.1} false onsets a minute",
+                        s.onset_delay_ms
+                            .map_or("never".into(), |d| format!("{d:.0} ms")),
                         100.0 * s.detected,
                         s.false_onsets_per_min
                     ))

@@ -17,5 +17,5 @@ pub mod simulate;
 
 pub use folder::{Dataset, OpenError, RecordingFormat, open};
 pub use session::{
-    ClassListMismatch, Session, SessionError, Trial, check_class_lists, class_names,
+    ClassListMismatch, PartError, Session, SessionError, Trial, check_class_lists, class_names,
 };

@@ -141,12 +141,26 @@ fn check_span(
     Ok(end)
 }
 
+/// Why a part of a session was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum PartError {
+    /// The trials have no frame span, so none can be placed in a part.
+    #[error("its trials have no frame spans to place them in a part; use the whole recording")]
+    UnplacedTrials,
+    /// No trial lies wholly within the part.
+    #[error("no trial of its protocol lies wholly within the part; take a wider part")]
+    NoTrial,
+}
+
 impl Session {
     /// The part of the session from `from` to `to`, shares of its frames in 0-1 (`0.65, 1.0`: its
     /// last 35 %): those frames, and the trials whose known spans all lie within them, shifted to the
-    /// part's first frame. A trial with no known span cannot be placed and is left out of a part
-    /// that is not the whole. Shares outside 0-1 are clamped, and `to` before `from` gives no frame.
-    pub fn part(&self, from: f64, to: f64) -> Session {
+    /// part's first frame. Shares outside 0-1 are clamped, and `to` before `from` gives no frame.
+    ///
+    /// A protocol session must keep a protocol: a part that is not the whole is refused when the
+    /// trials have no known span to place them by, or when none of them lies within it (the
+    /// session would pass for a recording without a protocol).
+    pub fn part(&self, from: f64, to: f64) -> Result<Session, PartError> {
         let n = self.frames.len();
         let at = |share: f64| ((share.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
         let (start, end) = (at(from), at(to).max(at(from)));
@@ -159,11 +173,17 @@ impl Session {
                 Some(_) => None,
             }
         };
-        let whole = start == 0 && end == n;
-        let trials = self
+        if start == 0 && end == n {
+            return Ok(self.clone());
+        }
+        let placed = |t: &&Trial| t.forward.is_some() || t.backward.is_some() || t.cued.is_some();
+        if !self.trials.is_empty() && !self.trials.iter().any(|t| placed(&t)) {
+            return Err(PartError::UnplacedTrials);
+        }
+        let trials: Vec<Trial> = self
             .trials
             .iter()
-            .filter(|t| whole || t.forward.is_some() || t.backward.is_some() || t.cued.is_some())
+            .filter(placed)
             .filter_map(|t| {
                 Some(Trial {
                     class: t.class,
@@ -173,11 +193,14 @@ impl Session {
                 })
             })
             .collect();
-        Session {
+        if !self.trials.is_empty() && trials.is_empty() {
+            return Err(PartError::NoTrial);
+        }
+        Ok(Session {
             frames: self.frames[start..end].to_vec(),
             trials,
             ..self.clone()
-        }
+        })
     }
 
     /// Checks the protocol against the class names and `frames` frames: `movement_class` and every
@@ -309,16 +332,41 @@ mod tests {
                 .collect(),
             trials: vec![trial(0, 5, 30), trial(1, 45, 70), trial(0, 60, 85)],
         };
-        let later = sut.part(0.5, 1.0);
+        let later = sut.part(0.5, 1.0).unwrap();
         assert_eq!(later.frames.len(), 50);
         assert_eq!(later.frames[0][0], 50.0);
         // The first trial lies before the part, the second begins before it.
         assert_eq!(later.trials, [trial(0, 10, 35)]);
         assert!(later.validate_protocol(later.frames.len()).is_ok());
-        let earlier = sut.part(0.0, 0.5);
+        let earlier = sut.part(0.0, 0.5).unwrap();
         assert_eq!(earlier.trials, [trial(0, 5, 30)]);
-        assert!(sut.part(0.0, 1.0) == sut, "the whole is the session");
-        assert!(sut.part(0.7, 0.2).frames.is_empty());
+        assert!(
+            sut.part(0.0, 1.0).unwrap() == sut,
+            "the whole is the session"
+        );
+        // A part with none of the trials, or trials with no span to place them by, would pass for a
+        // recording without a protocol.
+        assert_eq!(sut.part(0.95, 1.0).unwrap_err(), PartError::NoTrial);
+        let unplaced = Session {
+            trials: vec![Trial {
+                class: 0,
+                forward: None,
+                backward: None,
+                cued: None,
+            }],
+            ..sut.clone()
+        };
+        assert_eq!(
+            unplaced.part(0.0, 0.5).unwrap_err(),
+            PartError::UnplacedTrials
+        );
+        // One class throughout: any part, even an empty one.
+        let one_class = Session {
+            movement_class: Some(1),
+            trials: Vec::new(),
+            ..sut
+        };
+        assert!(one_class.part(0.7, 0.2).unwrap().frames.is_empty());
     }
 
     fn session(subject: &str, session: u32, classes: usize) -> Session {

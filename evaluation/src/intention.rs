@@ -71,10 +71,10 @@ pub struct IntentionScore {
     /// end) the detector switched from REST to MOTION.
     pub detected: f64,
     /// Mean time from the segmented onset to that switch, ms, over detected movements (negative:
-    /// before it).
-    pub onset_delay_ms: f64,
-    /// Its standard deviation.
-    pub onset_delay_std_ms: f64,
+    /// before it); `None` when no movement was detected.
+    pub onset_delay_ms: Option<f64>,
+    /// Its standard deviation (averaged over subjects by [`compare`]).
+    pub onset_delay_std_ms: Option<f64>,
     /// Switches to MOTION that fall in no movement, per minute of recording.
     pub false_onsets_per_min: f64,
     /// Recordings scored.
@@ -111,14 +111,23 @@ impl Tally {
             .filter(|&t| online[t] && !online[t - 1])
             .chain(online.first().copied().filter(|&m| m).map(|_| 0))
             .collect();
-        let within =
-            |t: usize, m: &std::ops::Range<usize>| t + EARLY_FRAMES >= m.start && t < m.end;
+        // Each movement's window: from EARLY_FRAMES before its onset, but not before the previous
+        // movement ended, so one switch never counts for two movements.
+        let windows: Vec<std::ops::Range<usize>> = movements
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let floor = if i > 0 { movements[i - 1].end } else { 0 };
+                m.start.saturating_sub(EARLY_FRAMES).max(floor)..m.end
+            })
+            .collect();
         let delays = movements
             .iter()
-            .filter_map(|m| {
+            .zip(&windows)
+            .filter_map(|(m, w)| {
                 switches
                     .iter()
-                    .filter(|&&t| within(t, m))
+                    .filter(|t| w.contains(t))
                     .min()
                     .map(|&t| t as i64 - m.start as i64)
             })
@@ -134,7 +143,7 @@ impl Tally {
             delays,
             false_onsets: switches
                 .iter()
-                .filter(|&&t| !movements.iter().any(|m| within(t, m)))
+                .filter(|t| !windows.iter().any(|w| w.contains(t)))
                 .count(),
         }
     }
@@ -176,7 +185,12 @@ pub fn cross_validate_intention(
         .flat_map(|t| &t.delays)
         .map(|&d| 1e3 * d as f64 / subject.sample_rate_hz())
         .collect();
-    let (delay, delay_std) = mean_std(&delays);
+    let (delay, delay_std) = if delays.is_empty() {
+        (None, None)
+    } else {
+        let (m, s) = mean_std(&delays);
+        (Some(m), Some(s))
+    };
     let minutes = sum(|t| t.frames) as f64 / subject.sample_rate_hz() / 60.0;
     Ok(IntentionScore {
         agreement: sum(|t| t.agree) as f64 / sum(|t| t.frames).max(1) as f64,
@@ -212,8 +226,9 @@ pub fn choose_order(scores: &[(usize, IntentionScore)]) -> usize {
             s.detected >= first.detected - DETECTION_SLACK
                 && s.false_onsets_per_min <= first.false_onsets_per_min + FALSE_ONSET_SLACK
         })
-        .min_by(|a, b| a.1.onset_delay_ms.total_cmp(&b.1.onset_delay_ms))
-        .map_or(reference, |&(order, _)| order)
+        .filter_map(|(order, s)| Some((*order, s.onset_delay_ms?)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(reference, |(order, _)| order)
 }
 
 /// Each of [`VARIANTS`], cross-validated per subject ([`cross_validate_intention`]) and averaged
@@ -231,11 +246,16 @@ pub fn compare(
                 .collect::<Result<_, _>>()?;
             let mean =
                 |f: fn(&IntentionScore) -> f64| mean_std(&per.iter().map(f).collect::<Vec<_>>()).0;
+            // Over the subjects that detected a movement at all.
+            let mean_of_some = |f: fn(&IntentionScore) -> Option<f64>| {
+                let some: Vec<f64> = per.iter().filter_map(f).collect();
+                (!some.is_empty()).then(|| mean_std(&some).0)
+            };
             Ok(IntentionScore {
                 agreement: mean(|s| s.agreement),
                 detected: mean(|s| s.detected),
-                onset_delay_ms: mean(|s| s.onset_delay_ms),
-                onset_delay_std_ms: mean(|s| s.onset_delay_std_ms),
+                onset_delay_ms: mean_of_some(|s| s.onset_delay_ms),
+                onset_delay_std_ms: mean_of_some(|s| s.onset_delay_std_ms),
                 false_onsets_per_min: mean(|s| s.false_onsets_per_min),
                 recordings: per.iter().map(|s| s.recordings).sum(),
                 held_out: per.iter().all(|s| s.held_out),
@@ -282,8 +302,8 @@ mod tests {
         IntentionScore {
             agreement: 0.8,
             detected,
-            onset_delay_ms: delay,
-            onset_delay_std_ms: 10.0,
+            onset_delay_ms: Some(delay),
+            onset_delay_std_ms: Some(10.0),
             false_onsets_per_min: false_onsets,
             recordings: 4,
             held_out: true,
@@ -305,6 +325,15 @@ mod tests {
             (1, score(0.85, 160.0, 0.2)),
         ];
         assert_eq!(choose_order(&careful), 4);
+    }
+
+    #[test]
+    fn one_switch_never_counts_for_two_movements() {
+        // Movements 20-40 and 45-60, 5 frames apart: the switch at 38 is the first's; the detector
+        // holds MOTION across the pause, so the second is missed.
+        let truth = segmentation(mask(&[(20, 40), (45, 60)], 80));
+        let sut = Tally::of(&mask(&[(38, 60)], 80), &truth);
+        assert_eq!((sut.delays.as_slice(), sut.false_onsets), (&[18][..], 0));
     }
 
     #[test]

@@ -56,6 +56,11 @@ pub struct LiveReport {
     pub mean_decision_ms: f64,
     /// Its standard deviation, ms.
     pub std_decision_ms: f64,
+    /// Mean time from the true onset to the command, over correct decisions, ms: for recordings
+    /// that know when each forward movement began (simulated ones); `None` otherwise.
+    pub mean_from_true_onset_ms: Option<f64>,
+    /// Its standard deviation, ms.
+    pub std_from_true_onset_ms: Option<f64>,
     /// Commands that fell outside every labelled forward movement.
     pub outside_movements: usize,
     /// Labelled forward movements that got no command at all.
@@ -381,6 +386,8 @@ pub struct CommandScore {
     pub missed: usize,
     /// Per right command, frames from the movement's onset.
     pub delays: Vec<usize>,
+    /// Per right command, the movement it fell in and its frame.
+    pub right: Vec<(usize, usize)>,
     /// Per class: commands that fell in a movement of that class, and the right ones.
     pub per_class: Vec<(usize, usize)>,
 }
@@ -404,6 +411,7 @@ impl CommandScore {
                     commanded[movement] = true;
                     score.correct += 1;
                     score.delays.push(after);
+                    score.right.push((movement, frame));
                     score.per_class[target].0 += 1;
                     score.per_class[target].1 += 1;
                 }
@@ -419,6 +427,25 @@ impl CommandScore {
     }
 }
 
+/// The frame at which the true forward movement that a segmented movement spans began: the
+/// `forward` span of the session's trial that overlaps it most, where trials know it.
+fn true_onset(session: &reachcast_datasets::Session, movement: &Range<usize>) -> Option<usize> {
+    session
+        .trials
+        .iter()
+        .filter_map(|t| t.forward.clone())
+        .map(|f| {
+            let overlap = f
+                .end
+                .min(movement.end)
+                .saturating_sub(f.start.max(movement.start));
+            (overlap, f.start)
+        })
+        .filter(|&(overlap, _)| overlap > 0)
+        .max_by_key(|&(overlap, _)| overlap)
+        .map(|(_, start)| start)
+}
+
 /// The live block from records, one per session of each subject.
 pub fn score_live(
     model: &Model,
@@ -431,6 +458,7 @@ pub fn score_live(
     let (mut agree, mut frames, mut transitions, mut wrong) = (0usize, 0usize, 0usize, 0usize);
     let mut unpredicted = 0;
     let mut delays = Vec::new();
+    let mut true_delays: Vec<Option<f64>> = Vec::new();
     for (subject, records) in subjects.iter().zip(records) {
         let map = class_map(model, subject)?;
         let rate = subject.sample_rate_hz();
@@ -472,6 +500,10 @@ pub fn score_live(
             outside += score.outside;
             missed += score.missed;
             delays.extend(score.delays.iter().map(|&d| d as f64 / rate * 1e3));
+            true_delays.extend(score.right.iter().map(|&(m, frame)| {
+                true_onset(&subject.sessions[index], &movements[m].0)
+                    .map(|onset| (frame as f64 - onset as f64) / rate * 1e3)
+            }));
             for (t, s) in tally.iter_mut().zip(&score.per_class) {
                 t.0 += s.0;
                 t.1 += s.1;
@@ -479,6 +511,14 @@ pub fn score_live(
         }
     }
     let (mean, std) = mean_std(&delays);
+    let from_true: Option<Vec<f64>> = true_delays.into_iter().collect();
+    let (true_mean, true_std) = match from_true {
+        Some(d) if !d.is_empty() => {
+            let (m, s) = mean_std(&d);
+            (Some(m), Some(s))
+        }
+        _ => (None, None),
+    };
     Ok(LiveReport {
         decisions,
         accuracy: if decisions > 0 {
@@ -488,6 +528,8 @@ pub fn score_live(
         },
         mean_decision_ms: mean,
         std_decision_ms: std,
+        mean_from_true_onset_ms: true_mean,
+        std_from_true_onset_ms: true_std,
         outside_movements: outside,
         missed_movements: missed,
         unpredicted_frames: unpredicted,

@@ -26,6 +26,9 @@ use crate::{EvalError, Subject};
 /// The paper's order of the causal intention band-pass.
 pub const PAPER_ORDER: usize = 4;
 
+/// The most classes of protocol recordings for which [`IntentionOrder::ByRecordings`] chooses.
+pub const CHOSEN_UP_TO: usize = 4;
+
 /// How the intention band-pass's order is set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntentionOrder {
@@ -34,9 +37,12 @@ pub enum IntentionOrder {
     /// The one of [`ORDERS`] that leave-one-recording-out cross-validation of the intention
     /// detector prefers ([`choose_order`]).
     Chosen,
-    /// The paper's for protocol recordings, whose out-and-back reaches start from a rest and
-    /// whose thresholds are chosen from the segmented onsets; chosen for recordings without one
-    /// (continuous tasks), where the paper's order merges movements across short pauses.
+    /// Chosen, but the paper's for protocol recordings of more than [`CHOSEN_UP_TO`] classes.
+    /// Their thresholds come from the segmented onsets, and the choice, made on intention alone,
+    /// does not see that an earlier start costs live accuracy when many directions are close
+    /// (8 simulated classes: 56 % of a small model's live commands right at order 1, 81 % at 4);
+    /// with 4 classes it costs none, and on continuous tasks the paper's order merges movements
+    /// across short pauses.
     ByRecordings,
 }
 
@@ -292,7 +298,9 @@ impl TrainValidOptions {
         let given = match self.intention_order {
             IntentionOrder::Given(order) => Some(order),
             IntentionOrder::Chosen => None,
-            IntentionOrder::ByRecordings => subject.has_protocol().then_some(PAPER_ORDER),
+            IntentionOrder::ByRecordings => (subject.has_protocol()
+                && subject.classes.len() > CHOSEN_UP_TO)
+                .then_some(PAPER_ORDER),
         };
         let orders = match given {
             Some(order) => vec![order],

@@ -286,19 +286,27 @@ fn a_chosen_intention_order_is_the_one_its_held_out_scores_prefer() {
     let delays: Vec<f64> = trained
         .intention
         .iter()
-        .map(|(_, s)| s.onset_delay_ms)
+        .map(|(_, s)| s.onset_delay_ms.unwrap())
         .collect();
     assert!(delays[0] > delays[1] && delays[1] > delays[2], "{delays:?}");
     assert_eq!(
         trained.model.intention.order,
         choose_order(&trained.intention)
     );
-    // Protocol recordings keep the paper's order unless asked.
+    // Protocol recordings of 4 classes get the choice too, of 8 the paper's order unless asked.
     let by_recordings = TrainOptions {
         intention_order: IntentionOrder::ByRecordings,
         ..options
     };
-    let paper = train(&subject, &by_recordings, &|| {}).unwrap();
+    let four = train(&subject, &by_recordings, &|| {}).unwrap();
+    assert_eq!(four.intention.len(), ORDERS.len());
+    let eight = Subject::new(
+        "s2".into(),
+        sessions(8, 3, 2, 22),
+        &SegmentationParams::default(),
+    )
+    .unwrap();
+    let paper = train(&eight, &by_recordings, &|| {}).unwrap();
     assert!(paper.intention.is_empty());
     assert_eq!(paper.model.intention.order, 4);
 }

@@ -5,8 +5,8 @@
 //!
 //! ```text
 //! ℓ_t = ln N(x_t; μ₁, σ₁²) − ln N(x_t; μ₀, σ₀²)        (0 REST, 1 MOTION)
-//! REST:   S_t = max(0, S_{t−1} + ℓ_t),  S_t > h → MOTION, S_t = 0
-//! MOTION: S_t = max(0, S_{t−1} − ℓ_t),  S_t > h → REST,   S_t = 0
+//! REST:   S_t = max(0, S_{t−1} + ℓ_t),  S_t ≥ h → MOTION, S_t = 0
+//! MOTION: S_t = max(0, S_{t−1} − ℓ_t),  S_t ≥ h → REST,   S_t = 0
 //! ```
 //!
 //! The HMM's forward filter weighs the same evidence but bounds it by the transition
@@ -45,6 +45,15 @@ pub enum CusumError {
     },
 }
 
+/// Checks that `threshold` is a positive, finite number of nats.
+pub fn check_threshold(threshold: f64) -> Result<(), CusumError> {
+    if threshold.is_finite() && threshold > 0.0 {
+        Ok(())
+    } else {
+        Err(CusumError::Threshold(threshold))
+    }
+}
+
 /// Where a [`Cusum`] is: the state it holds and the evidence summed against it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CusumState {
@@ -53,11 +62,6 @@ pub struct CusumState {
 }
 
 impl CusumState {
-    /// Whether the detector holds MOTION.
-    pub fn motion(&self) -> bool {
-        self.motion
-    }
-
     /// Back to REST with no evidence, as a session starts.
     pub fn reset(&mut self) {
         *self = Self::default();
@@ -66,11 +70,9 @@ impl CusumState {
 
 impl Cusum {
     /// A detector between REST `N(means[0], variances[0])` and MOTION `N(means[1], variances[1])`
-    /// that declares a change once the evidence for it exceeds `threshold` nats.
+    /// that declares a change once the evidence for it reaches `threshold` nats.
     pub fn new(means: [f64; 2], variances: [f64; 2], threshold: f64) -> Result<Self, CusumError> {
-        if !(threshold.is_finite() && threshold > 0.0) {
-            return Err(CusumError::Threshold(threshold));
-        }
+        check_threshold(threshold)?;
         for state in 0..2 {
             let (mean, variance) = (means[state], variances[state]);
             if !(mean.is_finite() && variance.is_finite() && variance > 0.0) {
@@ -86,11 +88,6 @@ impl Cusum {
             variances,
             threshold,
         })
-    }
-
-    /// The threshold h, nats.
-    pub fn threshold(&self) -> f64 {
-        self.threshold
     }
 
     /// ℓ = ln N(x; μ₁, σ₁²) − ln N(x; μ₀, σ₀²): positive where MOTION explains `x` better.
@@ -112,7 +109,7 @@ impl Cusum {
             self.log_ratio(x)
         };
         state.sum = (state.sum + towards).max(0.0);
-        if state.sum > self.threshold {
+        if state.sum >= self.threshold {
             state.motion = !state.motion;
             state.sum = 0.0;
         }
@@ -121,7 +118,8 @@ impl Cusum {
 
     /// P(MOTION) as the predictor reports it: a CUSUM has no posterior, so this is how far the
     /// evidence has come towards a change, mapped onto the side of 0.5 of the state it holds —
-    /// `S / 2h` in REST (0 up to 0.5), `1 − S / 2h` in MOTION (1 down to 0.5).
+    /// `S / 2h` in REST (0 up to, not reaching, 0.5), `1 − S / 2h` in MOTION (1 down to, not
+    /// reaching, 0.5): a change resets S before it reaches h.
     pub fn p_motion(&self, state: &CusumState) -> f64 {
         let progress = 0.5 * state.sum / self.threshold;
         if state.motion {
@@ -179,7 +177,7 @@ mod tests {
         assert!(!cusum.step(&mut state, 2.0));
         assert!(cusum.step(&mut state, 2.0));
         state.reset();
-        assert!(!state.motion());
+        assert_eq!(state, CusumState::default());
     }
 
     #[test]

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use crate::CHANNELS;
 
-use crate::cusum::{Cusum, CusumError};
+use crate::cusum::{Cusum, CusumError, check_threshold};
 use crate::dsp::{
     ButterworthError, FilterBand, Section, UnstableSection, butterworth, check_stable,
 };
@@ -22,8 +22,13 @@ use crate::reduce::{ReduceError, Reducer};
 /// The value of the `format` field.
 pub const MODEL_FORMAT: &str = "reachcast-model";
 
-/// The version this build reads and writes.
-pub const MODEL_VERSION: u32 = 1;
+/// The version this build writes. Version 2 added the intention detector and the FSM mode; a
+/// build that reads only version 1 would run such a model as the paper's HMM and out-and-back FSM,
+/// so it must refuse it.
+pub const MODEL_VERSION: u32 = 2;
+
+/// The oldest version this build reads: version 1 files have the paper's detector and FSM.
+pub const OLDEST_READABLE_VERSION: u32 = 1;
 
 /// What decides REST or MOTION from the filtered speed, both on the fitted HMM's two Gaussians.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -33,7 +38,7 @@ pub enum IntentionDetector {
     #[default]
     Hmm,
     /// A two-sided CUSUM of the log-likelihood ratio of the HMM's MOTION and REST Gaussians
-    /// ([`Cusum`]): a change once its evidence exceeds `threshold` nats, however long the state
+    /// ([`Cusum`]): a change once its evidence reaches `threshold` nats, however long the state
     /// before it lasted.
     Cusum {
         /// h, nats.
@@ -46,18 +51,7 @@ impl IntentionDetector {
     pub fn check(&self) -> Result<(), CusumError> {
         match *self {
             IntentionDetector::Hmm => Ok(()),
-            IntentionDetector::Cusum { threshold } if threshold.is_finite() && threshold > 0.0 => {
-                Ok(())
-            }
-            IntentionDetector::Cusum { threshold } => Err(CusumError::Threshold(threshold)),
-        }
-    }
-
-    /// The name used on the command line and in reports.
-    pub fn name(&self) -> &'static str {
-        match self {
-            IntentionDetector::Hmm => "hmm",
-            IntentionDetector::Cusum { .. } => "cusum",
+            IntentionDetector::Cusum { threshold } => check_threshold(threshold),
         }
     }
 }
@@ -198,7 +192,8 @@ impl IntentionModel {
 pub struct Model {
     /// Always [`MODEL_FORMAT`].
     pub format: String,
-    /// Always [`MODEL_VERSION`] for models this build writes.
+    /// [`MODEL_VERSION`] for models this build writes; from [`OLDEST_READABLE_VERSION`] on for
+    /// models it reads.
     pub version: u32,
     /// Channels per frame the model was trained on.
     pub channels: usize,
@@ -241,7 +236,7 @@ pub enum ModelError {
     },
     /// The file has another version.
     #[error(
-        "model version {found} is not supported by this build (version {MODEL_VERSION}); retrain with `reachcast train`"
+        "model version {found} is not supported by this build (versions {OLDEST_READABLE_VERSION}-{MODEL_VERSION}); retrain with `reachcast train`"
     )]
     Version {
         /// The version found.
@@ -367,7 +362,7 @@ impl Model {
                 found: Some(self.format.clone()),
             });
         }
-        if self.version != MODEL_VERSION {
+        if !(OLDEST_READABLE_VERSION..=MODEL_VERSION).contains(&self.version) {
             return Err(ModelError::Version {
                 found: self.version.into(),
             });
@@ -436,7 +431,9 @@ impl Model {
             });
         }
         match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if v == u64::from(MODEL_VERSION) => {}
+            Some(v)
+                if (u64::from(OLDEST_READABLE_VERSION)..=u64::from(MODEL_VERSION)).contains(&v) => {
+            }
             found => {
                 return Err(ModelError::Version {
                     found: found.unwrap_or(0),

@@ -2,8 +2,8 @@
 
 use reachcast_motion::Frame;
 use reachcast_motion::features::FrameError;
-use reachcast_motion::fsm::{Action, FsmState};
-use reachcast_motion::model::{Model, ModelError};
+use reachcast_motion::fsm::{Action, FsmMode, FsmState};
+use reachcast_motion::model::{IntentionDetector, MODEL_VERSION, Model, ModelError};
 use reachcast_motion::online::{OnlineChain, PredictionStage, Stamp};
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_tests::trained_on_simulation;
@@ -105,10 +105,23 @@ fn a_model_that_does_not_fit_fails_with_what_is_wrong() {
         f(&mut v);
         Model::from_json(&v.to_string())
     };
+    // A version this build does not write is refused; the one before it still reads, with the
+    // paper's detector and FSM for the fields it lacks.
+    let next = u64::from(MODEL_VERSION) + 1;
     assert!(matches!(
-        edit(&|v| v["version"] = 2.into()),
-        Err(ModelError::Version { found: 2 })
+        edit(&|v| v["version"] = next.into()),
+        Err(ModelError::Version { found }) if found == next
     ));
+    let first = edit(&|v| {
+        v["version"] = 1.into();
+        v["intention"].as_object_mut().unwrap().remove("detector");
+        v["fsm"].as_object_mut().unwrap().remove("mode");
+    })
+    .unwrap();
+    assert_eq!(
+        (first.intention.detector, first.fsm.mode),
+        (IntentionDetector::Hmm, FsmMode::OutAndBack)
+    );
     assert!(matches!(
         edit(&|v| v["format"] = "other".into()),
         Err(ModelError::WrongFormat { .. })

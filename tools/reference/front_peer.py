@@ -3,11 +3,12 @@ independent peer of `reachcast evaluate`'s accuracy-time front.
 
     pip install -r tools/reference/requirements.txt
     python3 tools/reference/front_peer.py MOVEMENTS.csv OUT.json [--confidence 0.9] [--max-decision-ms 250]
+        [--max-components 3]
 
 MOVEMENTS.csv is what `reachcast evaluate` writes as `movements-<class set>.csv`: a `# classes: …;
 rate_hz: …` line, then one row per frame, `movement,fold,class` and the frame's 28 channels. Per
 fold, on the other folds' frames: `LinearDiscriminantAnalysis(solver="eigen")` to C − 1 dimensions,
-one `GaussianMixture` (full covariances, 1-3 components by BIC) per class; then, along every test
+one `GaussianMixture` (full covariances, 1 to --max-components by BIC) per class; then, along every test
 movement from its onset, the normalised class likelihoods are summed (evidence accumulation), and
 every (th_r, th_s) of reachcast's default grid is scored by rule T as reachcast scores it. OUT.json
 holds the cells, their front, the selection and the accuracy along the movement.
@@ -35,21 +36,21 @@ def read(path):
     return meta["classes"].split(","), float(meta["rate_hz"]), rows
 
 
-def gmm(x):
-    """The class model: 1-3 full-covariance components, the lowest BIC."""
+def gmm(x, max_components):
+    """The class model: 1 to max_components full-covariance components, the lowest BIC."""
     fits = [
         GaussianMixture(n_components=k, covariance_type="full", reg_covar=1e-6, random_state=0).fit(x)
-        for k in range(1, 4)
+        for k in range(1, max_components + 1)
         if len(x) > k
     ]
     return min(fits, key=lambda g: g.bic(x))
 
 
-def curves(train, test_movements, classes):
+def curves(train, test_movements, classes, max_components):
     """The prediction and the ratio criterion after every sample of each test movement."""
     x, y = train[:, 3:], train[:, 2].astype(int)
     lda = LinearDiscriminantAnalysis(solver="eigen", n_components=len(classes) - 1).fit(x, y)
-    models = [gmm(lda.transform(x[y == c])) for c in range(len(classes))]
+    models = [gmm(lda.transform(x[y == c]), max_components) for c in range(len(classes))]
     out = []
     for frames in test_movements:
         z = lda.transform(frames)
@@ -87,7 +88,8 @@ def cell(scored, folds, th_r, th_s, rate):
         "ratio_threshold": th_r,
         "sum_threshold": th_s,
         "accuracy": float(per_fold.mean()),
-        "time_s": float(np.mean(times)),
+        # Summed in order, as reachcast sums, so that equal times stay equal.
+        "time_s": sum(times) / len(times),
     }
 
 
@@ -106,7 +108,10 @@ def select(front_cells, confidence, budget_s):
     if met:
         return dict(met[0], choice="met")
     if within:
-        return dict(within[-1], choice="most-accurate-in-budget" if budget_s else "most-accurate")
+        return dict(
+            within[-1],
+            choice="most-accurate" if budget_s is None else "most-accurate-in-budget",
+        )
     return dict(front_cells[0], choice="fastest")
 
 
@@ -116,6 +121,7 @@ def main():
     parser.add_argument("out", type=pathlib.Path)
     parser.add_argument("--confidence", type=float, default=0.9)
     parser.add_argument("--max-decision-ms", type=float)
+    parser.add_argument("--max-components", type=int, default=3)
     args = parser.parse_args()
 
     classes, rate, rows = read(args.movements)
@@ -128,7 +134,8 @@ def main():
     for f in range(folds):
         test = [m for m in ids if fold_of[m] == f]
         train = rows[np.isin(movement, test, invert=True)]
-        for m, c in zip(test, curves(train, [rows[movement == m][:, 3:] for m in test], classes)):
+        frames = [rows[movement == m][:, 3:] for m in test]
+        for m, c in zip(test, curves(train, frames, classes, args.max_components)):
             scored.append((f, class_of[m], c))
     cells = [cell(scored, folds, r, s, rate) for r in RATIOS for s in SUMS]
     front_cells = front(cells)
