@@ -35,6 +35,11 @@ pub fn myo_segmentation() -> SegmentationParams {
     }
 }
 
+/// Frames two spans share.
+pub(crate) fn overlap(a: &Range<usize>, b: &Range<usize>) -> usize {
+    a.end.min(b.end).saturating_sub(a.start.max(b.start))
+}
+
 /// One forward movement: where it is and where it went.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Movement {
@@ -94,11 +99,7 @@ pub fn label(
         let mut used = vec![false; found.len()];
         let mut movements = Vec::new();
         for (trial, truth) in session.trials.iter().zip(spans) {
-            let overlap = |r: &Range<usize>| {
-                r.end
-                    .min(truth.end)
-                    .saturating_sub(r.start.max(truth.start))
-            };
+            let overlap = |r: &Range<usize>| overlap(r, &truth);
             let best = (0..found.len())
                 .filter(|&i| !used[i] && overlap(&found[i]) > 0)
                 .max_by_key(|&i| overlap(&found[i]));

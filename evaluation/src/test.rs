@@ -12,6 +12,7 @@ use reachcast_motion::segmentation::runs;
 
 use crate::curves::EvidenceCurve;
 use crate::grid::mean_std;
+use crate::movements::overlap;
 use crate::{EvalError, Subject};
 
 /// The fractions of the movement at which `accuracy_at_pct` is read.
@@ -434,13 +435,7 @@ fn true_onset(session: &reachcast_datasets::Session, movement: &Range<usize>) ->
         .trials
         .iter()
         .filter_map(|t| t.forward.clone())
-        .map(|f| {
-            let overlap = f
-                .end
-                .min(movement.end)
-                .saturating_sub(f.start.max(movement.start));
-            (overlap, f.start)
-        })
+        .map(|f| (overlap(&f, movement), f.start))
         .filter(|&(overlap, _)| overlap > 0)
         .max_by_key(|&(overlap, _)| overlap)
         .map(|(_, start)| start)

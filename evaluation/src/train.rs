@@ -58,9 +58,10 @@ pub struct TrainOptions {
     /// How X and Y follow from the segmentation.
     pub fsm_timing: FsmTimingParams,
     /// Prototype order of the causal intention band-pass. Each order adds group delay: on
-    /// simulated held-out 4-class sessions the command came 270 ms after the true onset with order
-    /// 4, 190 ms with 2 and 150 ms with 1 at the same accuracy (97.5-100 %); with 8 classes deciding
-    /// that early costs accuracy (one subject: 98.8 % with 4, 97.5 % with 2, 92.5 % with 1).
+    /// simulated held-out 4-class sessions of five subjects the command came 196-249 ms after the
+    /// true onset with order 4 and 90-133 ms with 1 at the same accuracy (97.5-100 %); with 8
+    /// classes deciding that early costs accuracy (one subject: 98.8 % with 4, 97.5 % with 2,
+    /// 92.5 % with 1).
     pub intention_order: IntentionOrder,
     /// What reads REST or MOTION from the filtered speed online (the paper's HMM filter).
     pub intention_detector: IntentionDetector,
