@@ -150,16 +150,17 @@ impl Tally {
 }
 
 /// Leave-one-recording-out: for each of `subject`'s sessions, motion intention is fitted with
-/// `params` (order and detector from `variant`) on the other sessions, run online over it, and held
-/// to its segmentation. A subject with one session is fitted and scored on it.
+/// `params`, at band-pass order `order` with `detector`, on the other sessions, run online over it,
+/// and held to its segmentation. A subject with one session is fitted and scored on it.
 pub fn cross_validate_intention(
     subject: &Subject,
     params: &TrainingParams,
-    variant: &IntentionVariant,
+    order: usize,
+    detector: IntentionDetector,
 ) -> Result<IntentionScore, EvalError> {
     let checked = TrainingParams {
-        intention_order: variant.order,
-        intention_detector: variant.detector,
+        intention_order: order,
+        intention_detector: detector,
         sample_rate_hz: subject.sample_rate_hz(),
         ..params.clone()
     }
@@ -242,7 +243,7 @@ pub fn compare(
         .map(|variant| {
             let per: Vec<IntentionScore> = subjects
                 .iter()
-                .map(|s| cross_validate_intention(s, params, variant))
+                .map(|s| cross_validate_intention(s, params, variant.order, variant.detector))
                 .collect::<Result<_, _>>()?;
             let mean =
                 |f: fn(&IntentionScore) -> f64| mean_std(&per.iter().map(f).collect::<Vec<_>>()).0;

@@ -270,22 +270,17 @@ pub fn class_set(
         })
         .collect::<Result<_, _>>()?;
     let other_split = &scored[ReducerKind::ALL.len() * subjects.len()..];
-    let scored_of = |kind: ReducerKind, s: usize| {
-        let k = ReducerKind::ALL
-            .iter()
-            .position(|&r| r == kind)
-            .expect("listed");
-        &scored[k * subjects.len() + s]
-    };
+    let scored_of = |k: usize, s: usize| &scored[k * subjects.len() + s];
 
     let curves = ReducerKind::ALL
         .iter()
-        .map(|&kind| {
+        .enumerate()
+        .map(|(k, &kind)| {
             let per_subject: Vec<Vec<f64>> = (0..subjects.len())
                 .map(|s| {
                     CURVE_PERCENTS
                         .iter()
-                        .map(|&p| accuracy_at(scored_of(kind, s), p))
+                        .map(|&p| accuracy_at(scored_of(k, s), p))
                         .collect()
                 })
                 .collect();
@@ -303,7 +298,7 @@ pub fn class_set(
 
     let rate = first.sample_rate_hz();
     let grids: Vec<Vec<Vec<CellStats>>> = (0..subjects.len())
-        .map(|s| evaluate(&grid, scored_of(ReducerKind::Fda, s), folds, rate))
+        .map(|s| evaluate(&grid, scored_of(fda, s), folds, rate))
         .collect();
     let selections: Vec<SubjectSelections> = subjects
         .iter()
@@ -316,25 +311,24 @@ pub fn class_set(
                 .collect(),
         })
         .collect();
+    // The split of the curves has its grids and selections already; the other one is scored here.
     let top = *confidences.last().expect("confidences");
-    let split_row = |split: Split, scored: Vec<&[Scored]>| {
-        let per: Vec<Validation> = scored
-            .iter()
-            .map(|s| {
-                let cells = evaluate(&grid, s, folds, rate);
-                Validation::of(split, select(&cells, top, max_decision_s), s)
-            })
-            .collect();
-        SplitRow::mean(split, &per)
-    };
+    let used: Vec<Validation> = (0..subjects.len())
+        .map(|s| {
+            let chosen = *selections[s].selections.last().expect("confidences");
+            Validation::of(split, chosen, scored_of(fda, s))
+        })
+        .collect();
+    let other: Vec<Validation> = other_split
+        .iter()
+        .map(|scored| {
+            let cells = evaluate(&grid, scored, folds, rate);
+            Validation::of(split.other(), select(&cells, top, max_decision_s), scored)
+        })
+        .collect();
     let splits = vec![
-        split_row(
-            split,
-            (0..subjects.len())
-                .map(|s| &scored_of(ReducerKind::Fda, s)[..])
-                .collect(),
-        ),
-        split_row(split.other(), other_split.iter().map(|s| &s[..]).collect()),
+        SplitRow::mean(split, &used),
+        SplitRow::mean(split.other(), &other),
     ];
     let first_subject_folds = movement_folds(first, &checked[fda], split)?;
     let comparison = confidences
@@ -358,7 +352,7 @@ pub fn class_set(
         .iter()
         .map(|&p| {
             let per: Vec<f64> = (0..subjects.len())
-                .map(|s| accuracy_at(scored_of(ReducerKind::Fda, s), p))
+                .map(|s| accuracy_at(scored_of(fda, s), p))
                 .collect();
             mean_std(&per).0
         })

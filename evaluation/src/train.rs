@@ -17,9 +17,7 @@ use crate::folds::Split;
 use crate::grid::{
     CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection, accuracy_at,
 };
-use crate::intention::{
-    IntentionScore, IntentionVariant, ORDERS, choose_order, cross_validate_intention,
-};
+use crate::intention::{IntentionScore, ORDERS, choose_order, cross_validate_intention};
 use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
 use crate::{EvalError, Subject};
 
@@ -318,12 +316,13 @@ impl TrainValidOptions {
                 orders
                     .iter()
                     .map(|&order| {
-                        let variant = IntentionVariant {
-                            name: "",
+                        let score = cross_validate_intention(
+                            subject,
+                            &base,
                             order,
-                            detector: self.intention_detector,
-                        };
-                        Ok((order, cross_validate_intention(subject, &base, &variant)?))
+                            self.intention_detector,
+                        )?;
+                        Ok((order, score))
                     })
                     .collect::<Result<Vec<_>, EvalError>>()?
             }
