@@ -7,7 +7,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::train::{
-    ALONG_PERCENTS, IntentionOrder, TrainOptions, Trained, Validation,
+    ALONG_PERCENTS, IntentionOrder, ReducerChoice, TrainOptions, Trained, Validation,
 };
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
@@ -19,9 +19,12 @@ use crate::data::{DataArgs, FitArgs};
 pub struct TrainArgs {
     #[command(flatten)]
     data: DataArgs,
-    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu.
-    #[arg(long, default_value = "fda")]
-    reducer: ReducerKind,
+    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu, or `auto`: the one whose
+    /// cross-validated rule ranks first (reaches the confidence soonest, else is the most
+    /// accurate). Default: `auto` for recordings without a protocol (the two-Myo files), the
+    /// paper's fda otherwise.
+    #[arg(long, value_parser = parse_reducer)]
+    reducer: Option<Reducer>,
     /// Cross-validated accuracy the chosen thresholds must reach.
     #[arg(long, default_value_t = 0.95)]
     confidence: f64,
@@ -45,6 +48,26 @@ pub struct TrainArgs {
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
+}
+
+/// A reducer kind, or `auto`.
+#[derive(Debug, Clone, Copy)]
+enum Reducer {
+    /// Chosen by cross-validation.
+    Auto,
+    /// This one.
+    Kind(ReducerKind),
+}
+
+/// Reads `auto` or a reducer kind.
+fn parse_reducer(text: &str) -> Result<Reducer, String> {
+    match text {
+        "auto" => Ok(Reducer::Auto),
+        kind => kind
+            .parse()
+            .map(Reducer::Kind)
+            .map_err(|e| format!("{e}, or auto")),
+    }
 }
 
 /// Reads `auto` or an order.
@@ -80,7 +103,13 @@ pub fn fold_bar(subject: &str, folds: usize) -> ProgressBar {
 
 /// Runs `train`.
 pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let mut options = TrainOptions::new(ReducerParams::new(args.reducer));
+    let (kind, choice) = match args.reducer {
+        None => (ReducerKind::Fda, ReducerChoice::ByRecordings),
+        Some(Reducer::Auto) => (ReducerKind::Fda, ReducerChoice::Chosen),
+        Some(Reducer::Kind(kind)) => (kind, ReducerChoice::Given),
+    };
+    let mut options = TrainOptions::new(ReducerParams::new(kind));
+    options.reducer_choice = choice;
     options.rule.confidence = args.confidence;
     options.rule.folds = args.fit.folds;
     options.rule.split = args.fit.split;
@@ -101,7 +130,10 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     }
     for subject in &subjects {
         let started = Instant::now();
-        let bar = fold_bar(&subject.name, 2 * options.rule().folds());
+        let bar = fold_bar(
+            &subject.name,
+            options.cross_validations(subject) * options.rule().folds(),
+        );
         let trained = options.fit(subject, &|| bar.inc(1))?;
         bar.finish_and_clear();
         let path = if subjects.len() > 1 {
@@ -113,10 +145,11 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         let (chosen, other) = (&trained.chosen, &trained.other);
         let cell = chosen.selection.cell;
         println!(
-            "{}: {} movements of {} classes; {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
+            "{}: {} movements of {} classes; {} reducer, {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
             subject.name,
             trained.movements,
             subject.classes.len(),
+            trained.model.reducer.kind().name(),
             chosen.split.name(),
             cell.ratio_threshold,
             cell.sum_threshold,
@@ -134,6 +167,31 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         );
         for v in [chosen, other] {
             println!("  {}", along(v));
+        }
+        if let Some(ranking) = trained.reducer_ranking {
+            println!(
+                "  reducer: {} ranks first on {} folds, {} ({})",
+                trained.model.reducer.kind().name(),
+                chosen.split.name(),
+                ranking.describe(),
+                trained
+                    .reducers
+                    .iter()
+                    .map(|t| {
+                        let c = t.validation.selection.cell;
+                        let area = t
+                            .front_area
+                            .map_or(String::new(), |a| format!(", front {:.1} %", 100.0 * a));
+                        format!(
+                            "{} {:.1} % in {:.0} ms{area}",
+                            t.kind.name(),
+                            100.0 * c.accuracy,
+                            1e3 * c.time_s
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
         }
         println!(
             "  gap, stratified − blocked: {} points at {} % of the movement; {:+.1} points for the chosen rule",

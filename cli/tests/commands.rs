@@ -78,7 +78,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("broken.session.csv");
     std::fs::write(&file, "# {\"format\":\"reachcast-session\"}\n").unwrap();
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (
             &[
                 "plot-session",
@@ -130,6 +130,18 @@ fn bad_input_fails_with_a_message_and_no_panic() {
             ],
             "cross-validation needs at least 2 folds, not 1",
         ),
+        (
+            &[
+                "train",
+                "--data",
+                "/nonexistent",
+                "--reducer",
+                "lda",
+                "--out",
+                "/tmp/never.json",
+            ],
+            "unknown reducer 'lda'; expected one of none, pca, pca-nmf, fda, fda-imu, or auto",
+        ),
     ];
     for (args, expected) in cases {
         let run = reachcast(args);
@@ -179,7 +191,7 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
     ]);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
-        stdout.contains("s1: 32 movements of 8 classes; stratified folds: th_r = "),
+        stdout.contains("s1: 32 movements of 8 classes; fda reducer, stratified folds: th_r = "),
         "{stdout}"
     );
     // The other split beside it, and the gap between the two.

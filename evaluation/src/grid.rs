@@ -219,6 +219,85 @@ impl Selection {
     }
 }
 
+/// The mean over `[0, horizon_s]` of the best accuracy reached by then, on the [`front`] of
+/// `cells` (0 before its fastest cell): how high the front runs over the time a rule may take.
+pub fn front_area(cells: &[Vec<CellStats>], horizon_s: f64) -> f64 {
+    let front = front(cells);
+    let area: f64 = front
+        .iter()
+        .enumerate()
+        .take_while(|(_, c)| c.time_s < horizon_s)
+        .map(|(i, c)| {
+            let until = front
+                .get(i + 1)
+                .map_or(horizon_s, |n| n.time_s.min(horizon_s));
+            c.accuracy * (until - c.time_s)
+        })
+        .sum();
+    area / horizon_s
+}
+
+/// What [`best_of`] ranked grids by.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ranking {
+    /// Some selections reach the confidence: the fastest of them.
+    Met,
+    /// None does: [`front_area`] up to this time, s.
+    FrontUpTo(f64),
+}
+
+impl Ranking {
+    /// The basis of the ranking, for the output of `train`.
+    pub fn describe(self) -> String {
+        match self {
+            Ranking::Met => "the fastest rule at the confidence".into(),
+            Ranking::FrontUpTo(horizon_s) => format!(
+                "no rule reaches the confidence: the front that runs highest up to {:.0} ms",
+                1e3 * horizon_s
+            ),
+        }
+    }
+}
+
+/// Which of several grids for the same confidence and budget, each with its selection, ranks first,
+/// and by what; what choosing among reducers goes by. Of those whose selection reaches the
+/// confidence, the fastest (ties: the more accurate), as the paper's rule picks among cells. When
+/// none does, the one whose front runs highest up to the budget, or without one up to the slowest
+/// selection ([`front_area`]): the most accurate selections alone would prefer a slow grid to one
+/// nearly as accurate in a third of the time. Ties keep the earlier; `None` when `candidates` is
+/// empty.
+pub fn best_of(candidates: &[(&[Vec<CellStats>], Selection)]) -> Option<(usize, Ranking)> {
+    let met = candidates
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, s))| s.met())
+        .min_by(|(_, (_, a)), (_, (_, b))| {
+            a.cell
+                .time_s
+                .total_cmp(&b.cell.time_s)
+                .then(b.cell.accuracy.total_cmp(&a.cell.accuracy))
+        });
+    if let Some((i, _)) = met {
+        return Some((i, Ranking::Met));
+    }
+    let horizon_s = candidates
+        .iter()
+        .map(|(_, s)| s.max_decision_s.unwrap_or(s.cell.time_s))
+        .fold(0.0, f64::max);
+    let ranking = Ranking::FrontUpTo(horizon_s);
+    if horizon_s <= 0.0 {
+        return (!candidates.is_empty()).then_some((0, ranking));
+    }
+    let areas: Vec<f64> = candidates
+        .iter()
+        .map(|(cells, _)| front_area(cells, horizon_s))
+        .collect();
+    (0..areas.len())
+        .reduce(|best, k| if areas[k] > areas[best] { k } else { best })
+        .map(|best| (best, ranking))
+}
+
 /// The paper's rule with a budget: among the cells whose mean time to decision is within
 /// `max_decision_s` (all cells without a budget), the fastest whose mean accuracy reaches
 /// `confidence`; if none does, the most accurate of them (ties: the faster); if no cell is within
@@ -505,6 +584,57 @@ mod tests {
             "{}",
             tight.describe()
         );
+    }
+
+    #[test]
+    fn the_front_area_is_the_mean_best_accuracy_up_to_the_horizon() {
+        let cells = vec![vec![at(0.5, 100.0), at(0.8, 300.0), at(0.4, 350.0)]];
+        // 0 until 100 ms, 0.5 until 300 ms, 0.8 until 400 ms.
+        assert!((front_area(&cells, 0.4) - (0.5 * 0.2 + 0.8 * 0.1) / 0.4).abs() < 1e-12);
+        assert!((front_area(&cells, 0.2) - 0.5 * 0.1 / 0.2).abs() < 1e-12);
+        assert_eq!(front_area(&cells, 0.05), 0.0);
+    }
+
+    #[test]
+    fn the_best_grid_meets_the_confidence_soonest_else_runs_highest() {
+        let candidate = |cells: Vec<CellStats>, budget| {
+            let cells = vec![cells];
+            let selection = select(&cells, 0.9, budget);
+            (cells, selection)
+        };
+        let rank = |grids: &[(Vec<Vec<CellStats>>, Selection)]| {
+            let borrowed: Vec<(&[Vec<CellStats>], Selection)> =
+                grids.iter().map(|(c, s)| (c.as_slice(), *s)).collect();
+            best_of(&borrowed).map(|(i, _)| i)
+        };
+        let slow_met = candidate(vec![at(0.99, 300.0)], None);
+        let fast_met = candidate(vec![at(0.5, 50.0), at(0.92, 200.0)], None);
+        let unmet = candidate(vec![at(0.85, 100.0)], None);
+        assert_eq!(rank(&[unmet.clone(), slow_met.clone(), fast_met]), Some(2));
+        assert_eq!(
+            best_of(&[
+                (unmet.0.as_slice(), unmet.1),
+                (slow_met.0.as_slice(), slow_met.1)
+            ]),
+            Some((1, Ranking::Met))
+        );
+        assert_eq!(rank(&[unmet, slow_met]), Some(1));
+        // Neither meets 90 %: 71 % from 130 ms runs higher up to 340 ms than 76 % from 340 ms,
+        // although the latter is the more accurate selection.
+        let early = candidate(vec![at(0.71, 130.0)], None);
+        let late = candidate(vec![at(0.5, 200.0), at(0.76, 340.0)], None);
+        assert_eq!(
+            best_of(&[(late.0.as_slice(), late.1), (early.0.as_slice(), early.1)]),
+            Some((1, Ranking::FrontUpTo(0.34)))
+        );
+        // Up to a budget of 250 ms, a grid with nothing within it runs lowest.
+        let within = candidate(vec![at(0.6, 240.0)], Some(0.25));
+        let beyond = candidate(vec![at(0.85, 400.0)], Some(0.25));
+        assert_eq!(beyond.1.choice, Choice::Fastest);
+        assert_eq!(rank(&[beyond, within]), Some(1));
+        // Equal fronts: the first.
+        assert_eq!(rank(&[early.clone(), early]), Some(0));
+        assert_eq!(rank(&[]), None);
     }
 
     #[test]

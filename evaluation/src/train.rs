@@ -7,7 +7,7 @@ use reachcast_motion::cusum::CusumError;
 use reachcast_motion::gmm::{DirectionParams, DirectionValidParams, GmmError};
 use reachcast_motion::model::{IntentionDetector, IntentionFilterError, IntentionModel, Model};
 use reachcast_motion::predictor::DirectionClassifier;
-use reachcast_motion::reduce::{ReduceError, ReducerParams, ReducerValidParams};
+use reachcast_motion::reduce::{ReduceError, ReducerKind, ReducerParams, ReducerValidParams};
 
 use crate::curves::EvidenceCurve;
 use crate::fit::{
@@ -15,7 +15,8 @@ use crate::fit::{
 };
 use crate::folds::Split;
 use crate::grid::{
-    CellStats, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection, accuracy_at,
+    CellStats, Ranking, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection,
+    accuracy_at, best_of, front_area,
 };
 use crate::intention::{IntentionScore, ORDERS, choose_order, cross_validate_intention};
 use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
@@ -47,8 +48,10 @@ pub enum IntentionOrder {
 /// How to train. Unchecked; see [`TrainOptions::check`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainOptions {
-    /// The reducer.
+    /// The reducer: its kind when [`Self::reducer_choice`] takes it as given, and its parameters.
     pub reducer: ReducerParams,
+    /// Whether the reducer's kind is given or chosen by cross-validation.
+    pub reducer_choice: ReducerChoice,
     /// The per-class GMMs.
     pub direction: DirectionParams,
     /// How the thresholds are chosen: confidence, grid, folds.
@@ -70,6 +73,7 @@ impl TrainOptions {
     pub fn new(reducer: ReducerParams) -> Self {
         Self {
             reducer,
+            reducer_choice: ReducerChoice::Given,
             direction: DirectionParams::default(),
             rule: RuleParams::default(),
             fsm_timing: FsmTimingParams::default(),
@@ -86,6 +90,7 @@ impl TrainOptions {
         self.intention_detector.check()?;
         Ok(TrainValidOptions {
             reducer: self.reducer.check()?,
+            reducer_choice: self.reducer_choice,
             direction: self.direction.check()?,
             rule: self.rule.check()?,
             fsm_timing: self.fsm_timing.check()?,
@@ -93,6 +98,22 @@ impl TrainOptions {
             intention_detector: self.intention_detector,
         })
     }
+}
+
+/// How the reducer is set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReducerChoice {
+    /// [`TrainOptions::reducer`] as given.
+    Given,
+    /// Of every [`ReducerKind`] (with the given parameters otherwise), the one whose
+    /// cross-validated grid ranks first ([`best_of`]); ties keep the earlier in
+    /// [`ReducerKind::ALL`].
+    Chosen,
+    /// Chosen for recordings without a protocol, given otherwise. The paper chose FDA on protocol
+    /// recordings, which the simulator makes (and the choice costs four more
+    /// cross-validations); on the real continuous-task files the standardised channels rank first
+    /// on blocked folds.
+    ByRecordings,
 }
 
 /// Why [`TrainOptions`] were refused.
@@ -122,6 +143,7 @@ pub enum TrainOptionsError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainValidOptions {
     reducer: ReducerValidParams,
+    reducer_choice: ReducerChoice,
     direction: DirectionValidParams,
     rule: RuleValidParams,
     fsm_timing: FsmTimingValidParams,
@@ -270,6 +292,22 @@ pub struct Trained {
     /// When the intention filter's order was chosen: each order tried and how its detector did
     /// on held-out recordings; empty when the order was given.
     pub intention: Vec<(usize, IntentionScore)>,
+    /// When the reducer was chosen: each kind tried, over the split the thresholds come from;
+    /// empty when it was given.
+    pub reducers: Vec<ReducerTrial>,
+    /// What the reducers were ranked by, when they were.
+    pub reducer_ranking: Option<Ranking>,
+}
+
+/// One reducer tried when the reducer is chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReducerTrial {
+    /// The reducer.
+    pub kind: ReducerKind,
+    /// Its validation.
+    pub validation: Validation,
+    /// Its grid's [`front_area`] up to the ranking's horizon, when the ranking went by it.
+    pub front_area: Option<f64>,
 }
 
 impl TrainValidOptions {
@@ -279,8 +317,9 @@ impl TrainValidOptions {
     }
 
     /// The whole procedure for one subject: cross-validated grid search and selection of
-    /// (th_r, th_s) over the split asked for (or that suits the recordings), the same over the
-    /// other split for comparison, X and Y from the segmentation, then the model fitted on all the
+    /// (th_r, th_s) over the split asked for (or that suits the recordings), for each reducer
+    /// tried when the reducer is chosen ([`ReducerChoice`]), the same over the other split for
+    /// comparison, X and Y from the segmentation, then the model fitted on all the
     /// subject's recordings. `on_fold` is called as each fold of either split finishes.
     pub fn fit(
         &self,
@@ -329,18 +368,43 @@ impl TrainValidOptions {
         };
         let intention_order = given.unwrap_or_else(|| choose_order(&intention));
         let split = self.rule.split_for(subject);
-        let scored = cross_validate(subject, self, split, on_fold)?;
-        let chosen = self.rule.fit(&scored, subject.sample_rate_hz());
-        let other_scored = cross_validate(subject, self, split.other(), on_fold)?;
+        let rate = subject.sample_rate_hz();
+        let mut tried = Vec::new();
+        for kind in self.reducers_for(subject) {
+            let options = self.with_reducer(kind)?;
+            let scored = cross_validate(subject, &options, split, on_fold)?;
+            let fitted = self.rule.fit(&scored, rate);
+            tried.push((options, scored, fitted));
+        }
+        let grids: Vec<_> = tried
+            .iter()
+            .map(|(_, _, fitted)| (fitted.cells.as_slice(), fitted.selection))
+            .collect();
+        let (best, ranking) = best_of(&grids).expect("at least one reducer is tried");
+        let reducers = if tried.len() > 1 {
+            tried
+                .iter()
+                .map(|(options, scored, fitted)| ReducerTrial {
+                    kind: options.reducer.params().kind,
+                    validation: Validation::of(split, fitted.selection, scored),
+                    front_area: match ranking {
+                        Ranking::Met => None,
+                        Ranking::FrontUpTo(horizon_s) => Some(front_area(&fitted.cells, horizon_s)),
+                    },
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (options, scored, chosen) = tried.swap_remove(best);
+        let other_scored = cross_validate(subject, &options, split.other(), on_fold)?;
         let other = Validation::of(
             split.other(),
-            self.rule
-                .fit(&other_scored, subject.sample_rate_hz())
-                .selection,
+            self.rule.fit(&other_scored, rate).selection,
             &other_scored,
         );
         let mut params = TrainingParams::new(
-            *self.reducer.params(),
+            *options.reducer.params(),
             chosen.rule,
             self.fsm_timing.fit(subject),
         );
@@ -361,6 +425,40 @@ impl TrainValidOptions {
             other,
             movements: subject.movements.len(),
             intention,
+            reducer_ranking: (!reducers.is_empty()).then_some(ranking),
+            reducers,
+        })
+    }
+
+    /// The reducer kinds [`Self::fit`] cross-validates for `subject`: the given one, or all five.
+    fn reducers_for(&self, subject: &Subject) -> Vec<ReducerKind> {
+        let choose = match self.reducer_choice {
+            ReducerChoice::Given => false,
+            ReducerChoice::Chosen => true,
+            ReducerChoice::ByRecordings => !subject.has_protocol(),
+        };
+        if choose {
+            ReducerKind::ALL.to_vec()
+        } else {
+            vec![self.reducer.params().kind]
+        }
+    }
+
+    /// The cross-validations [`Self::fit`] runs for `subject`, each of [`RuleValidParams::folds`]
+    /// folds: one per reducer tried, and the other split of the one chosen.
+    pub fn cross_validations(&self, subject: &Subject) -> usize {
+        self.reducers_for(subject).len() + 1
+    }
+
+    /// These options with a reducer of another kind and the same parameters.
+    fn with_reducer(&self, kind: ReducerKind) -> Result<Self, TrainOptionsError> {
+        Ok(Self {
+            reducer: ReducerParams {
+                kind,
+                ..*self.reducer.params()
+            }
+            .check()?,
+            ..self.clone()
         })
     }
 }

@@ -8,7 +8,7 @@ use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::intention::{ORDERS, choose_order};
 use reachcast_evaluation::test::{live, segmented};
 use reachcast_evaluation::timing::FsmTimingParams;
-use reachcast_evaluation::train::{IntentionOrder, TrainOptions, train};
+use reachcast_evaluation::train::{IntentionOrder, ReducerChoice, TrainOptions, train};
 use reachcast_evaluation::{EvalError, Subject};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_motion::segmentation::SegmentationParams;
@@ -111,14 +111,20 @@ fn trained_thresholds_hold_on_held_out_sessions() {
     let held_out = all.split_off(4);
     let params = SegmentationParams::default();
     let subject = Subject::new("s1".into(), all, &params).unwrap();
-    let options = TrainOptions::new(ReducerParams::new(ReducerKind::Fda));
+    let options = TrainOptions {
+        reducer_choice: ReducerChoice::ByRecordings,
+        ..TrainOptions::new(ReducerParams::new(ReducerKind::Fda))
+    };
     let folds = std::sync::atomic::AtomicUsize::new(0);
     let trained = train(&subject, &options, &|| {
         folds.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     })
     .unwrap();
-    // 5 folds of the split that suits a protocol, then 5 of the other for the gap.
+    // 5 folds of the split that suits a protocol, then 5 of the other for the gap; a protocol
+    // keeps the given reducer.
     assert_eq!(folds.into_inner(), 10);
+    assert_eq!(trained.model.reducer.kind(), ReducerKind::Fda);
+    assert!(trained.reducers.is_empty() && trained.reducer_ranking.is_none());
     assert_eq!(
         (trained.chosen.split, trained.other.split),
         (Split::Stratified, Split::Blocked)
