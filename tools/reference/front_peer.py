@@ -115,16 +115,9 @@ def select(front_cells, confidence, budget_s):
     return dict(front_cells[0], choice="fastest")
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("movements", type=pathlib.Path)
-    parser.add_argument("out", type=pathlib.Path)
-    parser.add_argument("--confidence", type=float, default=0.9)
-    parser.add_argument("--max-decision-ms", type=float)
-    parser.add_argument("--max-components", type=int, default=3)
-    args = parser.parse_args()
-
-    classes, rate, rows = read(args.movements)
+def score(rows, classes, rate, confidence, budget_s, max_components):
+    """The peer's report on `rows` (`movement,fold,class` then the features, one row per frame):
+    the cells of the grid, their front, the selection and the accuracy along the movement."""
     movement = rows[:, 0].astype(int)
     ids = np.unique(movement)
     fold_of = {m: int(rows[movement == m][0, 1]) for m in ids}
@@ -135,11 +128,10 @@ def main():
         test = [m for m in ids if fold_of[m] == f]
         train = rows[np.isin(movement, test, invert=True)]
         frames = [rows[movement == m][:, 3:] for m in test]
-        for m, c in zip(test, curves(train, frames, classes, args.max_components)):
+        for m, c in zip(test, curves(train, frames, classes, max_components)):
             scored.append((f, class_of[m], c))
     cells = [cell(scored, folds, r, s, rate) for r in RATIOS for s in SUMS]
     front_cells = front(cells)
-    budget = None if args.max_decision_ms is None else args.max_decision_ms / 1e3
 
     def along(p):
         hits = [
@@ -148,25 +140,36 @@ def main():
         ]
         return float(np.mean(hits))
 
-    json.dump(
-        {
-            "peer": "scikit-learn LinearDiscriminantAnalysis(eigen) + GaussianMixture(full, BIC 1-3)",
-            "classes": classes,
-            "movements": len(ids),
-            "folds": folds,
-            "movement_folds": [fold_of[m] for m in ids],
-            "accuracy_along": {str(p): along(p) for p in ALONG},
-            "cells": cells,
-            "front": front_cells,
-            "selection": dict(
-                select(front_cells, args.confidence, budget),
-                confidence=args.confidence,
-                max_decision_s=budget,
-            ),
-        },
-        open(args.out, "w"),
-        indent=1,
-    )
+    return {
+        "peer": "scikit-learn LinearDiscriminantAnalysis(eigen) + GaussianMixture(full, BIC 1-3)",
+        "classes": classes,
+        "movements": len(ids),
+        "folds": folds,
+        "movement_folds": [fold_of[m] for m in ids],
+        "accuracy_along": {str(p): along(p) for p in ALONG},
+        "cells": cells,
+        "front": front_cells,
+        "selection": dict(
+            select(front_cells, confidence, budget_s),
+            confidence=confidence,
+            max_decision_s=budget_s,
+        ),
+    }
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("movements", type=pathlib.Path)
+    parser.add_argument("out", type=pathlib.Path)
+    parser.add_argument("--confidence", type=float, default=0.9)
+    parser.add_argument("--max-decision-ms", type=float)
+    parser.add_argument("--max-components", type=int, default=3)
+    args = parser.parse_args()
+
+    classes, rate, rows = read(args.movements)
+    budget = None if args.max_decision_ms is None else args.max_decision_ms / 1e3
+    report = score(rows, classes, rate, args.confidence, budget, args.max_components)
+    json.dump(report, open(args.out, "w"), indent=1)
 
 
 if __name__ == "__main__":
