@@ -61,11 +61,13 @@ pub fn run(args: &ReplayEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
         println!("{}", serde_json::json!({ "live": live, "faults": faults }));
     } else {
         println!(
-            "live (processes): {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset; HMM agreement {:.1} %; {:.1} % of {} FSM transitions wrong",
+            "live (processes): {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset ({} movements' first command right, median {:.0} ms); HMM agreement {:.1} %; {:.1} % of {} FSM transitions wrong",
             live.decisions,
             100.0 * live.accuracy,
             live.mean_decision_ms,
             live.std_decision_ms,
+            live.first_right,
+            live.median_first_right_ms,
             100.0 * live.hmm_agreement,
             100.0 * live.wrong_transitions,
             live.transitions

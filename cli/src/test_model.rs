@@ -46,11 +46,14 @@ pub fn run(args: &TestModelArgs) -> Result<(), Box<dyn std::error::Error>> {
             .join(" / ")
     );
     println!(
-        "live: {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset; {} outside movements, {} movements without a command; HMM agrees with the segmentation on {:.1} % of frames; {:.1} % of {} FSM transitions wrong",
+        "live: {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset ({} movements' first command right, {:.0} ms after onset, median {:.0} ms); {} outside movements, {} movements without a command; HMM agrees with the segmentation on {:.1} % of frames; {:.1} % of {} FSM transitions wrong",
         live.decisions,
         100.0 * live.accuracy,
         live.mean_decision_ms,
         live.std_decision_ms,
+        live.first_right,
+        live.mean_first_right_ms,
+        live.median_first_right_ms,
         live.outside_movements,
         live.missed_movements,
         100.0 * live.hmm_agreement,

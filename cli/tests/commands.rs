@@ -234,6 +234,7 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         "decisions",
         "accuracy",
         "mean_decision_ms",
+        "median_first_right_ms",
         "hmm_agreement",
         "wrong_transitions",
         "per_class",

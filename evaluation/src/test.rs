@@ -62,6 +62,12 @@ pub struct LiveReport {
     pub mean_from_true_onset_ms: Option<f64>,
     /// Its standard deviation, ms.
     pub std_from_true_onset_ms: Option<f64>,
+    /// Movements whose first command was right ([`CommandScore::first_right`]).
+    pub first_right: usize,
+    /// Mean time from the offline onset to each of those first commands, ms.
+    pub mean_first_right_ms: f64,
+    /// Its median, ms.
+    pub median_first_right_ms: f64,
     /// Commands that fell outside every labelled forward movement.
     pub outside_movements: usize,
     /// Labelled forward movements that got no command at all.
@@ -387,6 +393,11 @@ pub struct CommandScore {
     pub missed: usize,
     /// Per right command, frames from the movement's onset.
     pub delays: Vec<usize>,
+    /// Per movement whose first command was right, frames from its onset to that command: how
+    /// long the movement waited for the robot to be sent its way. A segmented movement that
+    /// spans two of the operator's (merged across a short pause) can take a second right command,
+    /// which [`Self::delays`] counts from the first one's onset.
+    pub first_right: Vec<usize>,
     /// Per right command, the movement it fell in and its frame.
     pub right: Vec<(usize, usize)>,
     /// Per class: commands that fell in a movement of that class, and the right ones.
@@ -409,6 +420,9 @@ impl CommandScore {
             score.decisions += 1;
             match judge(movements, frame, target) {
                 Verdict::Right { movement, after } => {
+                    if !commanded[movement] {
+                        score.first_right.push(after);
+                    }
                     commanded[movement] = true;
                     score.correct += 1;
                     score.delays.push(after);
@@ -441,6 +455,16 @@ fn true_onset(session: &reachcast_datasets::Session, movement: &Range<usize>) ->
         .map(|(_, start)| start)
 }
 
+/// The median of `v` (0 when empty), the mean of the two middle values for an even count.
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => 0.0,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 /// The live block from records, one per session of each subject.
 pub fn score_live(
     model: &Model,
@@ -453,6 +477,7 @@ pub fn score_live(
     let (mut agree, mut frames, mut transitions, mut wrong) = (0usize, 0usize, 0usize, 0usize);
     let mut unpredicted = 0;
     let mut delays = Vec::new();
+    let mut first_right = Vec::new();
     let mut true_delays: Vec<Option<f64>> = Vec::new();
     for (subject, records) in subjects.iter().zip(records) {
         let map = class_map(model, subject)?;
@@ -495,6 +520,7 @@ pub fn score_live(
             outside += score.outside;
             missed += score.missed;
             delays.extend(score.delays.iter().map(|&d| d as f64 / rate * 1e3));
+            first_right.extend(score.first_right.iter().map(|&d| d as f64 / rate * 1e3));
             true_delays.extend(score.right.iter().map(|&(m, frame)| {
                 true_onset(&subject.sessions[index], &movements[m].0)
                     .map(|onset| (frame as f64 - onset as f64) / rate * 1e3)
@@ -525,6 +551,9 @@ pub fn score_live(
         std_decision_ms: std,
         mean_from_true_onset_ms: true_mean,
         std_from_true_onset_ms: true_std,
+        first_right: first_right.len(),
+        mean_first_right_ms: mean_std(&first_right).0,
+        median_first_right_ms: median(&mut first_right),
         outside_movements: outside,
         missed_movements: missed,
         unpredicted_frames: unpredicted,
@@ -537,4 +566,32 @@ pub fn score_live(
         },
         per_class: scores(model, &tally),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_movement_s_wait_is_its_first_command_s_when_that_is_right() {
+        // Movement 0 (class 1): right at frame 12, right again at 60 (a second movement merged
+        // into it); movement 1 (class 0): wrong at 105, then right at 110; movement 2: none.
+        let movements = [(0..100, 1), (100..150, 0), (200..250, 2)];
+        let commands = [(12, 1), (60, 1), (105, 1), (110, 0), (170, 2)];
+        let sut = CommandScore::of(&movements, &commands, 3);
+        assert_eq!(sut.delays, [12, 60, 10]);
+        assert_eq!(sut.first_right, [12]);
+        assert_eq!(
+            (sut.decisions, sut.correct, sut.outside, sut.missed),
+            (5, 3, 1, 1)
+        );
+        assert_eq!(sut.per_class, [(2, 1), (2, 2), (0, 0)]);
+    }
+
+    #[test]
+    fn the_median_takes_the_middle_or_the_mean_of_the_two_middle_values() {
+        assert_eq!(median(&mut []), 0.0);
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+    }
 }
