@@ -19,10 +19,10 @@ use crate::data::{DataArgs, FitArgs};
 pub struct TrainArgs {
     #[command(flatten)]
     data: DataArgs,
-    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu, or `auto`: the one whose
-    /// cross-validated rule ranks first (reaches the confidence soonest, else is the most
-    /// accurate). Default: `auto` for recordings without a protocol (the two-Myo files), the
-    /// paper's fda otherwise.
+    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu, or `auto`: of the five, the one whose
+    /// cross-validated rule reaches the confidence soonest or, when none does, whose
+    /// accuracy-time front runs highest up to the budget (or the slowest rule). Default: `auto`
+    /// for recordings without a protocol (the two-Myo files), the paper's fda otherwise.
     #[arg(long, value_parser = parse_reducer)]
     reducer: Option<Reducer>,
     /// Cross-validated accuracy the chosen thresholds must reach.

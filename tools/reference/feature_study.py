@@ -14,7 +14,8 @@ here matches the frames' to 1e-9 rad/s):
 - orientation: each armband's rotation matrix, from the quaternion of its IMU rows (interpolated
   and normalised, kept in one hemisphere);
 - the elbow: the forearm's orientation in the upper arm's frame;
-- rotation since the movement's (segmented) onset, per armband;
+- rotation since the movement's (segmented) onset, per armband, from the quaternions and
+  integrated from the frames' own angular velocity;
 - the angular velocity integrated with a leak (time constant tau), and summed from the onset.
 Every movement of a recording has the recording's class, so a feature that remembers where the arm
 was before the movement can name the recording instead of the direction; the report says what
@@ -145,6 +146,24 @@ def since_onset_rotation(r, start, end):
     return np.einsum("bji,nbjk->nbik", r[start], r[start:end]).reshape(end - start, 18)
 
 
+def integrated_rotation(gyro):
+    """Each armband's rotation since the first frame, integrated from its body-frame angular
+    velocity (R <- R exp([w dt]x), Rodrigues): what a predictor can compute from frames alone."""
+    out = np.zeros((len(gyro), 18))
+    for b in range(2):
+        r = np.eye(3)
+        for i, w in enumerate(gyro[:, 3 * b : 3 * b + 3] / RATE_HZ):
+            angle = np.linalg.norm(w)
+            k = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+            if angle > 1e-12:
+                step = np.eye(3) + np.sin(angle) / angle * k + (1 - np.cos(angle)) / angle**2 * k @ k
+            else:
+                step = np.eye(3) + k
+            r = r @ step
+            out[i, 9 * b : 9 * b + 9] = r.reshape(9)
+    return out
+
+
 # name, what the feature remembers from before the movement's onset, its rows for a movement
 FEATURES = [
     ("paper: IMU + sEMG envelopes", "nothing", lambda rec, a, b: rec["frames"][a:b]),
@@ -156,6 +175,8 @@ FEATURES = [
      lambda rec, a, b: np.hstack([rec["frames"][a:b], np.cumsum(rec["frames"][a:b, GYRO], 0) / RATE_HZ])),
     ("paper + rotation since the onset", "nothing",
      lambda rec, a, b: np.hstack([rec["frames"][a:b], since_onset_rotation(rec["rotations"], a, b)])),
+    ("paper + rotation since the onset, integrated from the frames' angular velocity", "nothing",
+     lambda rec, a, b: np.hstack([rec["frames"][a:b], integrated_rotation(rec["frames"][a:b, GYRO])])),
     ("paper + leaky integral of the angular velocity, tau 0.5 s", "the last half second",
      lambda rec, a, b: np.hstack([rec["frames"][a:b], rec["leaky 0.5"][a:b]])),
     ("paper + leaky integral of the angular velocity, tau 1 s", "the last second",
