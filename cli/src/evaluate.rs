@@ -11,8 +11,8 @@ use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::intention::{self, IntentionScore, VARIANTS};
 use reachcast_evaluation::peer::{self, PeerReport};
 use reachcast_evaluation::report::{
-    CURVE_PERCENTS, ClassSetReport, EvaluateParams, StepTime, TABLE_PERCENTS, class_set,
-    class_sets, folds_of,
+    CURVE_PERCENTS, ClassSetReport, EvaluateParams, ReducerChoiceRow, StepTime, TABLE_PERCENTS,
+    class_set, class_sets, folds_of,
 };
 use reachcast_evaluation::train::ALONG_PERCENTS;
 use reachcast_latency::time_online_chain;
@@ -42,6 +42,23 @@ pub struct EvaluateArgs {
 
 fn slug(name: &str) -> String {
     name.replace(' ', "-")
+}
+
+/// Every reducer's rule, in words: `none 71.0 % in 130 ms; pca …`.
+fn reducer_rules(choice: &ReducerChoiceRow) -> String {
+    choice
+        .rules
+        .iter()
+        .map(|(kind, s)| {
+            format!(
+                "{} {:.1} % in {:.0} ms",
+                kind.name(),
+                100.0 * s.cell.accuracy,
+                1e3 * s.cell.time_s
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// Runs `evaluate`.
@@ -160,6 +177,14 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
             other.split.name(),
             percents(&other.accuracy_along),
         );
+        if let Some(choice) = report.reducer_choices.first() {
+            println!(
+                "    train --reducer auto takes {} for {}: {}",
+                choice.reducer.name(),
+                choice.subject,
+                reducer_rules(choice)
+            );
+        }
     }
     for (report, peer) in reports.iter().zip(&peers) {
         if let Some(peer) = peer {
@@ -521,6 +546,18 @@ fn write_front(
             )
         )?;
     }
+    writeln!(index)?;
+    for choice in &report.reducer_choices {
+        writeln!(
+            index,
+            "The reducer `train --reducer auto` takes for {} ({} folds; the default for recordings without a protocol): **{}**, {} ({}).",
+            choice.subject,
+            report.splits[0].split.name(),
+            choice.reducer.name(),
+            choice.ranking.describe(),
+            reducer_rules(choice)
+        )?;
+    }
 
     let figure = format!("front-{slug}.png");
     let chosen = report.selections[0].selections.last().expect("confidences");
@@ -627,6 +664,7 @@ fn summary(
                 "splits": r.splits,
                 "first_subject_front": r.first_subject_front,
                 "first_subject_selection": r.selections[0].selections.last(),
+                "reducer_choices": r.reducer_choices,
                 "peer": peer.as_ref().map(|p| serde_json::json!({
                     "peer": p.peer,
                     "accuracy_along": p.accuracy_along,

@@ -273,6 +273,7 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         "| stratified | ",
         "| blocked | ",
         "| gap, stratified − blocked | ",
+        "The reducer `train --reducer auto` takes for s1 (stratified folds",
         "![accuracy-time front](front-8-classes.png)",
         "## Motion intention",
         "| paper: HMM, order-4 band-pass | ",

@@ -9,7 +9,8 @@ use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::folds::Split;
 use crate::grid::{
-    CellStats, Grid, RuleParams, Scored, Selection, accuracy_at, evaluate, front, mean_std, select,
+    CellStats, Grid, Ranking, RuleParams, Scored, Selection, accuracy_at, best_of, evaluate, front,
+    mean_std, select,
 };
 use crate::train::{
     ALONG_PERCENTS, TrainOptions, TrainValidOptions, Validation, cross_validate, movement_folds,
@@ -144,6 +145,21 @@ pub struct ClassSetReport {
     pub correct_at: Vec<f64>,
     /// Time of one predictor + decision step with the first subject's FDA model, over its sessions.
     pub step_time: StepTime,
+    /// Per subject, the reducer `train --reducer auto` takes at the top confidence.
+    pub reducer_choices: Vec<ReducerChoiceRow>,
+}
+
+/// The reducer that ranks first on one subject's grids ([`best_of`]), with every reducer's rule.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ReducerChoiceRow {
+    /// The subject.
+    pub subject: String,
+    /// The reducer that ranks first.
+    pub reducer: ReducerKind,
+    /// What the reducers were ranked by.
+    pub ranking: Ranking,
+    /// Each reducer, in [`ReducerKind::ALL`] order, with the rule its grid gives.
+    pub rules: Vec<(ReducerKind, Selection)>,
 }
 
 /// How one fold split scores FDA, means across subjects.
@@ -358,6 +374,34 @@ pub fn class_set(
         })
         .collect();
 
+    let reducer_choices = subjects
+        .iter()
+        .enumerate()
+        .map(|(s, subject)| {
+            let ranked: Vec<(Vec<Vec<CellStats>>, Selection)> = (0..ReducerKind::ALL.len())
+                .map(|k| {
+                    let cells = evaluate(&grid, scored_of(k, s), folds, rate);
+                    let selection = select(&cells, top, max_decision_s);
+                    (cells, selection)
+                })
+                .collect();
+            let borrowed: Vec<(&[Vec<CellStats>], Selection)> = ranked
+                .iter()
+                .map(|(cells, selection)| (cells.as_slice(), *selection))
+                .collect();
+            let (best, ranking) = best_of(&borrowed).expect("five reducers");
+            ReducerChoiceRow {
+                subject: subject.name.clone(),
+                reducer: ReducerKind::ALL[best],
+                ranking,
+                rules: ReducerKind::ALL
+                    .iter()
+                    .zip(&ranked)
+                    .map(|(&kind, (_, selection))| (kind, *selection))
+                    .collect(),
+            }
+        })
+        .collect();
     let timed = train(first, &options(ReducerKind::Fda), &|| {})?.model;
     let recordings: Vec<&[Frame]> = first.sessions.iter().map(|s| &s.frames[..]).collect();
     let step_time = time_steps(&timed, &recordings);
@@ -376,6 +420,7 @@ pub fn class_set(
         comparison,
         correct_at,
         step_time,
+        reducer_choices,
     })
 }
 

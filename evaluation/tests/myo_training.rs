@@ -8,7 +8,9 @@ use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::grid::Ranking;
 use reachcast_evaluation::movements::segmentation_for;
+use reachcast_evaluation::report::{EvaluateParams, StepTime, class_set, class_sets};
 use reachcast_evaluation::train::{IntentionOrder, ReducerChoice, TrainOptions, train};
+use reachcast_motion::gmm::DirectionParams;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 #[test]
@@ -63,4 +65,28 @@ fn the_reducer_of_recordings_without_a_protocol_is_chosen_on_blocked_folds() {
     assert!(area(ReducerKind::None) > area(ReducerKind::Fda) + 0.02);
     let of_chosen = &trained.reducers.iter().find(|t| t.kind == kind).unwrap();
     assert_eq!(of_chosen.validation, trained.chosen);
+
+    // `evaluate` names the same reducer, from the same rules.
+    let set = class_sets(vec![subject]).unwrap().remove(0);
+    assert_eq!(set.confidences.last(), Some(&0.9));
+    let params = EvaluateParams {
+        folds: 5,
+        direction: DirectionParams::default(),
+        split: None,
+        max_decision_s: None,
+    };
+    let no_timing = |_: &_, _: &[&[_]]| StepTime {
+        steps: 0,
+        p50_us: 0.0,
+        p99_us: 0.0,
+    };
+    let report = class_set(&set, &params, &|| {}, &no_timing).unwrap();
+    let choice = &report.reducer_choices[0];
+    assert_eq!(
+        (choice.reducer, choice.ranking),
+        (kind, Ranking::FrontUpTo(slowest))
+    );
+    for ((k, selection), t) in choice.rules.iter().zip(&trained.reducers) {
+        assert_eq!((*k, selection), (t.kind, &t.validation.selection));
+    }
 }
