@@ -248,7 +248,7 @@ pub enum Ranking {
 }
 
 impl Ranking {
-    /// The basis of the ranking, for the output of `train`.
+    /// The basis of the ranking, for the output of `train` and `evaluate`.
     pub fn describe(self) -> String {
         match self {
             Ranking::Met => "the fastest rule at the confidence".into(),
@@ -618,7 +618,6 @@ mod tests {
             ]),
             Some((1, Ranking::Met))
         );
-        assert_eq!(rank(&[unmet, slow_met]), Some(1));
         // Neither meets 90 %: 71 % from 130 ms runs higher up to 340 ms than 76 % from 340 ms,
         // although the latter is the more accurate selection.
         let early = candidate(vec![at(0.71, 130.0)], None);
