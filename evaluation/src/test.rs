@@ -235,7 +235,9 @@ fn transition_fits(from: FsmState, to: FsmState, phase: Phase) -> bool {
         (EvidenceAccumulation, Home) => phase != Phase::Forward,
         (SendCommand, _) => true,
         (OnTarget, BackMovement) => matches!(phase, Phase::Back | Phase::Forward),
-        (OnTarget, EvidenceAccumulation) => phase == Phase::Forward,
+        // On a continuous task the next movement starts from On Target, and a decision on its
+        // first sample enters Send Command in the same step.
+        (OnTarget, EvidenceAccumulation | SendCommand) => phase == Phase::Forward,
         (BackMovement, Home) => matches!(phase, Phase::Home | Phase::Back),
         _ => false,
     }
@@ -586,6 +588,19 @@ mod tests {
             (5, 3, 1, 1)
         );
         assert_eq!(sut.per_class, [(2, 1), (2, 2), (0, 0)]);
+    }
+
+    #[test]
+    fn a_movement_started_from_on_target_fits_only_a_forward_phase() {
+        use FsmState::*;
+        for to in [EvidenceAccumulation, SendCommand] {
+            assert!(transition_fits(OnTarget, to, Phase::Forward), "{to:?}");
+            for phase in [Phase::Home, Phase::OnTarget, Phase::Back] {
+                assert!(!transition_fits(OnTarget, to, phase), "{to:?} in {phase:?}");
+            }
+        }
+        assert!(transition_fits(Home, SendCommand, Phase::Forward));
+        assert!(!transition_fits(Home, SendCommand, Phase::Home));
     }
 
     #[test]
