@@ -9,6 +9,7 @@ use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::train::{
     ALONG_PERCENTS, IntentionOrder, ReducerChoice, TrainOptions, Trained, Validation,
 };
+use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
@@ -25,6 +26,11 @@ pub struct TrainArgs {
     /// for recordings without a protocol (the two-Myo files), the paper's fda otherwise.
     #[arg(long, value_parser = parse_reducer)]
     reducer: Option<Reducer>,
+    /// What the reducer reads per frame: `paper` (the frame's 28 channels) or
+    /// `rotation-since-onset` (also each armband's rotation since the intention turned to MOTION,
+    /// integrated from its gyro: 46 inputs).
+    #[arg(long, default_value = "paper")]
+    features: FeatureSet,
     /// Cross-validated accuracy the chosen thresholds must reach.
     #[arg(long, default_value_t = 0.95)]
     confidence: f64,
@@ -110,6 +116,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut options = TrainOptions::new(ReducerParams::new(kind));
     options.reducer_choice = choice;
+    options.features = args.features;
     options.rule.confidence = args.confidence;
     options.rule.folds = args.fit.folds;
     options.rule.split = args.fit.split;
@@ -144,8 +151,12 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         trained.model.save(&path)?;
         let (chosen, other) = (&trained.chosen, &trained.other);
         let cell = chosen.selection.cell;
+        let inputs = match trained.model.features {
+            FeatureSet::Paper => String::new(),
+            features => format!(" on {} inputs", features.name()),
+        };
         println!(
-            "{}: {} movements of {} classes; {} reducer, {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
+            "{}: {} movements of {} classes; {} reducer{inputs}, {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
             subject.name,
             trained.movements,
             subject.classes.len(),

@@ -78,7 +78,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("broken.session.csv");
     std::fs::write(&file, "# {\"format\":\"reachcast-session\"}\n").unwrap();
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 8] = [
         (
             &[
                 "plot-session",
@@ -141,6 +141,18 @@ fn bad_input_fails_with_a_message_and_no_panic() {
                 "/tmp/never.json",
             ],
             "unknown reducer 'lda'; expected one of none, pca, pca-nmf, fda, fda-imu, or auto",
+        ),
+        (
+            &[
+                "train",
+                "--data",
+                "/nonexistent",
+                "--features",
+                "orientation",
+                "--out",
+                "/tmp/never.json",
+            ],
+            "unknown feature set 'orientation'; expected paper or rotation-since-onset",
         ),
     ];
     for (args, expected) in cases {
@@ -330,6 +342,42 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
     ]);
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("no recordings found"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn train_with_the_rotation_since_onset_writes_a_model_that_records_it_and_runs() {
+    let dir = scratch("rotation");
+    let data = dir.join("data");
+    let data = data.to_str().unwrap();
+    let model = dir.join("rotation.model.json");
+    let model = model.to_str().unwrap();
+    // The options, then the paths, which may hold spaces.
+    let run = |options: &str, paths: &[&str]| {
+        let mut args: Vec<&str> = options.split(' ').collect();
+        args.extend_from_slice(paths);
+        reachcast_ok(&args)
+    };
+    let simulate = "simulate --subjects 1 --classes 4 --sessions 2 --repetitions 3 --seed 9 --out";
+    run(simulate, &[data]);
+    let train = "train --features rotation-since-onset --folds 3 --confidence 0.9 --data";
+    let trained = run(train, &[data, "--out", model]);
+    let stdout = String::from_utf8_lossy(&trained.stdout);
+    assert!(
+        stdout.contains("fda reducer on rotation-since-onset inputs, stratified folds"),
+        "{stdout}"
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    assert_eq!(file["features"], "rotation-since-onset");
+    assert_eq!(file["reducer"]["inputs"], 46);
+    let tested = run("test-model --json --data", &[data, "--model", model]);
+    let report: serde_json::Value = serde_json::from_slice(&tested.stdout).unwrap();
+    assert_eq!(report["segmented"]["movements"], 24);
+    assert!(
+        report["live"]["decisions"].as_u64().unwrap() > 0,
+        "{report}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -1,6 +1,5 @@
 //! Evidence accumulation along a movement, computed once and read at any threshold.
 
-use reachcast_motion::Frame;
 use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator, SumCriterion};
 use reachcast_motion::gmm::MAX_CLASSES;
 use reachcast_motion::predictor::DirectionClassifier;
@@ -18,14 +17,15 @@ pub struct EvidenceCurve {
 }
 
 impl EvidenceCurve {
-    /// Runs the classifier over a movement's frames.
-    pub fn of(classifier: &DirectionClassifier, frames: &[Frame]) -> Self {
+    /// Runs the classifier over a movement's inputs, row by row of [`DirectionClassifier::inputs`].
+    pub fn of(classifier: &DirectionClassifier, inputs: &[f64]) -> Self {
         let mut evidence = EvidenceAccumulator::new(classifier.classes());
         let mut posteriors = [0.0; MAX_CLASSES];
-        let mut prediction = Vec::with_capacity(frames.len());
-        let mut ratio = Vec::with_capacity(frames.len());
-        for frame in frames {
-            let total = classifier.posteriors(frame, &mut posteriors);
+        let rows = inputs.chunks_exact(classifier.inputs());
+        let mut prediction = Vec::with_capacity(rows.len());
+        let mut ratio = Vec::with_capacity(rows.len());
+        for row in rows {
+            let total = classifier.posteriors(row, &mut posteriors);
             evidence.push(&posteriors[..classifier.classes()], total);
             prediction.push(evidence.prediction());
             ratio.push(evidence.ratio());

@@ -2,8 +2,9 @@
 //!
 //! The intention HMM sees exactly what the online predictor sees: the gyro speed through the causal
 //! band-pass, started as [`SpeedFilter`] starts it, one sequence per recording.
-//! The reducer and the per-class GMMs are fitted on the frames of forward movements, each labelled
-//! with its class. Thresholds and FSM counts come in as parameters: choosing them is the job of
+//! The reducer and the per-class GMMs are fitted on the inputs of the frames of forward movements,
+//! each labelled with its class; derived inputs come from [`input_rows`], the predictor's own
+//! stage behind the fitted intention filter. Thresholds and FSM counts come in as parameters: choosing them is the job of
 //! cross-validation ([`train`](crate::train)).
 
 use nalgebra::DMatrix;
@@ -15,6 +16,7 @@ use reachcast_motion::features::{FrameError, gyro_speed, validate_frame};
 use reachcast_motion::fsm::{FsmParams, FsmParamsError};
 use reachcast_motion::gmm::{DirectionModel, DirectionParams, DirectionValidParams, GmmError};
 use reachcast_motion::hmm::{HmmError, HmmParams, HmmValidParams};
+use reachcast_motion::inputs::{FeatureSet, input_rows};
 use reachcast_motion::model::{
     IntentionDetector, IntentionFilterError, IntentionModel, MODEL_FORMAT, MODEL_VERSION, Model,
     ModelError,
@@ -46,6 +48,8 @@ pub struct TrainingParams {
     pub hmm: HmmParams,
     /// What reads REST or MOTION online from the HMM's states (the paper's HMM filter).
     pub intention_detector: IntentionDetector,
+    /// What the reducer reads per frame (the paper's 28 channels).
+    pub features: FeatureSet,
     /// The reducer.
     pub reducer: ReducerParams,
     /// The direction GMMs.
@@ -71,6 +75,7 @@ impl TrainingParams {
             intention_order: 4,
             hmm: HmmParams::new(2),
             intention_detector: IntentionDetector::Hmm,
+            features: FeatureSet::Paper,
             reducer,
             direction: DirectionParams::default(),
             rule,
@@ -115,6 +120,7 @@ impl TrainingParams {
             sections,
             hmm,
             intention_detector: self.intention_detector,
+            features: self.features,
             reducer: self.reducer.check()?,
             direction: self.direction.check()?,
             rule: self.rule,
@@ -165,6 +171,7 @@ pub struct TrainingValidParams {
     sections: Vec<Section>,
     hmm: HmmValidParams,
     intention_detector: IntentionDetector,
+    features: FeatureSet,
     reducer: ReducerValidParams,
     direction: DirectionValidParams,
     rule: DecisionRule,
@@ -247,8 +254,8 @@ fn intention_feature(sections: &[Section], mean_speed: f64, frames: &[Frame]) ->
     frames.iter().map(|f| filter.step(gyro_speed(f))).collect()
 }
 
-/// Fits motion direction alone: the reducer on frames `x` (`n × 28`) with class labels, then the
-/// per-class GMMs on the reduced frames.
+/// Fits motion direction alone: the reducer on inputs `x` (`n × width`) with class labels, then
+/// the per-class GMMs on the reduced inputs.
 pub fn fit_direction(
     x: &DMatrix<f64>,
     labels: &[usize],
@@ -295,8 +302,6 @@ impl TrainingValidParams {
         if recordings.is_empty() {
             return Err(TrainingError::NoRecording);
         }
-        let mut rows = Vec::new();
-        let mut labels = Vec::new();
         for (recording, r) in recordings.iter().enumerate() {
             if r.frames.len() != r.labels.len() {
                 return Err(TrainingError::LabelCount {
@@ -311,24 +316,34 @@ impl TrainingValidParams {
                     frame,
                     source,
                 })?;
-                if let Some(class) = *l {
-                    if class >= classes.len() {
-                        return Err(TrainingError::ClassOutOfRange {
-                            recording,
-                            frame,
-                            class,
-                            classes: classes.len(),
-                        });
-                    }
-                    rows.extend_from_slice(f);
-                    labels.push(class);
+                if let Some(class) = *l
+                    && class >= classes.len()
+                {
+                    return Err(TrainingError::ClassOutOfRange {
+                        recording,
+                        frame,
+                        class,
+                        classes: classes.len(),
+                    });
                 }
             }
         }
         let frames: Vec<&[Frame]> = recordings.iter().map(|r| r.frames).collect();
         let intention = self.fit_intention(&frames)?;
 
-        let x = DMatrix::from_row_slice(labels.len(), CHANNELS, &rows);
+        let width = self.features.width();
+        let mut rows = Vec::new();
+        let mut labels = Vec::new();
+        for r in recordings {
+            let inputs = input_rows(&intention, self.features, self.sample_rate_hz, r.frames);
+            for (row, l) in inputs.chunks_exact(width).zip(r.labels) {
+                if let Some(class) = *l {
+                    rows.extend_from_slice(row);
+                    labels.push(class);
+                }
+            }
+        }
+        let x = DMatrix::from_row_slice(labels.len(), width, &rows);
         let (reducer, direction) =
             fit_direction(&x, &labels, classes.len(), &self.reducer, &self.direction)?;
 
@@ -339,6 +354,7 @@ impl TrainingValidParams {
             sample_rate_hz: self.sample_rate_hz,
             classes,
             intention,
+            features: self.features,
             reducer,
             direction,
             rule: self.rule,
@@ -611,6 +627,33 @@ mod tests {
                 sessions: 2
             }
         ));
+    }
+
+    #[test]
+    fn a_model_on_the_rotation_since_onset_is_fitted_on_what_the_predictor_computes_live() {
+        use reachcast_motion::predictor::{DirectionClassifier, Predictor};
+        let sessions = simulated(4, 3);
+        let mut params = demo();
+        params.features = FeatureSet::RotationSinceOnset;
+        let model = fit_on_sessions(&sessions, &params).unwrap();
+        assert_eq!(model.features, FeatureSet::RotationSinceOnset);
+        assert_eq!(model.reducer.inputs(), 46);
+        assert_eq!(Model::from_json(&model.to_json()).unwrap(), model);
+
+        let frames = &sessions[1].frames;
+        let rows = input_rows(&model.intention, model.features, 100.0, frames);
+        let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
+        let mut predictor = Predictor::new(&model);
+        let mut offline = [0.0; reachcast_motion::MAX_CLASSES];
+        let mut turned = 0;
+        for (frame, row) in frames.iter().zip(rows.chunks_exact(46)) {
+            let live = predictor.step(frame).unwrap();
+            classifier.posteriors(row, &mut offline);
+            assert_eq!(live.posteriors, offline);
+            turned += usize::from(row[28] < 0.999);
+        }
+        // The rotation is not the identity throughout: the arm turns while it moves.
+        assert!(turned > frames.len() / 20, "{turned} of {}", frames.len());
     }
 
     #[test]

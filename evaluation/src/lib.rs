@@ -12,6 +12,7 @@ pub mod curves;
 pub mod fit;
 pub mod folds;
 pub mod grid;
+pub mod inputs;
 pub mod intention;
 pub mod movements;
 pub mod peer;

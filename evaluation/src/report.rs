@@ -12,6 +12,7 @@ use crate::grid::{
     CellStats, Grid, Ranking, RuleParams, Scored, Selection, accuracy_at, best_of, evaluate, front,
     mean_std, select,
 };
+use crate::inputs::SubjectInputs;
 use crate::train::{
     ALONG_PERCENTS, TrainOptions, TrainValidOptions, Validation, cross_validate, movement_folds,
     train,
@@ -278,11 +279,18 @@ pub fn class_set(
     let jobs: Vec<(usize, usize)> = (0..=ReducerKind::ALL.len())
         .flat_map(|k| (0..subjects.len()).map(move |s| (k, s)))
         .collect();
+    let inputs: Vec<SubjectInputs> = subjects.iter().map(SubjectInputs::paper).collect();
     let scored: Vec<Vec<Scored>> = jobs
         .par_iter()
         .map(|&(k, s)| match checked.get(k) {
-            Some(options) => cross_validate(&subjects[s], options, split, on_fold),
-            None => cross_validate(&subjects[s], &checked[fda], split.other(), on_fold),
+            Some(options) => cross_validate(&subjects[s], &inputs[s], options, split, on_fold),
+            None => cross_validate(
+                &subjects[s],
+                &inputs[s],
+                &checked[fda],
+                split.other(),
+                on_fold,
+            ),
         })
         .collect::<Result<_, _>>()?;
     let other_split = &scored[ReducerKind::ALL.len() * subjects.len()..];

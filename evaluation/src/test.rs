@@ -12,6 +12,7 @@ use reachcast_motion::segmentation::runs;
 
 use crate::curves::EvidenceCurve;
 use crate::grid::mean_std;
+use crate::inputs::SubjectInputs;
 use crate::movements::overlap;
 use crate::{EvalError, Subject};
 
@@ -151,12 +152,10 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
     for subject in subjects {
         let map = class_map(model, subject)?;
         let rate = subject.sample_rate_hz();
+        let inputs = SubjectInputs::of(subject, model.features, &model.intention);
         for m in &subject.movements {
             let class = map[m.class];
-            let curve = EvidenceCurve::of(
-                &classifier,
-                &subject.sessions[m.session].frames[m.frames.clone()],
-            );
+            let curve = EvidenceCurve::of(&classifier, inputs.movement(m));
             if curve.is_empty() {
                 continue;
             }

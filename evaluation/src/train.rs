@@ -2,9 +2,10 @@
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
-use reachcast_motion::CHANNELS;
+use reachcast_motion::Frame;
 use reachcast_motion::cusum::CusumError;
 use reachcast_motion::gmm::{DirectionParams, DirectionValidParams, GmmError};
+use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::{IntentionDetector, IntentionFilterError, IntentionModel, Model};
 use reachcast_motion::predictor::DirectionClassifier;
 use reachcast_motion::reduce::{ReduceError, ReducerKind, ReducerParams, ReducerValidParams};
@@ -18,6 +19,7 @@ use crate::grid::{
     CellStats, Ranking, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection,
     accuracy_at, best_of, front_area,
 };
+use crate::inputs::SubjectInputs;
 use crate::intention::{IntentionScore, ORDERS, choose_order, cross_validate_intention};
 use crate::timing::{FsmTimingError, FsmTimingParams, FsmTimingValidParams};
 use crate::{EvalError, Subject};
@@ -52,6 +54,8 @@ pub struct TrainOptions {
     pub reducer: ReducerParams,
     /// Whether the reducer's kind is given or chosen by cross-validation.
     pub reducer_choice: ReducerChoice,
+    /// What the reducer reads per frame.
+    pub features: FeatureSet,
     /// The per-class GMMs.
     pub direction: DirectionParams,
     /// How the thresholds are chosen: confidence, grid, folds.
@@ -74,6 +78,7 @@ impl TrainOptions {
         Self {
             reducer,
             reducer_choice: ReducerChoice::Given,
+            features: FeatureSet::Paper,
             direction: DirectionParams::default(),
             rule: RuleParams::default(),
             fsm_timing: FsmTimingParams::default(),
@@ -91,6 +96,7 @@ impl TrainOptions {
         Ok(TrainValidOptions {
             reducer: self.reducer.check()?,
             reducer_choice: self.reducer_choice,
+            features: self.features,
             direction: self.direction.check()?,
             rule: self.rule.check()?,
             fsm_timing: self.fsm_timing.check()?,
@@ -144,6 +150,7 @@ pub enum TrainOptionsError {
 pub struct TrainValidOptions {
     reducer: ReducerValidParams,
     reducer_choice: ReducerChoice,
+    features: FeatureSet,
     direction: DirectionValidParams,
     rule: RuleValidParams,
     fsm_timing: FsmTimingValidParams,
@@ -151,31 +158,35 @@ pub struct TrainValidOptions {
     intention_detector: IntentionDetector,
 }
 
-/// Stacks the frames of the given movements with their classes.
+/// Stacks the inputs of the given movements with their classes.
 fn samples(
     subject: &Subject,
+    inputs: &SubjectInputs,
     movements: impl Iterator<Item = usize>,
 ) -> (DMatrix<f64>, Vec<usize>) {
     let mut rows = Vec::new();
     let mut labels = Vec::new();
     for i in movements {
         let m = &subject.movements[i];
-        for frame in &subject.sessions[m.session].frames[m.frames.clone()] {
-            rows.extend_from_slice(frame);
-            labels.push(m.class);
-        }
+        let movement = inputs.movement(m);
+        rows.extend_from_slice(movement);
+        labels.extend(std::iter::repeat_n(
+            m.class,
+            movement.len() / inputs.width(),
+        ));
     }
     (
-        DMatrix::from_row_slice(labels.len(), CHANNELS, &rows),
+        DMatrix::from_row_slice(labels.len(), inputs.width(), &rows),
         labels,
     )
 }
 
-/// Cross-validation of motion direction over the folds of `split`: per fold, the reducer and GMMs
-/// are fitted on the other folds' movements and every test movement's evidence curve is computed.
-/// Folds run in parallel; `on_fold` is called as each finishes.
+/// Cross-validation of motion direction over the folds of `split`, on `subject`'s `inputs`: per
+/// fold, the reducer and GMMs are fitted on the other folds' movements and every test movement's
+/// evidence curve is computed. Folds run in parallel; `on_fold` is called as each finishes.
 pub fn cross_validate(
     subject: &Subject,
+    inputs: &SubjectInputs,
     options: &TrainValidOptions,
     split: Split,
     on_fold: &(dyn Fn() + Sync),
@@ -186,7 +197,7 @@ pub fn cross_validate(
         .enumerate()
         .map(|(fold, test)| {
             let train = (0..subject.movements.len()).filter(|i| test.binary_search(i).is_err());
-            let (x, labels) = samples(subject, train);
+            let (x, labels) = samples(subject, inputs, train);
             let (reducer, direction) = fit_direction(
                 &x,
                 &labels,
@@ -202,10 +213,7 @@ pub fn cross_validate(
                     Scored {
                         fold,
                         class: m.class,
-                        curve: EvidenceCurve::of(
-                            &classifier,
-                            &subject.sessions[m.session].frames[m.frames.clone()],
-                        ),
+                        curve: EvidenceCurve::of(&classifier, inputs.movement(m)),
                     }
                 })
                 .collect();
@@ -369,10 +377,15 @@ impl TrainValidOptions {
         let intention_order = given.unwrap_or_else(|| choose_order(&intention));
         let split = self.rule.split_for(subject);
         let rate = subject.sample_rate_hz();
+        let inputs = SubjectInputs::of(
+            subject,
+            self.features,
+            &self.intention_of(subject, intention_order)?,
+        );
         let mut tried = Vec::new();
         for kind in self.reducers_for(subject) {
             let options = self.with_reducer(kind)?;
-            let scored = cross_validate(subject, &options, split, on_fold)?;
+            let scored = cross_validate(subject, &inputs, &options, split, on_fold)?;
             let fitted = self.rule.fit(&scored, rate);
             tried.push((options, scored, fitted));
         }
@@ -397,7 +410,7 @@ impl TrainValidOptions {
             Vec::new()
         };
         let (options, scored, chosen) = tried.swap_remove(best);
-        let other_scored = cross_validate(subject, &options, split.other(), on_fold)?;
+        let other_scored = cross_validate(subject, &inputs, &options, split.other(), on_fold)?;
         let other = Validation::of(
             split.other(),
             self.rule.fit(&other_scored, rate).selection,
@@ -412,6 +425,7 @@ impl TrainValidOptions {
         params.sample_rate_hz = subject.sample_rate_hz();
         params.intention_order = intention_order;
         params.intention_detector = self.intention_detector;
+        params.features = self.features;
         let model = fit_labelled(
             &subject.sessions,
             &subject.frame_labels(),
@@ -428,6 +442,28 @@ impl TrainValidOptions {
             reducer_ranking: (!reducers.is_empty()).then_some(ranking),
             reducers,
         })
+    }
+
+    /// The intention model the model fitted on all of `subject`'s recordings will have, with the
+    /// band-pass of order `order`: what derived inputs are computed behind.
+    pub fn intention_of(
+        &self,
+        subject: &Subject,
+        order: usize,
+    ) -> Result<IntentionModel, EvalError> {
+        let mut params = TrainingParams::demo(*self.reducer.params());
+        params.sample_rate_hz = subject.sample_rate_hz();
+        params.intention_order = order;
+        params.intention_detector = self.intention_detector;
+        let frames: Vec<&[Frame]> = subject
+            .sessions
+            .iter()
+            .map(|s| s.frames.as_slice())
+            .collect();
+        Ok(params
+            .check()
+            .map_err(TrainingError::Params)?
+            .fit_intention(&frames)?)
     }
 
     /// The reducer kinds [`Self::fit`] cross-validates for `subject`: the given one, or all five.

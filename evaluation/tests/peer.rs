@@ -5,6 +5,7 @@ use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::grid::{CellStats, Grid, accuracy_at, evaluate, front, select};
+use reachcast_evaluation::inputs::SubjectInputs;
 use reachcast_evaluation::peer::{PeerCell, PeerReport};
 use reachcast_evaluation::train::{ALONG_PERCENTS, TrainOptions, cross_validate, movement_folds};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
@@ -54,7 +55,14 @@ fn the_front_and_the_accuracy_along_the_movement_match_scikit_learns_on_the_same
     let fold_of = movement_folds(&subject, &options, Split::Stratified).unwrap();
     assert_eq!(peer.movement_folds, fold_of);
 
-    let scored = cross_validate(&subject, &options, Split::Stratified, &|| {}).unwrap();
+    let scored = cross_validate(
+        &subject,
+        &SubjectInputs::paper(&subject),
+        &options,
+        Split::Stratified,
+        &|| {},
+    )
+    .unwrap();
     for p in ALONG_PERCENTS {
         let (ours, theirs) = (accuracy_at(&scored, p), peer.along(p).unwrap());
         // 40 movements: 2 of them apart at most.

@@ -2,7 +2,9 @@
 //!
 //! `cargo bench -p reachcast-latency --bench predictor_step`
 //!
-//! For 4 and 8 classes, trains a model (FDA + per-class GMMs) on a simulated subject, then times
+//! For 4 and 8 classes and each feature set (the paper's 28 channels, and the rotation since the
+//! onset that the prediction stage integrates per frame), trains a model (FDA + per-class GMMs) on
+//! a simulated subject, then times
 //! every step of the online stages over repeated passes of a held-out session, as the processes run
 //! them: the prediction stage (stream check, frame validation, causal filter, HMM step, Fisher
 //! projection, GMM class posteriors) and the decision stage (stream check, evidence, rule T, FSM).
@@ -13,6 +15,7 @@ use std::time::Instant;
 
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
+use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::online::{CHAIN_EPOCH, DecisionStage, PredictionStage, Stamp};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_shared_types::probe::Latency;
@@ -38,40 +41,45 @@ fn main() {
         )
         .expect("4 or 8 classes");
         let held_out = sessions.pop().expect("3 sessions");
-        let params = TrainingParams::demo(ReducerParams::new(ReducerKind::Fda));
-        let model = fit_on_sessions(&sessions, &params).expect("simulated data trains");
-        let components: usize = model
-            .direction
-            .mixtures()
-            .iter()
-            .map(|g| g.n_components())
-            .sum();
+        for features in FeatureSet::ALL {
+            let mut params = TrainingParams::demo(ReducerParams::new(ReducerKind::Fda));
+            params.features = features;
+            let model = fit_on_sessions(&sessions, &params).expect("simulated data trains");
+            let components: usize = model
+                .direction
+                .mixtures()
+                .iter()
+                .map(|g| g.n_components())
+                .sum();
 
-        let mut predictor = PredictionStage::new(&model);
-        let mut decision = DecisionStage::new(&model);
-        let (mut predict, mut decide, mut both) = (Latency::new(), Latency::new(), Latency::new());
-        for (seq, frame) in held_out.frames.iter().cycle().take(STEPS).enumerate() {
-            let stamp = Stamp {
-                stream: 0,
-                seq: seq as u64,
-            };
-            let t0 = Instant::now();
-            let prediction = predictor
-                .step(stamp, black_box(frame))
-                .expect("valid frames");
-            let t1 = Instant::now();
-            black_box(decision.step(CHAIN_EPOCH, stamp, black_box(&prediction))).ok();
-            let t2 = Instant::now();
-            predict.record(t1 - t0);
-            decide.record(t2 - t1);
-            both.record(t2 - t0);
+            let mut predictor = PredictionStage::new(&model);
+            let mut decision = DecisionStage::new(&model);
+            let (mut predict, mut decide, mut both) =
+                (Latency::new(), Latency::new(), Latency::new());
+            for (seq, frame) in held_out.frames.iter().cycle().take(STEPS).enumerate() {
+                let stamp = Stamp {
+                    stream: 0,
+                    seq: seq as u64,
+                };
+                let t0 = Instant::now();
+                let prediction = predictor
+                    .step(stamp, black_box(frame))
+                    .expect("valid frames");
+                let t1 = Instant::now();
+                black_box(decision.step(CHAIN_EPOCH, stamp, black_box(&prediction))).ok();
+                let t2 = Instant::now();
+                predict.record(t1 - t0);
+                decide.record(t2 - t1);
+                both.record(t2 - t0);
+            }
+            println!(
+                "{classes} classes, {} inputs, {}-D features, {components} Gaussians in all:",
+                features.name(),
+                model.reducer.dim()
+            );
+            println!("  prediction stage step   {}", predict.summary());
+            println!("  decision stage step     {}", decide.summary());
+            println!("  predictor + decision    {}", both.summary());
         }
-        println!(
-            "{classes} classes, {}-D features, {components} Gaussians in all:",
-            model.reducer.dim()
-        );
-        println!("  prediction stage step   {}", predict.summary());
-        println!("  decision stage step     {}", decide.summary());
-        println!("  predictor + decision    {}", both.summary());
     }
 }

@@ -61,6 +61,18 @@ pub enum Intention {
     Motion,
 }
 
+impl Intention {
+    /// The more probable state given P(MOTION).
+    #[inline]
+    pub fn of(p_motion: f64) -> Self {
+        if p_motion > 0.5 {
+            Intention::Motion
+        } else {
+            Intention::Rest
+        }
+    }
+}
+
 /// What the robot is told.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Action {

@@ -1,12 +1,14 @@
 //! reachcast's algorithms, free of any transport so they can be tested and benchmarked directly.
 //!
 //! Offline, [`segmentation`] labels REST and MOTION; [`hmm`] learns motion intention from the
-//! causally filtered gyro speed; [`reduce`] projects the 28 channels to a few features; [`gmm`] models
-//! each direction's features. Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and
-//! normalised class posteriors ρ̃, and [`decision`] accumulates evidence ([`evidence`]) and drives the
-//! robot state machine ([`fsm`]); [`online`] puts both behind the semantics of a stream (gaps,
-//! resets, timeouts), the one way every caller runs them. [`model`] is the file that carries every
-//! fitted part from training to the processes; `reachcast-evaluation` fits one from labelled frames.
+//! causally filtered gyro speed; [`inputs`] gives what the classifier reads per frame (the 28
+//! channels, and for one feature set the rotation since the onset); [`reduce`] projects them to a
+//! few features; [`gmm`] models each direction's features. Online, per 10 ms frame, [`predictor`]
+//! turns a frame into P(MOTION) and normalised class posteriors ρ̃, and [`decision`] accumulates
+//! evidence ([`evidence`]) and drives the robot state machine ([`fsm`]); [`online`] puts both
+//! behind the semantics of a stream (gaps, resets, timeouts), the one way every caller runs them.
+//! [`model`] is the file that carries every fitted part from training to the processes;
+//! `reachcast-evaluation` fits one from labelled frames.
 
 pub mod channels;
 pub mod cusum;
@@ -18,6 +20,7 @@ pub mod features;
 pub mod fsm;
 pub mod gmm;
 pub mod hmm;
+pub mod inputs;
 pub mod limits;
 pub mod linalg;
 pub mod model;

@@ -16,6 +16,7 @@ use crate::evidence::{DecisionRule, RuleError};
 use crate::fsm::{FsmParams, FsmParamsError};
 use crate::gmm::{ClassCountError, DirectionModel, GmmError, check_class_count};
 use crate::hmm::{Hmm, HmmError};
+use crate::inputs::FeatureSet;
 use crate::limits::{MAX_LEVEL, MAX_SAMPLE_RATE_HZ, within};
 use crate::reduce::{ReduceError, Reducer};
 
@@ -24,10 +25,12 @@ pub const MODEL_FORMAT: &str = "reachcast-model";
 
 /// The version this build writes. Version 2 added the intention detector and the FSM mode; a
 /// build that reads only version 1 would run such a model as the paper's HMM and out-and-back FSM,
-/// so it must refuse it.
-pub const MODEL_VERSION: u32 = 2;
+/// so it must refuse it. Version 3 added the feature set, which an older build would feed only
+/// the frame's channels.
+pub const MODEL_VERSION: u32 = 3;
 
-/// The oldest version this build reads: version 1 files have the paper's detector and FSM.
+/// The oldest version this build reads: version 1 files have the paper's detector and FSM, and
+/// files before version 3 the paper's features.
 pub const OLDEST_READABLE_VERSION: u32 = 1;
 
 /// What decides REST or MOTION from the filtered speed, both on the fitted HMM's two Gaussians.
@@ -203,6 +206,9 @@ pub struct Model {
     pub classes: Vec<String>,
     /// Motion intention.
     pub intention: IntentionModel,
+    /// What the reducer reads per frame.
+    #[serde(default)]
+    pub features: FeatureSet,
     /// Feature reduction.
     pub reducer: Reducer,
     /// Per-class GMMs.
@@ -275,6 +281,18 @@ pub enum Misfit {
         names: usize,
         /// Class GMMs.
         gmms: usize,
+    },
+    /// The reducer reads another input count than the feature set gives.
+    #[error(
+        "reducer.inputs: the reducer reads {reducer} inputs but the {features} features are {width}"
+    )]
+    Inputs {
+        /// The feature set's name.
+        features: &'static str,
+        /// Its inputs per frame.
+        width: usize,
+        /// The reducer's.
+        reducer: usize,
     },
     /// The GMMs take another feature count than the reducer gives.
     #[error("direction: the GMMs take {gmms} features but the reducer outputs {reducer}")]
@@ -397,6 +415,13 @@ impl Model {
         }
         self.direction.validate()?;
         self.reducer.validate()?;
+        if self.reducer.inputs() != self.features.width() {
+            return Err(Misfit::Inputs {
+                features: self.features.name(),
+                width: self.features.width(),
+                reducer: self.reducer.inputs(),
+            });
+        }
         if self.reducer.dim() != self.direction.dim() {
             return Err(Misfit::Features {
                 reducer: self.reducer.dim(),
@@ -515,6 +540,7 @@ mod tests {
                 .unwrap(),
                 detector: IntentionDetector::Hmm,
             },
+            features: FeatureSet::Paper,
             reducer,
             direction,
             rule: DecisionRule::new(0.9, 40.0),
@@ -539,6 +565,39 @@ mod tests {
     #[test]
     fn a_model_reads_back_as_written() {
         assert_eq!(Model::from_json(&model().to_json()).unwrap(), model());
+    }
+
+    #[test]
+    fn a_version_2_file_reads_with_the_papers_features() {
+        let older = edited(|v| {
+            v["version"] = 2.into();
+            let model = v.as_object_mut().unwrap();
+            model.remove("features");
+            model["reducer"].as_object_mut().unwrap().remove("inputs");
+        })
+        .unwrap();
+        assert_eq!(older.features, FeatureSet::Paper);
+        assert_eq!(older.reducer.inputs(), CHANNELS);
+    }
+
+    #[test]
+    fn a_feature_set_the_reducer_does_not_read_is_refused() {
+        let err = misfit(edited(|v| v["features"] = "rotation-since-onset".into()));
+        assert_eq!(
+            err,
+            Misfit::Inputs {
+                features: "rotation-since-onset",
+                width: 46,
+                reducer: 28
+            }
+        );
+        assert!(
+            err.to_string()
+                .starts_with("reducer.inputs: the reducer reads 28 inputs"),
+            "{err}"
+        );
+        let err = misfit(edited(|v| v["reducer"]["inputs"] = 47.into()));
+        assert_eq!(err, Misfit::Reducer(ReduceError::Inputs(47)));
     }
 
     #[test]
@@ -766,7 +825,8 @@ mod tests {
             err,
             Misfit::Reducer(ReduceError::BlockChannel {
                 block: 0,
-                channel: 40
+                channel: 40,
+                inputs: 28
             })
         );
         assert!(

@@ -1,8 +1,9 @@
 //! The predictor stage: one frame in, P(MOTION) and the class posteriors ρ̃ out.
 //!
 //! Per frame: [`validate_frame`] → gyro speed → causal band-pass
-//! (steady-state start on the first frame) → HMM forward step (or CUSUM step) → P(MOTION); and frame → reducer →
-//! per-class GMM log-likelihoods → ρ̃ by log-sum-exp. Nothing allocates after [`Predictor::new`].
+//! (steady-state start on the first frame) → HMM forward step (or CUSUM step) → P(MOTION); and frame
+//! and intention → the model's inputs ([`InputStage`]) → reducer → per-class GMM log-likelihoods →
+//! ρ̃ by log-sum-exp. Nothing allocates after [`Predictor::new`].
 
 use crate::Frame;
 
@@ -12,6 +13,7 @@ use crate::features::{FrameError, gyro_speed, validate_frame};
 use crate::fsm::Intention;
 use crate::gmm::{DirectionModel, MAX_CLASSES};
 use crate::hmm::HmmFilter;
+use crate::inputs::{InputStage, MAX_INPUTS};
 use crate::model::{IntentionDetector, IntentionModel, Model};
 use crate::reduce::{MAX_DIM, Reducer};
 
@@ -173,12 +175,17 @@ impl DirectionClassifier {
         self.direction.classes()
     }
 
-    /// The normalised class posteriors ρ̃ of one frame into `posteriors[..classes()]`; returns
-    /// `log Σ_l ρ_l`. Does not allocate.
+    /// Inputs per frame it reads.
+    pub fn inputs(&self) -> usize {
+        self.reducer.inputs()
+    }
+
+    /// The normalised class posteriors ρ̃ of one frame's inputs (`inputs[..inputs()]`) into
+    /// `posteriors[..classes()]`; returns `log Σ_l ρ_l`. Does not allocate.
     #[inline]
-    pub fn posteriors(&self, frame: &Frame, posteriors: &mut [f64]) -> f64 {
+    pub fn posteriors(&self, inputs: &[f64], posteriors: &mut [f64]) -> f64 {
         let mut features = [0.0; MAX_DIM];
-        self.reducer.transform(frame, &mut features);
+        self.reducer.transform(inputs, &mut features);
         self.direction
             .class_posteriors(&features[..self.reducer.dim()], posteriors)
     }
@@ -188,6 +195,7 @@ impl DirectionClassifier {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Predictor {
     intention: IntentionFilter,
+    inputs: InputStage,
     direction: DirectionClassifier,
 }
 
@@ -196,6 +204,7 @@ impl Predictor {
     pub fn new(model: &Model) -> Self {
         Self {
             intention: IntentionFilter::new(&model.intention),
+            inputs: InputStage::new(model.features, model.sample_rate_hz),
             direction: DirectionClassifier::new(model.reducer.clone(), model.direction.clone()),
         }
     }
@@ -206,15 +215,14 @@ impl Predictor {
     pub fn step(&mut self, frame: &Frame) -> Result<FramePrediction, FrameError> {
         validate_frame(frame)?;
         let (intention_feature, p_motion) = self.intention.step(gyro_speed(frame));
+        let intention = Intention::of(p_motion);
+        let mut inputs = [0.0; MAX_INPUTS];
+        self.inputs.step(frame, intention, &mut inputs);
         let mut posteriors = [0.0; MAX_CLASSES];
-        let log_likelihood_total = self.direction.posteriors(frame, &mut posteriors);
+        let log_likelihood_total = self.direction.posteriors(&inputs, &mut posteriors);
         Ok(FramePrediction {
             p_motion,
-            intention: if p_motion > 0.5 {
-                Intention::Motion
-            } else {
-                Intention::Rest
-            },
+            intention,
             intention_feature,
             classes: self.direction.classes(),
             posteriors,
@@ -225,6 +233,7 @@ impl Predictor {
     /// Forgets the stream (after a gap or a restart of the source).
     pub fn reset(&mut self) {
         self.intention.reset();
+        self.inputs.reset();
     }
 }
 

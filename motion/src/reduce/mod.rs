@@ -1,15 +1,18 @@
-//! Feature reduction: from the 28 channels of a frame to the few features the direction GMMs model.
+//! Feature reduction: from a frame's inputs (its 28 channels, and the derived features of a
+//! [`FeatureSet`](crate::inputs::FeatureSet)) to the few features the direction GMMs model.
 //!
 //! Five reducers, as in the paper plus a baseline, all fitted on training folds only and applied per
 //! sample without allocating:
 //!
-//! | kind | channels | map |
+//! | kind | inputs | map |
 //! |---|---|---|
-//! | `none` | all 28 | standardised (zero mean, unit variance) |
-//! | `pca` | all 28 | [`Pca`] keeping the components that explain 90 % of the variance |
-//! | `pca-nmf` | 16 sEMG + 12 IMU | [`Nmf`] synergies of the sEMG envelopes (rank by VAF), then [`Pca`] of the IMU |
-//! | `fda` | all 28 | [`FisherProjection`] to `C = L − 1` dimensions |
-//! | `fda-imu` | 12 IMU | [`FisherProjection`] to `C = L − 1` dimensions |
+//! | `none` | all | standardised (zero mean, unit variance) |
+//! | `pca` | all | [`Pca`] keeping the components that explain 90 % of the variance |
+//! | `pca-nmf` | 16 sEMG + 12 IMU and derived | [`Nmf`] synergies of the sEMG envelopes (rank by VAF), then [`Pca`] of the rest |
+//! | `fda` | all | [`FisherProjection`] to `C = L − 1` dimensions |
+//! | `fda-imu` | 12 IMU and derived | [`FisherProjection`] to `C = L − 1` dimensions |
+//!
+//! The derived features are inertial (rotations integrated from the gyro), so they join the IMU.
 
 mod fisher;
 mod nmf;
@@ -19,6 +22,7 @@ pub use fisher::FisherProjection;
 pub use nmf::{Nmf, NmfParams, NmfRank, NmfValidParams, multiplicative_updates};
 pub use pca::{Pca, PcaComponents};
 
+use crate::inputs::MAX_INPUTS;
 use crate::{CHANNELS, EMG_CHANNELS, IMU_CHANNELS};
 use nalgebra::{DMatrix, DVector};
 
@@ -26,8 +30,8 @@ use crate::dimension::with_dimension;
 use crate::limits::{MAX_LEVEL, MAX_WEIGHT, within};
 use crate::linalg::{LinalgError, mean_and_covariance};
 
-/// The most output features a reducer produces (all channels, unreduced).
-pub const MAX_DIM: usize = CHANNELS;
+/// The most output features a reducer produces (all inputs, unreduced).
+pub const MAX_DIM: usize = MAX_INPUTS;
 
 /// Which reducer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -161,16 +165,22 @@ pub enum ReduceError {
         /// The block.
         block: usize,
     },
-    /// A block selects a channel outside the frame, or one channel twice.
+    /// A block selects a channel outside the reducer's inputs, or one channel twice.
     #[error(
-        "blocks[{block}].channels: channel {channel} is outside the frame's {CHANNELS} or selected twice"
+        "blocks[{block}].channels: channel {channel} is outside the reducer's {inputs} inputs or selected twice"
     )]
     BlockChannel {
         /// The block.
         block: usize,
         /// The channel index.
         channel: usize,
+        /// The reducer's inputs.
+        inputs: usize,
     },
+    /// Inputs of a width no feature set has: fewer than a frame's channels, or more than the
+    /// per-frame buffers hold.
+    #[error("inputs: {0} per frame, reducers take {CHANNELS} to {MAX_INPUTS}")]
+    Inputs(usize),
     /// A block's map does not take the channels it selects.
     #[error("blocks[{block}].map does not take the block's {channels} channels")]
     BlockShape {
@@ -261,8 +271,8 @@ impl ReducerParams {
         Ok(ReducerValidParams(*self))
     }
 
-    /// Checks the parameters and fits on frames (rows of `x`, `n × 28`) with class labels
-    /// `0..classes`.
+    /// Checks the parameters and fits on inputs (rows of `x`, `n × width`, the frame's 28
+    /// channels first) with class labels `0..classes`.
     pub fn fit(
         &self,
         x: &DMatrix<f64>,
@@ -283,7 +293,8 @@ impl ReducerValidParams {
         &self.0
     }
 
-    /// Fits on frames (rows of `x`, `n × 28`) with class labels `0..classes`.
+    /// Fits on inputs (rows of `x`, `n × width`, the frame's 28 channels first) with class labels
+    /// `0..classes`.
     pub fn fit(
         &self,
         x: &DMatrix<f64>,
@@ -291,19 +302,23 @@ impl ReducerValidParams {
         classes: usize,
     ) -> Result<Reducer, ReduceError> {
         let params = &self.0;
-        if x.ncols() != CHANNELS {
-            return Err(ReduceError::BadParameter(
-                "reducers take frames of all 28 channels",
-            ));
+        let inputs = x.ncols();
+        if !(CHANNELS..=MAX_INPUTS).contains(&inputs) {
+            return Err(ReduceError::Inputs(inputs));
         }
         check_labels(x.nrows(), labels, classes)?;
-        let all: Vec<usize> = (0..CHANNELS).collect();
+        let all: Vec<usize> = (0..inputs).collect();
+        let inertial: Vec<usize> = IMU_CHANNELS
+            .iter()
+            .copied()
+            .chain(CHANNELS..inputs)
+            .collect();
         let blocks = match params.kind {
             ReducerKind::None => vec![Block::standardised(x, all)?],
             ReducerKind::Pca => vec![Block::pca(x, all, params.pca)?],
             ReducerKind::PcaNmf => vec![
                 Block::nmf(x, EMG_CHANNELS.to_vec(), &NmfValidParams(params.nmf))?,
-                Block::pca(x, IMU_CHANNELS.to_vec(), params.pca)?,
+                Block::pca(x, inertial, params.pca)?,
             ],
             ReducerKind::Fda => vec![Block::fisher(
                 x,
@@ -314,7 +329,7 @@ impl ReducerValidParams {
             )?],
             ReducerKind::FdaImu => vec![Block::fisher(
                 x,
-                IMU_CHANNELS.to_vec(),
+                inertial,
                 labels,
                 classes,
                 params.fisher_regularisation,
@@ -322,6 +337,7 @@ impl ReducerValidParams {
         };
         Ok(Reducer {
             kind: params.kind,
+            inputs,
             blocks,
         })
     }
@@ -468,10 +484,10 @@ impl Block {
         }
     }
 
-    fn apply(&self, frame: &[f64], out: &mut [f64]) {
-        let mut input = [0.0; MAX_DIM];
+    fn apply(&self, inputs: &[f64], out: &mut [f64]) {
+        let mut input = [0.0; MAX_INPUTS];
         for (i, &c) in self.channels.iter().enumerate() {
-            input[i] = frame[c];
+            input[i] = inputs[c];
         }
         let input = &input[..self.channels.len()];
         match &self.map {
@@ -483,16 +499,21 @@ impl Block {
         }
     }
 
-    /// Checks the block at index `block` of its reducer: distinct channels of the frame, a map of
-    /// their count and plausible values (see [`crate::limits`]). `apply` indexes nothing else.
-    fn validate(&self, block: usize) -> Result<(), ReduceError> {
+    /// Checks the block at index `block` of a reducer of `inputs` inputs: distinct channels among
+    /// them, a map of their count and plausible values (see [`crate::limits`]). `apply` indexes
+    /// nothing else.
+    fn validate(&self, block: usize, inputs: usize) -> Result<(), ReduceError> {
         let n = self.channels.len();
         if n == 0 {
             return Err(ReduceError::EmptyBlock { block });
         }
         for (i, &channel) in self.channels.iter().enumerate() {
-            if channel >= CHANNELS || self.channels[..i].contains(&channel) {
-                return Err(ReduceError::BlockChannel { block, channel });
+            if channel >= inputs || self.channels[..i].contains(&channel) {
+                return Err(ReduceError::BlockChannel {
+                    block,
+                    channel,
+                    inputs,
+                });
             }
         }
         let shape_fits = match &self.map {
@@ -556,17 +577,29 @@ fn linear(input: &[f64], offset: &[f64], rows: &[f64], out: &mut [f64]) {
     out.copy_from_slice(sums);
 }
 
-/// A fitted reducer: per-sample `transform` from a frame to `dim()` features.
+/// A fitted reducer: per-sample `transform` from a frame's `inputs()` inputs to `dim()` features.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Reducer {
     kind: ReducerKind,
+    /// Inputs per frame; files from before feature sets hold the 28 channels and omit it.
+    #[serde(default = "frame_channels")]
+    inputs: usize,
     blocks: Vec<Block>,
+}
+
+fn frame_channels() -> usize {
+    CHANNELS
 }
 
 impl Reducer {
     /// Which reducer this is.
     pub fn kind(&self) -> ReducerKind {
         self.kind
+    }
+
+    /// Inputs per frame it reads.
+    pub fn inputs(&self) -> usize {
+        self.inputs
     }
 
     /// Number of output features.
@@ -577,11 +610,14 @@ impl Reducer {
     /// Checks every block (channels, shapes, plausible values) and the output count (for models read
     /// from disk).
     pub fn validate(&self) -> Result<(), ReduceError> {
+        if !(CHANNELS..=MAX_INPUTS).contains(&self.inputs) {
+            return Err(ReduceError::Inputs(self.inputs));
+        }
         if self.blocks.is_empty() {
             return Err(ReduceError::NoBlock);
         }
         for (index, block) in self.blocks.iter().enumerate() {
-            block.validate(index)?;
+            block.validate(index, self.inputs)?;
         }
         if self.dim() > MAX_DIM {
             return Err(ReduceError::TooManyFeatures {
@@ -591,28 +627,27 @@ impl Reducer {
         Ok(())
     }
 
-    /// Reduces one frame into `out[..dim()]`, without allocating.
+    /// Reduces one frame's inputs (`inputs[..inputs()]`) into `out[..dim()]`, without allocating.
     #[inline]
-    pub fn transform(&self, frame: &[f64; CHANNELS], out: &mut [f64]) {
+    pub fn transform(&self, inputs: &[f64], out: &mut [f64]) {
         let mut at = 0;
         for block in &self.blocks {
             let d = block.dim();
-            block.apply(frame, &mut out[at..at + d]);
+            block.apply(inputs, &mut out[at..at + d]);
             at += d;
         }
     }
 
-    /// Reduces every row of `x` (`n × 28`) to an `n × dim()` matrix.
+    /// Reduces every row of `x` (`n × inputs()`) to an `n × dim()` matrix.
     pub fn transform_rows(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let mut out = DMatrix::zeros(x.nrows(), self.dim());
-        let mut frame = [0.0; CHANNELS];
+        let mut row = [0.0; MAX_INPUTS];
         let mut y = [0.0; MAX_DIM];
         for i in 0..x.nrows() {
-            frame
-                .iter_mut()
+            row.iter_mut()
                 .zip(x.row(i).iter())
                 .for_each(|(f, v)| *f = *v);
-            self.transform(&frame, &mut y);
+            self.transform(&row, &mut y);
             for (j, v) in y[..self.dim()].iter().enumerate() {
                 out[(i, j)] = *v;
             }
@@ -673,6 +708,50 @@ mod tests {
             }
             assert!(rows.iter().all(|v| v.is_finite()), "{kind:?}");
             assert_eq!(kind.name().parse::<ReducerKind>(), Ok(kind));
+        }
+    }
+
+    #[test]
+    fn derived_inputs_join_every_reducer_and_the_imu_blocks() {
+        let (x, labels) = frames(40, 6);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(6);
+        let wide = DMatrix::from_fn(x.nrows(), MAX_INPUTS, |i, c| {
+            if c < CHANNELS {
+                x[(i, c)]
+            } else {
+                rng.random::<f64>() + 0.5 * ((c + labels[i]) % 3) as f64
+            }
+        });
+        for kind in ReducerKind::ALL {
+            let sut = ReducerParams::new(kind).fit(&wide, &labels, 4).unwrap();
+            sut.validate().unwrap();
+            assert_eq!(sut.inputs(), MAX_INPUTS);
+            let derived: Vec<usize> = sut
+                .blocks
+                .iter()
+                .flat_map(|b| b.channels.iter().copied())
+                .filter(|&c| c >= CHANNELS)
+                .collect();
+            assert_eq!(
+                derived,
+                (CHANNELS..MAX_INPUTS).collect::<Vec<_>>(),
+                "{kind:?}"
+            );
+        }
+        let imu = ReducerParams::new(ReducerKind::FdaImu)
+            .fit(&wide, &labels, 4)
+            .unwrap();
+        assert_eq!(imu.blocks[0].channels.len(), 12 + MAX_INPUTS - CHANNELS);
+        let none = ReducerParams::new(ReducerKind::None)
+            .fit(&wide, &labels, 4)
+            .unwrap();
+        assert_eq!(none.dim(), MAX_INPUTS);
+        for columns in [CHANNELS - 1, MAX_INPUTS + 1] {
+            let x = DMatrix::from_element(x.nrows(), columns, 1.0);
+            assert_eq!(
+                ReducerParams::new(ReducerKind::None).fit(&x, &labels, 4),
+                Err(ReduceError::Inputs(columns))
+            );
         }
     }
 
@@ -803,7 +882,8 @@ mod tests {
             outside.validate(),
             Err(ReduceError::BlockChannel {
                 block: 0,
-                channel: CHANNELS
+                channel: CHANNELS,
+                inputs: CHANNELS
             })
         );
         let mut twice = fitted.clone();
@@ -841,10 +921,10 @@ mod tests {
         );
         let mut wide = fitted;
         let block = wide.blocks[0].clone();
-        wide.blocks = vec![block; 10];
+        wide.blocks = vec![block; 16];
         assert_eq!(
             wide.validate(),
-            Err(ReduceError::TooManyFeatures { features: 30 })
+            Err(ReduceError::TooManyFeatures { features: 48 })
         );
     }
 

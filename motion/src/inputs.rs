@@ -1,0 +1,239 @@
+//! What the direction classifier reads per frame: the frame's 28 channels, and, for a
+//! [`FeatureSet`] beyond the paper's, features the predictor derives from the stream.
+//!
+//! The one derived set, [`FeatureSet::RotationSinceOnset`], is each armband's rotation since the
+//! movement began, integrated from the angular velocity that frames already carry: where the arm
+//! has turned so far says where it is going, which the instantaneous channels only say late. It
+//! remembers nothing from before the onset (it is the identity while the intention is REST), so it
+//! cannot learn the posture at rest, which on recordings of one direction each would name the
+//! recording rather than the direction.
+//!
+//! Training computes the inputs with the same [`InputStage`] behind the same causal intention
+//! filter as the predictor ([`input_rows`]), so the classifier is fitted on what it will see live.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::fsm::Intention;
+use crate::model::IntentionModel;
+use crate::predictor::IntentionFilter;
+use crate::{Armband, CHANNELS, Frame, features::gyro_speed};
+
+/// Entries of one armband's rotation matrix among the inputs.
+const ROTATION_ENTRIES: usize = 9;
+
+/// The widest input of any [`FeatureSet`]: what the per-frame stack buffers hold.
+pub const MAX_INPUTS: usize = CHANNELS + ROTATION_ENTRIES * Armband::ALL.len();
+
+/// Which features the direction classifier reads.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeatureSet {
+    /// The paper's: the frame's 28 channels (IMU and sEMG envelopes).
+    #[default]
+    Paper,
+    /// The paper's, then each armband's rotation since the intention turned to MOTION, as the 9
+    /// entries of its matrix row by row (upper arm, then forearm): 46 inputs.
+    RotationSinceOnset,
+}
+
+impl FeatureSet {
+    /// Both, the paper's first.
+    pub const ALL: [FeatureSet; 2] = [FeatureSet::Paper, FeatureSet::RotationSinceOnset];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            FeatureSet::Paper => "paper",
+            FeatureSet::RotationSinceOnset => "rotation-since-onset",
+        }
+    }
+
+    /// Inputs per frame.
+    pub const fn width(self) -> usize {
+        match self {
+            FeatureSet::Paper => CHANNELS,
+            FeatureSet::RotationSinceOnset => MAX_INPUTS,
+        }
+    }
+}
+
+/// A feature set name that is none of [`FeatureSet::ALL`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown feature set '{0}'; expected paper or rotation-since-onset")]
+pub struct UnknownFeatureSet(pub String);
+
+impl core::str::FromStr for FeatureSet {
+    type Err = UnknownFeatureSet;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| UnknownFeatureSet(s.to_string()))
+    }
+}
+
+/// The running part of a [`FeatureSet`]: frames and the intention in, the classifier's inputs out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputStage {
+    set: FeatureSet,
+    dt: f64,
+    /// Each armband's rotation since the onset, body frame at the onset to body frame now.
+    rotation: [UnitQuaternion<f64>; 2],
+}
+
+impl InputStage {
+    /// The stage of `set` on frames `sample_rate_hz` apart, at rest.
+    pub fn new(set: FeatureSet, sample_rate_hz: f64) -> Self {
+        Self {
+            set,
+            dt: 1.0 / sample_rate_hz,
+            rotation: [UnitQuaternion::identity(); 2],
+        }
+    }
+
+    /// Inputs per frame.
+    pub fn width(&self) -> usize {
+        self.set.width()
+    }
+
+    /// One frame and the intention the predictor read from it: its inputs into
+    /// `inputs[..width()]`. While REST the rotation is the identity; from the first MOTION frame
+    /// on it integrates `R ← R·exp([ω dt]×)` with the frame's body-frame angular velocity, the
+    /// exact exponential of a constant rate over the frame. Does not allocate.
+    #[inline]
+    pub fn step(&mut self, frame: &Frame, intention: Intention, inputs: &mut [f64]) {
+        inputs[..CHANNELS].copy_from_slice(frame);
+        if self.set == FeatureSet::Paper {
+            return;
+        }
+        for band in Armband::ALL {
+            let rotation = &mut self.rotation[band.index()];
+            *rotation = match intention {
+                Intention::Rest => UnitQuaternion::identity(),
+                Intention::Motion => {
+                    let g = &frame[band.gyro()];
+                    let turn = Vector3::new(g[0], g[1], g[2]) * self.dt;
+                    let mut turned = *rotation * UnitQuaternion::from_scaled_axis(turn);
+                    turned.renormalize_fast();
+                    turned
+                }
+            };
+            let matrix = rotation.to_rotation_matrix();
+            let at = CHANNELS + ROTATION_ENTRIES * band.index();
+            for (r, row) in inputs[at..at + ROTATION_ENTRIES]
+                .chunks_exact_mut(3)
+                .enumerate()
+            {
+                for (c, entry) in row.iter_mut().enumerate() {
+                    *entry = matrix[(r, c)];
+                }
+            }
+        }
+    }
+
+    /// Forgets the stream: back to rest.
+    pub fn reset(&mut self) {
+        self.rotation = [UnitQuaternion::identity(); 2];
+    }
+}
+
+/// A recording's inputs for `set`, row by row (`frames.len() × set.width()`), computed as the
+/// predictor computes them: the intention from `intention`'s causal filter and detector, started
+/// at the recording's first frame. Frames must be checked ([`validate_frame`](crate::features::validate_frame)).
+pub fn input_rows(
+    intention: &IntentionModel,
+    set: FeatureSet,
+    sample_rate_hz: f64,
+    frames: &[Frame],
+) -> Vec<f64> {
+    let width = set.width();
+    let mut rows = vec![0.0; frames.len() * width];
+    if set == FeatureSet::Paper {
+        for (row, frame) in rows.chunks_exact_mut(width).zip(frames) {
+            row.copy_from_slice(frame);
+        }
+        return rows;
+    }
+    let mut filter = IntentionFilter::new(intention);
+    let mut stage = InputStage::new(set, sample_rate_hz);
+    for (row, frame) in rows.chunks_exact_mut(width).zip(frames) {
+        let (_, p_motion) = filter.step(gyro_speed(frame));
+        stage.step(frame, Intention::of(p_motion), row);
+    }
+    rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::f64::consts::FRAC_PI_2;
+
+    fn rotation_of(inputs: &[f64], band: Armband) -> [f64; 9] {
+        let at = CHANNELS + ROTATION_ENTRIES * band.index();
+        inputs[at..at + 9].try_into().unwrap()
+    }
+
+    #[test]
+    fn a_constant_rate_integrates_to_its_rotation_and_rest_resets_it() {
+        let mut sut = InputStage::new(FeatureSet::RotationSinceOnset, 100.0);
+        let mut frame = [0.0; CHANNELS];
+        frame[2] = FRAC_PI_2; // the upper arm turns about its z axis at 90°/s
+        frame[14] = -FRAC_PI_2; // the forearm about its x axis, the other way
+        frame[20] = 7.0;
+        let mut inputs = [f64::NAN; MAX_INPUTS];
+        for _ in 0..100 {
+            sut.step(&frame, Intention::Motion, &mut inputs);
+        }
+        assert_eq!(&inputs[..CHANNELS], &frame[..]);
+        // After one second, 90° about z: x → y.
+        let expected = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        for (got, want) in rotation_of(&inputs, Armband::UpperArm).iter().zip(expected) {
+            assert!((got - want).abs() < 1e-12, "{got} against {want}");
+        }
+        // −90° about x: y → −z.
+        let expected = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0];
+        for (got, want) in rotation_of(&inputs, Armband::Forearm).iter().zip(expected) {
+            assert!((got - want).abs() < 1e-12, "{got} against {want}");
+        }
+        sut.step(&frame, Intention::Rest, &mut inputs);
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        assert_eq!(rotation_of(&inputs, Armband::UpperArm), identity);
+        assert_eq!(rotation_of(&inputs, Armband::Forearm), identity);
+    }
+
+    #[test]
+    fn rotations_compose_in_the_body_frame() {
+        // 90° about x, then 90° about the turned body's own z: R = Rx(90°)·Rz(90°).
+        let mut sut = InputStage::new(FeatureSet::RotationSinceOnset, 10.0);
+        let mut inputs = [0.0; MAX_INPUTS];
+        let mut frame = [0.0; CHANNELS];
+        frame[0] = FRAC_PI_2 * 10.0;
+        sut.step(&frame, Intention::Motion, &mut inputs);
+        frame[0] = 0.0;
+        frame[2] = FRAC_PI_2 * 10.0;
+        sut.step(&frame, Intention::Motion, &mut inputs);
+        // Rx(90°) = [[1,0,0],[0,0,-1],[0,1,0]], Rz(90°) = [[0,-1,0],[1,0,0],[0,0,1]].
+        let expected = [0.0, -1.0, 0.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0];
+        for (got, want) in rotation_of(&inputs, Armband::UpperArm).iter().zip(expected) {
+            assert!((got - want).abs() < 1e-12, "{got} against {want}");
+        }
+    }
+
+    #[test]
+    fn the_papers_set_is_the_frame_and_names_parse_back() {
+        let mut sut = InputStage::new(FeatureSet::Paper, 100.0);
+        let frame: Frame = core::array::from_fn(|c| c as f64);
+        let mut inputs = [f64::NAN; MAX_INPUTS];
+        sut.step(&frame, Intention::Motion, &mut inputs);
+        assert_eq!(&inputs[..sut.width()], &frame[..]);
+        for set in FeatureSet::ALL {
+            assert_eq!(set.name().parse::<FeatureSet>(), Ok(set));
+        }
+        let err = "orientation".parse::<FeatureSet>().unwrap_err();
+        assert!(err.to_string().contains("rotation-since-onset"), "{err}");
+        assert_eq!(FeatureSet::RotationSinceOnset.width(), 46);
+    }
+}
