@@ -6,9 +6,11 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::grid::Grid;
 use reachcast_evaluation::train::{
     ALONG_PERCENTS, IntentionOrder, ReducerChoice, TrainOptions, Trained, Validation,
 };
+use reachcast_motion::evidence::Accumulation;
 use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
@@ -31,6 +33,11 @@ pub struct TrainArgs {
     /// integrated from its gyro: 46 inputs).
     #[arg(long, default_value = "paper")]
     features: FeatureSet,
+    /// What the evidence adds up per sample: `posteriors` (the paper's; th_r bounds
+    /// 1 − α₂/α₁) or `log-posteriors` (the logs, each floored at −10, and th_r a margin in nats
+    /// between the two leading classes, from a grid of 1-1000).
+    #[arg(long, default_value = "posteriors")]
+    evidence: Accumulation,
     /// Cross-validated accuracy the chosen thresholds must reach.
     #[arg(long, default_value_t = 0.95)]
     confidence: f64,
@@ -117,6 +124,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut options = TrainOptions::new(ReducerParams::new(kind));
     options.reducer_choice = choice;
     options.features = args.features;
+    options.rule.grid = Grid::of(args.evidence);
     options.rule.confidence = args.confidence;
     options.rule.folds = args.fit.folds;
     options.rule.split = args.fit.split;
@@ -155,14 +163,20 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             FeatureSet::Paper => String::new(),
             features => format!(" on {} inputs", features.name()),
         };
+        let (evidence, th_r) = match trained.model.rule.accumulation {
+            Accumulation::Posteriors => (String::new(), format!("{:.2}", cell.ratio_threshold)),
+            accumulation => (
+                format!(", {} evidence", accumulation.name()),
+                format!("{:.0} nats", cell.ratio_threshold),
+            ),
+        };
         println!(
-            "{}: {} movements of {} classes; {} reducer{inputs}, {} folds: th_r = {:.2}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
+            "{}: {} movements of {} classes; {} reducer{inputs}{evidence}, {} folds: th_r = {th_r}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
             subject.name,
             trained.movements,
             subject.classes.len(),
             trained.model.reducer.kind().name(),
             chosen.split.name(),
-            cell.ratio_threshold,
             cell.sum_threshold,
             100.0 * cell.accuracy,
             100.0 * cell.accuracy_std,

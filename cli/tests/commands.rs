@@ -78,7 +78,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("broken.session.csv");
     std::fs::write(&file, "# {\"format\":\"reachcast-session\"}\n").unwrap();
-    let cases: [(&[&str], &str); 8] = [
+    let cases: [(&[&str], &str); 9] = [
         (
             &[
                 "plot-session",
@@ -153,6 +153,18 @@ fn bad_input_fails_with_a_message_and_no_panic() {
                 "/tmp/never.json",
             ],
             "unknown feature set 'orientation'; expected paper or rotation-since-onset",
+        ),
+        (
+            &[
+                "train",
+                "--data",
+                "/nonexistent",
+                "--evidence",
+                "logs",
+                "--out",
+                "/tmp/never.json",
+            ],
+            "unknown evidence accumulation 'logs'; expected posteriors or log-posteriors",
         ),
     ];
     for (args, expected) in cases {
@@ -346,7 +358,8 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
 }
 
 #[test]
-fn train_with_the_rotation_since_onset_writes_a_model_that_records_it_and_runs() {
+fn train_on_the_rotation_since_onset_and_log_posteriors_writes_a_model_that_records_both_and_runs()
+{
     let dir = scratch("rotation");
     let data = dir.join("data");
     let data = data.to_str().unwrap();
@@ -360,17 +373,27 @@ fn train_with_the_rotation_since_onset_writes_a_model_that_records_it_and_runs()
     };
     let simulate = "simulate --subjects 1 --classes 4 --sessions 2 --repetitions 3 --seed 9 --out";
     run(simulate, &[data]);
-    let train = "train --features rotation-since-onset --folds 3 --confidence 0.9 --data";
+    let train = "train --features rotation-since-onset --evidence log-posteriors --folds 3 \
+                 --confidence 0.9 --data";
     let trained = run(train, &[data, "--out", model]);
     let stdout = String::from_utf8_lossy(&trained.stdout);
     assert!(
-        stdout.contains("fda reducer on rotation-since-onset inputs, stratified folds"),
+        stdout.contains(
+            "fda reducer on rotation-since-onset inputs, log-posteriors evidence, stratified folds"
+        ),
         "{stdout}"
     );
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
     assert_eq!(file["features"], "rotation-since-onset");
     assert_eq!(file["reducer"]["inputs"], 46);
+    assert_eq!(file["rule"]["accumulation"], "log-posteriors");
+    // th_r is a margin from the grid of nats.
+    let th_r = file["rule"]["ratio_threshold"].as_f64().unwrap();
+    assert!(
+        stdout.contains(&format!("th_r = {th_r:.0} nats")),
+        "{stdout}"
+    );
     let tested = run("test-model --json --data", &[data, "--model", model]);
     let report: serde_json::Value = serde_json::from_slice(&tested.stdout).unwrap();
     assert_eq!(report["segmented"]["movements"], 24);

@@ -1,6 +1,6 @@
 //! Evidence accumulation along a movement, computed once and read at any threshold.
 
-use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator, SumCriterion};
+use reachcast_motion::evidence::{Accumulation, DecisionRule, EvidenceAccumulator, SumCriterion};
 use reachcast_motion::gmm::MAX_CLASSES;
 use reachcast_motion::predictor::DirectionClassifier;
 
@@ -17,9 +17,14 @@ pub struct EvidenceCurve {
 }
 
 impl EvidenceCurve {
-    /// Runs the classifier over a movement's inputs, row by row of [`DirectionClassifier::inputs`].
-    pub fn of(classifier: &DirectionClassifier, inputs: &[f64]) -> Self {
-        let mut evidence = EvidenceAccumulator::new(classifier.classes());
+    /// Runs the classifier over a movement's inputs, row by row of [`DirectionClassifier::inputs`],
+    /// accumulating `accumulation`.
+    pub fn of(
+        classifier: &DirectionClassifier,
+        inputs: &[f64],
+        accumulation: Accumulation,
+    ) -> Self {
+        let mut evidence = EvidenceAccumulator::new(classifier.classes(), accumulation);
         let mut posteriors = [0.0; MAX_CLASSES];
         let rows = inputs.chunks_exact(classifier.inputs());
         let mut prediction = Vec::with_capacity(rows.len());
@@ -64,7 +69,7 @@ impl EvidenceCurve {
     }
 
     /// Whether curves can decide under `rule`: they hold `C_r` and the sample count, not the
-    /// likelihood mass.
+    /// likelihood mass (the curve's `C_r` must be of the rule's accumulation).
     pub fn reads(rule: &DecisionRule) -> bool {
         rule.sum_criterion == SumCriterion::SampleCount
     }
@@ -79,7 +84,6 @@ impl EvidenceCurve {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use reachcast_motion::evidence::EvidenceAccumulator;
 
     #[test]
     fn the_decision_read_off_the_curve_is_the_rules_applied_sample_by_sample() {
@@ -90,7 +94,7 @@ mod tests {
                 [1.0 - p, p]
             })
             .collect();
-        let mut evidence = EvidenceAccumulator::new(2);
+        let mut evidence = EvidenceAccumulator::new(2, Accumulation::Posteriors);
         let (mut prediction, mut ratio) = (Vec::new(), Vec::new());
         for r in &rows {
             evidence.push(r, 0.0);
@@ -101,7 +105,7 @@ mod tests {
         for th_r in [0.1, 0.3, 0.5, 0.9] {
             for th_s in [5.0, 20.0, 59.0, 100.0] {
                 let rule = DecisionRule::new(th_r, th_s);
-                let mut step = EvidenceAccumulator::new(2);
+                let mut step = EvidenceAccumulator::new(2, Accumulation::Posteriors);
                 let expected = rows.iter().enumerate().find_map(|(t, r)| {
                     step.push(r, 0.0);
                     rule.decide(&step).map(|c| (t, c))

@@ -1,7 +1,7 @@
 //! The (th_r, th_s) grid: accuracy and time to decision of every pair under cross-validation, and the
 //! paper's selection rule.
 
-use reachcast_motion::evidence::{DecisionRule, RuleError};
+use reachcast_motion::evidence::{Accumulation, DecisionRule, RuleError};
 
 use crate::Subject;
 use crate::curves::EvidenceCurve;
@@ -10,21 +10,47 @@ use crate::folds::Split;
 /// The thresholds tried.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Grid {
+    /// What the evidence adds up, and so what th_r means.
+    pub accumulation: Accumulation,
     /// Ratio thresholds th_r.
     pub ratios: Vec<f64>,
     /// Sum thresholds th_s, in samples.
     pub sums: Vec<f64>,
 }
 
-impl Default for Grid {
-    /// th_r 0.05, 0.10, …, 0.95, 0.99 and th_s 5, 10, …, 150 samples.
-    fn default() -> Self {
-        let mut ratios: Vec<f64> = (1..=19).map(|i| i as f64 * 0.05).collect();
-        ratios.push(0.99);
+impl Grid {
+    /// The grid of `accumulation`: th_s 5, 10, …, 150 samples, and th_r the paper's 0.05, 0.10, …,
+    /// 0.95, 0.99 or, for log posteriors, 20 margins from 1 to 1000 nats (about evenly in log:
+    /// with the floor a sample moves the margin by at most 10 nats, so 1000 is beyond 100 samples).
+    pub fn of(accumulation: Accumulation) -> Self {
+        let ratios = match accumulation {
+            Accumulation::Posteriors => {
+                let mut ratios: Vec<f64> = (1..=19).map(|i| i as f64 * 0.05).collect();
+                ratios.push(0.99);
+                ratios
+            }
+            Accumulation::LogPosteriors => vec![
+                1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 70.0, 100.0, 150.0,
+                200.0, 300.0, 400.0, 500.0, 700.0, 1000.0,
+            ],
+        };
         Self {
+            accumulation,
             ratios,
             sums: (1..=30).map(|i| i as f64 * 5.0).collect(),
         }
+    }
+
+    /// The rule of one cell.
+    pub fn rule(&self, ratio_threshold: f64, sum_threshold: f64) -> DecisionRule {
+        DecisionRule::of(self.accumulation, ratio_threshold, sum_threshold)
+    }
+}
+
+impl Default for Grid {
+    /// The paper's: [`Grid::of`] summed posteriors.
+    fn default() -> Self {
+        Self::of(Accumulation::Posteriors)
     }
 }
 
@@ -395,10 +421,10 @@ impl RuleParams {
             return Err(RuleParamsError::EmptyGrid);
         };
         for &r in &self.grid.ratios {
-            DecisionRule::new(r, sum).validate()?;
+            self.grid.rule(r, sum).validate()?;
         }
         for &s in &self.grid.sums {
-            DecisionRule::new(ratio, s).validate()?;
+            self.grid.rule(ratio, s).validate()?;
         }
         if self.folds < 2 {
             return Err(RuleParamsError::Folds(self.folds));
@@ -438,6 +464,11 @@ impl RuleValidParams {
         self.0.split.unwrap_or_else(|| Split::for_subject(subject))
     }
 
+    /// What the evidence adds up.
+    pub fn accumulation(&self) -> Accumulation {
+        self.0.grid.accumulation
+    }
+
     /// The confidence asked for.
     pub fn confidence(&self) -> f64 {
         self.0.confidence
@@ -454,7 +485,7 @@ impl RuleValidParams {
         let cells = evaluate(&self.0.grid, scored, self.0.folds, rate_hz);
         let selection = select(&cells, self.0.confidence, self.0.max_decision_s);
         RuleSelection {
-            rule: DecisionRule::new(selection.cell.ratio_threshold, selection.cell.sum_threshold),
+            rule: (self.0.grid).rule(selection.cell.ratio_threshold, selection.cell.sum_threshold),
             cells,
             selection,
         }
@@ -702,6 +733,7 @@ mod tests {
             grid: Grid {
                 ratios: vec![0.5, 1.2],
                 sums: vec![10.0],
+                ..Grid::default()
             },
             ..RuleParams::default()
         };
@@ -709,10 +741,20 @@ mod tests {
             ratio.check(),
             Err(RuleParamsError::Threshold(RuleError::RatioThreshold(1.2)))
         );
+        // A margin in nats may pass 1, not 0.
+        let mut margin = ratio.clone();
+        margin.grid.accumulation = Accumulation::LogPosteriors;
+        assert!(margin.check().is_ok());
+        margin.grid.ratios.push(-1.0);
+        assert_eq!(
+            margin.check(),
+            Err(RuleParamsError::Threshold(RuleError::MarginThreshold(-1.0)))
+        );
         let sum = RuleParams {
             grid: Grid {
                 ratios: vec![0.5],
                 sums: vec![10.0, 0.0],
+                ..Grid::default()
             },
             ..RuleParams::default()
         };
@@ -748,10 +790,18 @@ mod tests {
             grid: Grid {
                 ratios: vec![0.5, 0.9],
                 sums: vec![50.0],
+                ..Grid::default()
             },
             folds: 2,
             ..RuleParams::default()
         };
+        let mut margins = params.clone();
+        margins.grid.accumulation = Accumulation::LogPosteriors;
+        let fitted = margins.check().unwrap().fit(&scored, 100.0);
+        assert_eq!(
+            fitted.rule,
+            DecisionRule::of(Accumulation::LogPosteriors, 0.5, 50.0)
+        );
         let fitted = params.check().unwrap().fit(&scored, 100.0);
         assert_eq!(fitted.rule, DecisionRule::new(0.5, 50.0));
         assert!(fitted.selection.met());

@@ -155,7 +155,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
         let inputs = SubjectInputs::of(subject, model.features, &model.intention);
         for m in &subject.movements {
             let class = map[m.class];
-            let curve = EvidenceCurve::of(&classifier, inputs.movement(m));
+            let curve = EvidenceCurve::of(&classifier, inputs.movement(m), model.rule.accumulation);
             if curve.is_empty() {
                 continue;
             }

@@ -213,7 +213,11 @@ pub fn cross_validate(
                     Scored {
                         fold,
                         class: m.class,
-                        curve: EvidenceCurve::of(&classifier, inputs.movement(m)),
+                        curve: EvidenceCurve::of(
+                            &classifier,
+                            inputs.movement(m),
+                            options.rule.accumulation(),
+                        ),
                     }
                 })
                 .collect();

@@ -8,6 +8,7 @@ use reachcast_evaluation::grid::{CellStats, Grid, accuracy_at, evaluate, front, 
 use reachcast_evaluation::inputs::SubjectInputs;
 use reachcast_evaluation::peer::{PeerCell, PeerReport};
 use reachcast_evaluation::train::{ALONG_PERCENTS, TrainOptions, cross_validate, movement_folds};
+use reachcast_motion::evidence::Accumulation;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 use reachcast_motion::segmentation::SegmentationParams;
 
@@ -27,10 +28,10 @@ fn subject() -> Subject {
     .unwrap()
 }
 
-fn peer() -> PeerReport {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../tools/reference/fixtures/front.json"
+fn peer(fixture: &str) -> PeerReport {
+    let path = format!(
+        "{}/../tools/reference/fixtures/{fixture}",
+        env!("CARGO_MANIFEST_DIR")
     );
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -46,11 +47,22 @@ fn within(front: &[(f64, f64)], ms: f64) -> f64 {
 
 #[test]
 fn the_front_and_the_accuracy_along_the_movement_match_scikit_learns_on_the_same_folds() {
+    matches_the_peer(Accumulation::Posteriors, &peer("front.json"));
+}
+
+#[test]
+fn summed_log_posteriors_match_scikit_learns_on_the_same_folds() {
+    matches_the_peer(
+        Accumulation::LogPosteriors,
+        &peer("front-log-posteriors.json"),
+    );
+}
+
+fn matches_the_peer(accumulation: Accumulation, peer: &PeerReport) {
     let subject = subject();
-    let peer = peer();
-    let options = TrainOptions::new(ReducerParams::new(ReducerKind::Fda))
-        .check()
-        .unwrap();
+    let mut options = TrainOptions::new(ReducerParams::new(ReducerKind::Fda));
+    options.rule.grid = Grid::of(accumulation);
+    let options = options.check().unwrap();
     // The peer read the movements in the folds reachcast tests them in.
     let fold_of = movement_folds(&subject, &options, Split::Stratified).unwrap();
     assert_eq!(peer.movement_folds, fold_of);
@@ -71,7 +83,12 @@ fn the_front_and_the_accuracy_along_the_movement_match_scikit_learns_on_the_same
             "{p} %: {ours} vs scikit-learn {theirs}"
         );
     }
-    let cells = evaluate(&Grid::default(), &scored, 5, subject.sample_rate_hz());
+    let cells = evaluate(
+        &Grid::of(accumulation),
+        &scored,
+        5,
+        subject.sample_rate_hz(),
+    );
     let ours: Vec<(f64, f64)> = front(&cells)
         .iter()
         .map(|c: &CellStats| (c.time_s, c.accuracy))

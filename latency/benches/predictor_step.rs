@@ -2,8 +2,8 @@
 //!
 //! `cargo bench -p reachcast-latency --bench predictor_step`
 //!
-//! For 4 and 8 classes and each feature set (the paper's 28 channels, and the rotation since the
-//! onset that the prediction stage integrates per frame), trains a model (FDA + per-class GMMs) on
+//! For 4 and 8 classes, the paper's method and each option beyond it (the rotation since the onset
+//! that the prediction stage integrates per frame; evidence summed from log posteriors), trains a model (FDA + per-class GMMs) on
 //! a simulated subject, then times
 //! every step of the online stages over repeated passes of a held-out session, as the processes run
 //! them: the prediction stage (stream check, frame validation, causal filter, HMM step, Fisher
@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use reachcast_datasets::simulate::{SimParams, simulate_subject};
 use reachcast_evaluation::fit::{TrainingParams, fit_on_sessions};
+use reachcast_motion::evidence::{Accumulation, DecisionRule};
 use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::online::{CHAIN_EPOCH, DecisionStage, PredictionStage, Stamp};
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
@@ -41,9 +42,19 @@ fn main() {
         )
         .expect("4 or 8 classes");
         let held_out = sessions.pop().expect("3 sessions");
-        for features in FeatureSet::ALL {
+        // The paper's inputs and evidence, then each option beyond it.
+        let variants = [
+            (FeatureSet::Paper, Accumulation::Posteriors),
+            (FeatureSet::RotationSinceOnset, Accumulation::Posteriors),
+            (FeatureSet::Paper, Accumulation::LogPosteriors),
+        ];
+        for (features, accumulation) in variants {
             let mut params = TrainingParams::demo(ReducerParams::new(ReducerKind::Fda));
             params.features = features;
+            if accumulation == Accumulation::LogPosteriors {
+                // A margin like those chosen on the real files.
+                params.rule = DecisionRule::of(accumulation, 40.0, params.rule.sum_threshold);
+            }
             let model = fit_on_sessions(&sessions, &params).expect("simulated data trains");
             let components: usize = model
                 .direction
@@ -73,9 +84,10 @@ fn main() {
                 both.record(t2 - t0);
             }
             println!(
-                "{classes} classes, {} inputs, {}-D features, {components} Gaussians in all:",
+                "{classes} classes, {} inputs, {}-D features, {components} Gaussians in all, {} evidence:",
                 features.name(),
-                model.reducer.dim()
+                model.reducer.dim(),
+                accumulation.name()
             );
             println!("  prediction stage step   {}", predict.summary());
             println!("  decision stage step     {}", decide.summary());

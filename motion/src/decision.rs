@@ -32,7 +32,7 @@ impl DecisionFsm {
     pub fn new(model: &Model) -> Self {
         Self {
             fsm: Fsm::new(model.fsm),
-            evidence: EvidenceAccumulator::new(model.classes.len()),
+            evidence: model.rule.accumulator(model.classes.len()),
             rule: model.rule,
         }
     }

@@ -26,8 +26,9 @@ pub const MODEL_FORMAT: &str = "reachcast-model";
 /// The version this build writes. Version 2 added the intention detector and the FSM mode; a
 /// build that reads only version 1 would run such a model as the paper's HMM and out-and-back FSM,
 /// so it must refuse it. Version 3 added the feature set, which an older build would feed only
-/// the frame's channels.
-pub const MODEL_VERSION: u32 = 3;
+/// the frame's channels, and version 4 the rule's accumulation, whose margin in nats an older build
+/// would read as a ratio.
+pub const MODEL_VERSION: u32 = 4;
 
 /// The oldest version this build reads: version 1 files have the paper's detector and FSM, and
 /// files before version 3 the paper's features.
@@ -499,6 +500,7 @@ impl Model {
 mod tests {
     use super::*;
     use crate::dsp::butterworth;
+    use crate::evidence::Accumulation;
     use crate::gmm::DirectionParams;
     use crate::reduce::{ReducerKind, ReducerParams};
     use nalgebra::DMatrix;
@@ -568,16 +570,21 @@ mod tests {
     }
 
     #[test]
-    fn a_version_2_file_reads_with_the_papers_features() {
+    fn a_version_2_file_reads_with_the_papers_features_and_accumulation() {
         let older = edited(|v| {
             v["version"] = 2.into();
             let model = v.as_object_mut().unwrap();
             model.remove("features");
             model["reducer"].as_object_mut().unwrap().remove("inputs");
+            model["rule"]
+                .as_object_mut()
+                .unwrap()
+                .remove("accumulation");
         })
         .unwrap();
         assert_eq!(older.features, FeatureSet::Paper);
         assert_eq!(older.reducer.inputs(), CHANNELS);
+        assert_eq!(older.rule.accumulation, Accumulation::Posteriors);
     }
 
     #[test]

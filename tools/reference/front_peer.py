@@ -3,7 +3,7 @@ independent peer of `reachcast evaluate`'s accuracy-time front.
 
     pip install -r tools/reference/requirements.txt
     python3 tools/reference/front_peer.py MOVEMENTS.csv OUT.json [--confidence 0.9] [--max-decision-ms 250]
-        [--max-components 3]
+        [--max-components 3] [--evidence posteriors|log-posteriors]
 
 MOVEMENTS.csv is what `reachcast evaluate` writes as `movements-<class set>.csv`: a `# classes: …;
 rate_hz: …` line, then one row per frame, `movement,fold,class` and the frame's 28 channels. Per
@@ -24,6 +24,9 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.mixture import GaussianMixture
 
 RATIOS = [0.05 * i for i in range(1, 20)] + [0.99]
+# --evidence log-posteriors: th_r is a margin in nats between the two leading summed log posteriors.
+MARGINS = [1, 2, 3, 5, 7, 10, 15, 20, 30, 40, 50, 70, 100, 150, 200, 300, 400, 500, 700, 1000]
+LOG_POSTERIOR_FLOOR = 10.0
 SUMS = [5.0 * i for i in range(1, 31)]
 ALONG = [10, 20, 30, 50, 100]
 
@@ -46,8 +49,10 @@ def gmm(x, max_components):
     return min(fits, key=lambda g: g.bic(x))
 
 
-def curves(train, test_movements, classes, max_components):
-    """The prediction and the ratio criterion after every sample of each test movement."""
+def curves(train, test_movements, classes, max_components, evidence="posteriors"):
+    """The prediction and the ratio criterion after every sample of each test movement: the summed
+    normalised posteriors and 1 - a2/a1, or (log-posteriors) the summed log posteriors, each
+    floored at -10, and their top two's margin."""
     x, y = train[:, 3:], train[:, 2].astype(int)
     lda = LinearDiscriminantAnalysis(solver="eigen", n_components=len(classes) - 1).fit(x, y)
     models = [gmm(lda.transform(x[y == c]), max_components) for c in range(len(classes))]
@@ -55,8 +60,13 @@ def curves(train, test_movements, classes, max_components):
     for frames in test_movements:
         z = lda.transform(frames)
         log_p = np.stack([m.score_samples(z) for m in models], axis=1)
-        rho = np.exp(log_p - logsumexp(log_p, axis=1, keepdims=True))
-        alpha = np.cumsum(rho, axis=0)
+        log_rho = log_p - logsumexp(log_p, axis=1, keepdims=True)
+        if evidence == "log-posteriors":
+            beta = np.cumsum(np.maximum(log_rho, -LOG_POSTERIOR_FLOOR), axis=0)
+            top = np.sort(beta, axis=1)
+            out.append((np.argmax(beta, axis=1), top[:, -1] - top[:, -2]))
+            continue
+        alpha = np.cumsum(np.exp(log_rho), axis=0)
         alpha /= alpha.sum(axis=1, keepdims=True)
         top = np.sort(alpha, axis=1)
         ratio = 1.0 - top[:, -2] / top[:, -1]
@@ -115,7 +125,7 @@ def select(front_cells, confidence, budget_s):
     return dict(front_cells[0], choice="fastest")
 
 
-def score(rows, classes, rate, confidence, budget_s, max_components):
+def score(rows, classes, rate, confidence, budget_s, max_components, evidence="posteriors"):
     """The peer's report on `rows` (`movement,fold,class` then the features, one row per frame):
     the cells of the grid, their front, the selection and the accuracy along the movement."""
     movement = rows[:, 0].astype(int)
@@ -128,9 +138,10 @@ def score(rows, classes, rate, confidence, budget_s, max_components):
         test = [m for m in ids if fold_of[m] == f]
         train = rows[np.isin(movement, test, invert=True)]
         frames = [rows[movement == m][:, 3:] for m in test]
-        for m, c in zip(test, curves(train, frames, classes, max_components)):
+        for m, c in zip(test, curves(train, frames, classes, max_components, evidence)):
             scored.append((f, class_of[m], c))
-    cells = [cell(scored, folds, r, s, rate) for r in RATIOS for s in SUMS]
+    ratios = MARGINS if evidence == "log-posteriors" else RATIOS
+    cells = [cell(scored, folds, r, s, rate) for r in ratios for s in SUMS]
     front_cells = front(cells)
 
     def along(p):
@@ -142,6 +153,7 @@ def score(rows, classes, rate, confidence, budget_s, max_components):
 
     return {
         "peer": "scikit-learn LinearDiscriminantAnalysis(eigen) + GaussianMixture(full, BIC 1-3)",
+        "evidence": evidence,
         "classes": classes,
         "movements": len(ids),
         "folds": folds,
@@ -164,11 +176,12 @@ def main():
     parser.add_argument("--confidence", type=float, default=0.9)
     parser.add_argument("--max-decision-ms", type=float)
     parser.add_argument("--max-components", type=int, default=3)
+    parser.add_argument("--evidence", choices=["posteriors", "log-posteriors"], default="posteriors")
     args = parser.parse_args()
 
     classes, rate, rows = read(args.movements)
     budget = None if args.max_decision_ms is None else args.max_decision_ms / 1e3
-    report = score(rows, classes, rate, args.confidence, budget, args.max_components)
+    report = score(rows, classes, rate, args.confidence, budget, args.max_components, args.evidence)
     json.dump(report, open(args.out, "w"), indent=1)
 
 

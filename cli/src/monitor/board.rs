@@ -191,7 +191,7 @@ impl Board {
             robot: None,
             undecodable: 0,
             other_model: 0,
-            accumulator: EvidenceAccumulator::new(n),
+            accumulator: rule.accumulator(n),
             pending: VecDeque::with_capacity(PENDING),
             stages: std::array::from_fn(|_| Window::new(now)),
             statuses: VecDeque::new(),
