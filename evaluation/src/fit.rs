@@ -4,8 +4,8 @@
 //! band-pass, started as [`SpeedFilter`] starts it, one sequence per recording.
 //! The reducer and the per-class GMMs are fitted on the inputs of the frames of forward movements,
 //! each labelled with its class; derived inputs come from [`input_rows`], the predictor's own
-//! stage behind the fitted intention filter. Thresholds and FSM counts come in as parameters: choosing them is the job of
-//! cross-validation ([`train`](crate::train)).
+//! stage behind the fitted intention filter. Thresholds and FSM counts come in as parameters:
+//! choosing them is the job of cross-validation ([`train`](crate::train)).
 
 use nalgebra::DMatrix;
 use reachcast_datasets::{ClassListMismatch, Session, check_class_lists};
