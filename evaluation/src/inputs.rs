@@ -45,11 +45,6 @@ impl SubjectInputs {
         }
     }
 
-    /// The feature set.
-    pub fn features(&self) -> FeatureSet {
-        self.features
-    }
-
     /// Inputs per frame.
     pub fn width(&self) -> usize {
         self.features.width()

@@ -9,6 +9,7 @@
 use rayon::prelude::*;
 use reachcast_motion::Frame;
 use reachcast_motion::features::gyro_speed;
+use reachcast_motion::fsm::Intention;
 use reachcast_motion::model::{IntentionDetector, IntentionModel};
 use reachcast_motion::predictor::IntentionFilter;
 use reachcast_motion::segmentation::Segmentation;
@@ -89,7 +90,7 @@ pub fn online_states(intention: &IntentionModel, frames: &[Frame]) -> Vec<bool> 
     let mut filter = IntentionFilter::new(intention);
     frames
         .iter()
-        .map(|f| filter.step(gyro_speed(f)).1 > 0.5)
+        .map(|f| Intention::of(filter.step(gyro_speed(f)).1) == Intention::Motion)
         .collect()
 }
 

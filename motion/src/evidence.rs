@@ -152,11 +152,6 @@ impl EvidenceAccumulator {
         self.samples
     }
 
-    /// What it adds up.
-    pub fn accumulation(&self) -> Accumulation {
-        self.accumulation
-    }
-
     /// `α_t` (or `β_t`), one entry per class.
     pub fn alpha(&self) -> &[f64] {
         &self.alpha[..self.classes]

@@ -94,13 +94,8 @@ impl InputStage {
         }
     }
 
-    /// Inputs per frame.
-    pub fn width(&self) -> usize {
-        self.set.width()
-    }
-
     /// One frame and the intention the predictor read from it: its inputs into
-    /// `inputs[..width()]`. While REST the rotation is the identity; from the first MOTION frame
+    /// `inputs[..set.width()]`. While REST the rotation is the identity; from the first MOTION frame
     /// on it integrates `R ← R·exp([ω dt]×)` with the frame's body-frame angular velocity, the
     /// exact exponential of a constant rate over the frame. Does not allocate.
     #[inline]
@@ -228,7 +223,7 @@ mod tests {
         let frame: Frame = core::array::from_fn(|c| c as f64);
         let mut inputs = [f64::NAN; MAX_INPUTS];
         sut.step(&frame, Intention::Motion, &mut inputs);
-        assert_eq!(&inputs[..sut.width()], &frame[..]);
+        assert_eq!(&inputs[..FeatureSet::Paper.width()], &frame[..]);
         for set in FeatureSet::ALL {
             assert_eq!(set.name().parse::<FeatureSet>(), Ok(set));
         }
