@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use clap::Args;
-use reachcast_datasets::open;
+use reachcast_datasets::open_with;
+use reachcast_datasets::rosbag::{BagTopics, ImuUnits};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::segmentation_for;
@@ -12,7 +13,8 @@ use reachcast_motion::gmm::DirectionParams;
 /// Which recordings of a `--data` folder to use.
 #[derive(Debug, Args)]
 pub struct DataArgs {
-    /// A folder of session files (e.g. from `reachcast simulate`) or of two-Myo CSV files.
+    /// A folder of session files (e.g. from `reachcast simulate`), of two-Myo CSV files or of
+    /// rosbag2 `.mcap` files, or one `.mcap` file.
     #[arg(long)]
     pub data: std::path::PathBuf,
     /// Only this subject (default: every subject in the folder).
@@ -26,6 +28,35 @@ pub struct DataArgs {
     /// session (default: all of it).
     #[arg(long, value_parser = parse_part)]
     pub part: Option<(f64, f64)>,
+    /// How rosbag2 files are read.
+    #[command(flatten)]
+    pub bag: BagArgs,
+}
+
+/// How rosbag2 files are read: which topics are which armband's, and the units of the IMU.
+#[derive(Debug, Clone, Args)]
+pub struct BagArgs {
+    /// With rosbag2 files: the upper arm's and the forearm's IMU topics, then their EMG topics.
+    #[arg(
+        long,
+        value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
+        default_value = "/RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg"
+    )]
+    bag_topics: BagTopics,
+    /// With rosbag2 files: the units of the IMU messages, `myo` (deg/s and g, what the `ros_myo`
+    /// driver publishes) or `si` (rad/s and m/s², the `sensor_msgs` convention).
+    #[arg(long, default_value = "myo")]
+    imu_units: ImuUnits,
+}
+
+impl BagArgs {
+    /// The topics and units to read rosbags with.
+    pub fn topics(&self) -> BagTopics {
+        BagTopics {
+            imu_units: self.imu_units,
+            ..self.bag_topics.clone()
+        }
+    }
 }
 
 /// Reads `FROM:TO`, two shares in 0-1 with FROM < TO.
@@ -51,6 +82,7 @@ impl DataArgs {
             self.subject.as_deref(),
             &self.sessions,
             self.part,
+            &self.bag.topics(),
         )
     }
 }
@@ -60,8 +92,9 @@ fn load(
     subject: Option<&str>,
     sessions: &[u32],
     part: Option<(f64, f64)>,
+    topics: &BagTopics,
 ) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
-    let dataset = open(dir)?;
+    let dataset = open_with(dir, topics)?;
     let mut chosen: Vec<_> = dataset
         .sessions
         .into_iter()

@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use clap::Args;
 use plotters::prelude::*;
 use reachcast_datasets::format::read_session;
-use reachcast_datasets::{Session, open};
+use reachcast_datasets::rosbag::MCAP_EXTENSION;
+use reachcast_datasets::{Session, open_with};
+
+use crate::data::BagArgs;
 use reachcast_evaluation::movements::segmentation_for;
 use reachcast_motion::segmentation::{Segmentation, SegmentationParams};
 use reachcast_motion::{Armband, Frame};
@@ -15,7 +18,8 @@ use reachcast_latency::plot::{COLOURS, register_font};
 /// Options of `reachcast plot-session`.
 #[derive(Debug, Args)]
 pub struct PlotArgs {
-    /// A session file (`*.session.csv`), or a folder of recordings (session files or two-Myo CSVs).
+    /// A session file (`*.session.csv`), a rosbag2 file (`*.mcap`), or a folder of recordings
+    /// (session files, two-Myo CSVs or rosbags).
     path: PathBuf,
     /// With a folder: which of its sessions (0-based, in file or task order).
     #[arg(long, default_value_t = 0)]
@@ -29,6 +33,9 @@ pub struct PlotArgs {
     /// The PNG to write.
     #[arg(long)]
     out: PathBuf,
+    /// How rosbag2 files are read.
+    #[command(flatten)]
+    bag: BagArgs,
 }
 
 const MOTION_SHADE: RGBColor = RGBColor(255, 226, 190);
@@ -39,8 +46,12 @@ const HOME_CUE: RGBColor = RGBColor(120, 120, 120);
 
 /// Runs `plot-session`.
 pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let (session, params) = if args.path.is_dir() {
-        let dataset = open(&args.path)?;
+    let is_bag = args
+        .path
+        .to_str()
+        .is_some_and(|p| p.ends_with(MCAP_EXTENSION));
+    let (session, params) = if args.path.is_dir() || is_bag {
+        let dataset = open_with(&args.path, &args.bag.topics())?;
         let count = dataset.sessions.len();
         let session = dataset
             .sessions
@@ -48,7 +59,7 @@ pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
             .nth(args.index)
             .ok_or_else(|| {
                 format!(
-                    "{}: --index {} but the folder has {count} sessions",
+                    "{}: --index {} but it holds {count} sessions",
                     args.path.display(),
                     args.index
                 )

@@ -541,3 +541,41 @@ fn train_refuses_an_intention_order_whose_filter_cannot_be_used_before_reading_d
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn plot_session_draws_a_real_rosbag_and_names_what_is_wrong_with_a_damaged_one() {
+    let dir = scratch("rosbag");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fixtures =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tools/reference/fixtures/rosbag");
+    let png = dir.join("bag.png");
+    if let Some(real) = reachcast_tests::shared_data("myo-franka-9dir") {
+        let run = reachcast_ok(&[
+            "plot-session",
+            real.join("H_r2deg90h1.mcap").to_str().unwrap(),
+            "--out",
+            png.to_str().unwrap(),
+        ]);
+        assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+        let said = String::from_utf8_lossy(&run.stdout);
+        assert!(said.contains("H_r2deg90h1.mcap: 1972 frames"), "{said}");
+    }
+
+    let whole = std::fs::read(fixtures.join("H_r1deg45h0.mcap")).unwrap();
+    let cut = dir.join("H_r1deg45h0.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    let run = reachcast(&[
+        "plot-session",
+        cut.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{said}");
+    assert!(!said.contains("panicked"), "{said}");
+    assert!(
+        said.contains("H_r1deg45h0.mcap: offset ") && said.contains("truncated"),
+        "{said}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

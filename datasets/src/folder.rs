@@ -4,6 +4,7 @@ use std::path::Path;
 
 use crate::format::{FormatError, SESSION_EXTENSION, read_session};
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
+use crate::rosbag::{BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, load_bag};
 use crate::session::Session;
 
 /// What a folder held: the format its recordings were read from.
@@ -13,6 +14,8 @@ pub enum RecordingFormat {
     Sessions,
     /// The real two-Myo CSV layout (`task_{k}-{RU,RL}_myo-{imu,emg}.csv`).
     MyoCsv,
+    /// rosbag2 MCAP files (`*.mcap`) of two Myo armbands, one direction per file.
+    Rosbag,
 }
 
 /// Sessions read from one folder.
@@ -42,9 +45,12 @@ pub enum OpenError {
     /// A Myo recording is malformed.
     #[error(transparent)]
     Myo(#[from] MyoError),
+    /// A rosbag is malformed.
+    #[error(transparent)]
+    Rosbag(#[from] RosbagError),
     /// Nothing recognisable.
     #[error(
-        "{path}: no recordings found; expected session files (*{SESSION_EXTENSION}, e.g. from `reachcast simulate`) or two-Myo CSV files (task_1-RU_myo-imu.csv, …)"
+        "{path}: no recordings found; expected session files (*{SESSION_EXTENSION}, e.g. from `reachcast simulate`), two-Myo CSV files (task_1-RU_myo-imu.csv, …) or rosbag2 files (*{MCAP_EXTENSION})"
     )]
     Empty {
         /// The folder.
@@ -52,10 +58,19 @@ pub enum OpenError {
     },
 }
 
-/// Opens a folder: session files if there are any, else the two-Myo layout.
-pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
-    let dir = dir.as_ref();
+/// Opens a folder with the `ros_myo` driver's topic names for rosbags: see [`open_with`].
+pub fn open(path: impl AsRef<Path>) -> Result<Dataset, OpenError> {
+    open_with(path, &BagTopics::default())
+}
+
+/// Opens a folder: session files if there are any, else the two-Myo CSV layout, else rosbag2
+/// files read from `topics`. A single `.mcap` file opens as a folder holding just it.
+pub fn open_with(path: impl AsRef<Path>, topics: &BagTopics) -> Result<Dataset, OpenError> {
+    let dir = path.as_ref();
     let name = dir.display().to_string();
+    if dir.is_file() && name.ends_with(MCAP_EXTENSION) {
+        return open_bags(&[dir.to_path_buf()], dir.parent(), topics);
+    }
     let entries = std::fs::read_dir(dir).map_err(|source| OpenError::Io {
         path: name.clone(),
         source,
@@ -77,12 +92,14 @@ pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
     }
     let tasks = find_tasks(dir)?;
     if tasks.is_empty() {
-        return Err(OpenError::Empty { path: name });
+        let bags = find_bags(dir)?;
+        if bags.is_empty() {
+            return Err(OpenError::Empty { path: name });
+        }
+        return open_bags(&bags, Some(dir), topics);
     }
     let classes: Vec<String> = tasks.iter().map(|t| task_class_name(t.task)).collect();
-    let subject = dir
-        .file_name()
-        .map_or_else(|| "myo".into(), |n| n.to_string_lossy().into_owned());
+    let subject = subject_of(Some(dir));
     let sessions = tasks
         .iter()
         .enumerate()
@@ -90,6 +107,32 @@ pub fn open(dir: impl AsRef<Path>) -> Result<Dataset, OpenError> {
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Dataset {
         format: RecordingFormat::MyoCsv,
+        sessions,
+    })
+}
+
+/// The subject of a folder's recordings: the folder's name.
+fn subject_of(dir: Option<&Path>) -> String {
+    dir.and_then(Path::file_name)
+        .map_or_else(|| "myo".into(), |n| n.to_string_lossy().into_owned())
+}
+
+/// Sessions of rosbags, numbered in file-name order, all of the subject named after `dir`.
+fn open_bags(
+    bags: &[std::path::PathBuf],
+    dir: Option<&Path>,
+    topics: &BagTopics,
+) -> Result<Dataset, OpenError> {
+    let (classes, class_of) = bag_classes(bags)?;
+    let subject = subject_of(dir);
+    let sessions = bags
+        .iter()
+        .zip(class_of)
+        .enumerate()
+        .map(|(i, (bag, class))| load_bag(bag, topics, &subject, i as u32, classes.clone(), class))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Dataset {
+        format: RecordingFormat::Rosbag,
         sessions,
     })
 }

@@ -20,7 +20,7 @@ pub mod frames;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use reachcast_motion::Armband;
+use reachcast_motion::{Armband, Frame};
 
 use crate::session::Session;
 use frames::FrameAssembler;
@@ -313,18 +313,12 @@ fn read_stream<const N: usize>(
             line,
             reason,
         };
-        if let Some(&previous) = stream.t.last() {
-            let step = t - previous;
-            if step < 0.0 {
-                return Err(timing(format!("time goes back by {:.1} ms", -step * 1e3)));
-            }
-            if step > MAX_GAP_S {
-                return Err(timing(format!(
-                    "a gap of {:.0} ms; gaps over {:.0} ms are not interpolated",
-                    step * 1e3,
-                    MAX_GAP_S * 1e3
-                )));
-            }
+        if let Some(reason) = stream
+            .t
+            .last()
+            .and_then(|&previous| step_problem(previous, t))
+        {
+            return Err(timing(reason));
         }
         let fields: Vec<&str> = indices.iter().map(|&i| &record[i]).collect();
         let values = parse(&fields).map_err(|(i, source)| field_error(columns[i], source))?;
@@ -332,6 +326,24 @@ fn read_stream<const N: usize>(
         stream.values.push(values);
     }
     Ok(stream)
+}
+
+/// What is wrong with a stream's step from a sample at `previous` to one at `t` (s), if anything:
+/// time going back, or a gap too long to interpolate across ([`MAX_GAP_S`]). Every front end
+/// checks its streams with this before they reach [`assemble`].
+pub(crate) fn step_problem(previous: f64, t: f64) -> Option<String> {
+    let step = t - previous;
+    if step < 0.0 {
+        Some(format!("time goes back by {:.1} ms", -step * 1e3))
+    } else if step > MAX_GAP_S {
+        Some(format!(
+            "a gap of {:.0} ms; gaps over {:.0} ms are not interpolated",
+            step * 1e3,
+            MAX_GAP_S * 1e3
+        ))
+    } else {
+        None
+    }
 }
 
 fn number(text: &str) -> Result<f64, FieldError> {
@@ -430,28 +442,15 @@ pub fn task_class_name(task: usize) -> String {
         .map_or_else(|| format!("task{task}"), |s| s.to_string())
 }
 
-/// Loads one task as a session at 100 Hz whose every movement has class `class`.
-pub fn load_task(
-    task: &MyoTask,
-    subject: &str,
-    classes: Vec<String>,
-    class: usize,
-) -> Result<Session, MyoError> {
-    let mut imu = Vec::with_capacity(2);
-    let mut emg = Vec::with_capacity(2);
-    for [imu_path, emg_path] in &task.files {
-        imu.push(read_file(imu_path, parse_imu)?);
-        emg.push(read_file(emg_path, parse_emg)?);
-    }
+/// The frames of two armbands' streams (upper arm first), through [`FrameAssembler`], the one code
+/// path from armband samples to frames that live sources share; every file format is a front end
+/// to it. Fails, saying why, when a stream has fewer than two samples or the four share no span.
+pub fn assemble(imu: &[Stream<6>; 2], emg: &[Stream<8>; 2]) -> Result<Vec<Frame>, &'static str> {
     if imu.iter().any(|s| s.t.len() < 2) || emg.iter().any(|s| s.t.len() < 2) {
-        return Err(MyoError::NoOverlap {
-            task: task.task,
-            reason: "a stream has fewer than two rows".into(),
-        });
+        return Err("a stream has fewer than two rows");
     }
-    // The rows go through the frames' one code path, as live samples do.
     let mut assembler = FrameAssembler::new();
-    for (band, (imu, emg)) in Armband::ALL.into_iter().zip(imu.iter().zip(&emg)) {
+    for (band, (imu, emg)) in Armband::ALL.into_iter().zip(imu.iter().zip(emg)) {
         for (&t, &v) in imu.t.iter().zip(&imu.values) {
             assembler.imu(band, t, v);
         }
@@ -461,20 +460,58 @@ pub fn load_task(
     }
     let frames = assembler.finish();
     if assembler.span().is_none_or(|(start, end)| end <= start) {
-        return Err(MyoError::NoOverlap {
-            task: task.task,
-            reason: "the four streams share no time span".into(),
-        });
+        return Err("the four streams share no time span");
     }
-    Ok(Session {
+    Ok(frames)
+}
+
+/// Loads one task as a session at 100 Hz whose every movement has class `class`.
+pub fn load_task(
+    task: &MyoTask,
+    subject: &str,
+    classes: Vec<String>,
+    class: usize,
+) -> Result<Session, MyoError> {
+    let [[upper_imu, upper_emg], [forearm_imu, forearm_emg]] = &task.files;
+    let imu = [
+        read_file(upper_imu, parse_imu)?,
+        read_file(forearm_imu, parse_imu)?,
+    ];
+    let emg = [
+        read_file(upper_emg, parse_emg)?,
+        read_file(forearm_emg, parse_emg)?,
+    ];
+    let frames = assemble(&imu, &emg).map_err(|reason| MyoError::NoOverlap {
+        task: task.task,
+        reason: reason.into(),
+    })?;
+    Ok(one_class_session(
+        subject,
+        task.task as u32,
+        classes,
+        class,
+        frames,
+    ))
+}
+
+/// A recording of movements all towards `class`, as a session at the frames' 100 Hz with no
+/// protocol: what both front ends of [`assemble`] make of a file.
+pub(crate) fn one_class_session(
+    subject: &str,
+    session: u32,
+    classes: Vec<String>,
+    class: usize,
+    frames: Vec<Frame>,
+) -> Session {
+    Session {
         subject: subject.into(),
-        session: task.task as u32,
+        session,
         sample_rate_hz: FRAME_RATE_HZ,
         classes,
         movement_class: Some(class),
         frames,
         trials: Vec::new(),
-    })
+    }
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
-//! The twins of the `session_file` and `myo_csv` fuzz targets, run by `cargo test`: structured
-//! edits of small valid files (cut, flipped or inserted bytes, hostile field values, repeated or
-//! dropped rows and header keys) never panic the parsers, and the edits that leave a file valid
-//! leave it readable.
+//! The twins of the `session_file`, `myo_csv` and `rosbag` fuzz targets, run by `cargo test`:
+//! structured edits of small valid files (cut, flipped or inserted bytes, hostile field values,
+//! repeated or dropped rows and header keys) never panic the parsers, and the edits that leave a
+//! file valid leave it readable.
 
 #[path = "../../fuzz/twins/edits.rs"]
 mod edits;
@@ -11,6 +11,7 @@ use proptest::prelude::*;
 use proptest::sample::select;
 use reachcast_datasets::format::{FormatError, read_session_from, write_session_to};
 use reachcast_datasets::myo::{MAX_GAP_S, MyoError, Stream, parse_emg, parse_imu};
+use reachcast_datasets::rosbag::{BagTopics, read_streams};
 use reachcast_datasets::{Session, Trial, class_names};
 use reachcast_motion::CHANNELS;
 
@@ -355,4 +356,37 @@ fn imu_rows_dropped_beyond_the_gap_limit_are_refused_naming_the_line() {
     let err = parse_imu((lines.join("\n") + "\n").as_bytes(), "twin-imu.csv").unwrap_err();
     assert!(matches!(err, MyoError::Timing { line: 3, .. }), "{err}");
     assert!(err.to_string().contains("a gap of 120 ms"), "{err}");
+}
+
+/// The `rosbag` fuzz target's seeds: a tenth of a second of two Myos, in chunks without
+/// compression and with zstd (tools/reference/generate_rosbag.py writes them).
+const BAG_SEEDS: [&[u8]; 2] = [
+    include_bytes!("../../fuzz/corpus/rosbag/seed_plain.mcap"),
+    include_bytes!("../../fuzz/corpus/rosbag/seed_zstd.mcap"),
+];
+
+#[test]
+fn the_rosbag_seeds_read() {
+    for seed in BAG_SEEDS {
+        let streams = read_streams(seed, "seed.mcap", &BagTopics::default()).unwrap();
+        assert!(streams.imu.iter().all(|s| s.t.len() >= 4));
+        assert!(streams.emg.iter().all(|s| s.t.len() >= 19));
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn an_edited_rosbag_is_read_or_refused_without_panic(edits in edits(), zstd in any::<bool>()) {
+        let bag = apply(BAG_SEEDS[usize::from(zstd)], &edits);
+        if let Ok(streams) = read_streams(&bag, "twin.mcap", &BagTopics::default()) {
+            for imu in &streams.imu {
+                holds(imu, f64::is_finite)?;
+            }
+            for emg in &streams.emg {
+                holds(emg, is_int8)?;
+            }
+        }
+    }
 }

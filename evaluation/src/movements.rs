@@ -15,6 +15,7 @@ pub fn segmentation_for(format: RecordingFormat) -> SegmentationParams {
     match format {
         RecordingFormat::Sessions => SegmentationParams::default(),
         RecordingFormat::MyoCsv => myo_segmentation(),
+        RecordingFormat::Rosbag => SegmentationParams::default(),
     }
 }
 

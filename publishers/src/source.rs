@@ -1,10 +1,11 @@
 //! Where the frames of a session come from.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use reachcast_datasets::format::{FormatError, read_session};
+use reachcast_datasets::rosbag::BagTopics;
 use reachcast_datasets::simulate::{SimParams, SimulateError, simulate_subject};
-use reachcast_datasets::{OpenError, Session, open};
+use reachcast_datasets::{Dataset, OpenError, Session, open, open_with};
 
 /// The most sessions a simulated subject is simulated for: enough for any protocol, few enough
 /// that an index typed by mistake does not simulate for hours.
@@ -28,6 +29,9 @@ pub enum FrameSource {
     Replay(PathBuf),
     /// One task of a two-Myo recording folder (0-based, in task order).
     MyoCsv(PathBuf, usize),
+    /// A rosbag2 MCAP file, or one of a folder of them (0-based, in file-name order), read from
+    /// these topics.
+    Rosbag(PathBuf, usize, BagTopics),
 }
 
 /// Why a source gave no session.
@@ -47,8 +51,8 @@ pub enum SourceError {
         "simulated session index {0}: a simulated subject has at most {MAX_SIM_SESSIONS} sessions"
     )]
     NoSuchSession(usize),
-    /// The folder has fewer tasks.
-    #[error("{folder}: task index {index}, the folder has {count} (indices are 0-based)")]
+    /// The folder has fewer recordings.
+    #[error("{folder}: recording index {index}, there are {count} (indices are 0-based)")]
     NoSuchTask {
         /// The folder.
         folder: String,
@@ -82,19 +86,22 @@ impl FrameSource {
                 Ok(sessions.swap_remove(*session))
             }
             FrameSource::Replay(path) => Ok(read_session(path)?),
-            FrameSource::MyoCsv(dir, task) => {
-                let dataset = open(dir)?;
-                let count = dataset.sessions.len();
-                dataset
-                    .sessions
-                    .into_iter()
-                    .nth(*task)
-                    .ok_or_else(|| SourceError::NoSuchTask {
-                        folder: dir.display().to_string(),
-                        index: *task,
-                        count,
-                    })
-            }
+            FrameSource::MyoCsv(dir, task) => nth(open(dir)?, dir, *task),
+            FrameSource::Rosbag(path, index, topics) => nth(open_with(path, topics)?, path, *index),
         }
     }
+}
+
+/// The session `index` of a folder's `dataset`.
+fn nth(dataset: Dataset, folder: &Path, index: usize) -> Result<Session, SourceError> {
+    let count = dataset.sessions.len();
+    dataset
+        .sessions
+        .into_iter()
+        .nth(index)
+        .ok_or_else(|| SourceError::NoSuchTask {
+            folder: folder.display().to_string(),
+            index,
+            count,
+        })
 }

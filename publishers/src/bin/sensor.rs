@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
+use reachcast_datasets::rosbag::{BagTopics, ImuUnits};
 use reachcast_datasets::simulate::FRAME_RATE_HZ;
 use reachcast_datasets::simulate::cued::CuedSubject;
 use reachcast_motion::Frame;
@@ -28,7 +29,8 @@ struct Args {
     /// Where frames come from.
     #[arg(long, value_enum, default_value_t = Kind::Sim)]
     source: Kind,
-    /// The session file (replay) or the recordings folder (myo-csv).
+    /// The session file (replay), the recordings folder (myo-csv), or a rosbag2 `.mcap` file or
+    /// folder of them (rosbag).
     #[arg(long)]
     path: Option<PathBuf>,
     /// Simulator seed.
@@ -40,7 +42,18 @@ struct Args {
     /// Simulated repetitions of each direction.
     #[arg(long, default_value_t = 5)]
     repetitions: usize,
-    /// Which session (simulator) or task (myo-csv), 0-based.
+    /// With `--source rosbag`: the upper arm's and the forearm's IMU topics, then their EMG topics.
+    #[arg(
+        long,
+        value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
+        default_value = "/RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg"
+    )]
+    bag_topics: BagTopics,
+    /// With `--source rosbag`: the units of the IMU messages, `myo` (deg/s and g, what the
+    /// `ros_myo` driver publishes) or `si` (rad/s and m/s², the `sensor_msgs` convention).
+    #[arg(long, default_value = "myo")]
+    imu_units: ImuUnits,
+    /// Which session (simulator), task (myo-csv) or file of a folder (rosbag), 0-based.
     #[arg(long, default_value_t = 0)]
     index: usize,
     /// The model the chain runs: a source whose frame rate differs from the model's is refused
@@ -86,6 +99,8 @@ enum Kind {
     Sim,
     Replay,
     MyoCsv,
+    /// A rosbag2 recording (MCAP) of two Myo armbands, as the `ros_myo` driver publishes them.
+    Rosbag,
     /// Two Myo armbands, live over Bluetooth LE (a sensor built with the `myo-ble` feature).
     Myo,
 }
@@ -123,6 +138,14 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         },
         Kind::Replay => FrameSource::Replay(path()?),
         Kind::MyoCsv => FrameSource::MyoCsv(path()?, args.index),
+        Kind::Rosbag => FrameSource::Rosbag(
+            path()?,
+            args.index,
+            BagTopics {
+                imu_units: args.imu_units,
+                ..args.bag_topics.clone()
+            },
+        ),
         Kind::Myo => unreachable!("handled above"),
     };
     let session = source.load()?;
