@@ -10,12 +10,34 @@ use crate::EvalError;
 
 /// The segmentation that gives the movements of recordings of `format`: the paper's for protocol
 /// recordings (session files), [`myo_segmentation`] for the two-Myo files, which have no rest at
-/// their ends and pauses of only 0.2-0.5 s.
+/// their ends and pauses of only 0.2-0.5 s, [`repetition_segmentation`] for rosbags of a task
+/// with rests between repetitions and pauses inside them.
 pub fn segmentation_for(format: RecordingFormat) -> SegmentationParams {
     match format {
         RecordingFormat::Sessions => SegmentationParams::default(),
         RecordingFormat::MyoCsv => myo_segmentation(),
-        RecordingFormat::Rosbag => SegmentationParams::default(),
+        RecordingFormat::Rosbag => repetition_segmentation(),
+    }
+}
+
+/// One movement per repetition of a pick-and-place task (reach to a start, grasp, carry to the
+/// target, place, return; a rest between repetitions): the paper's procedure, then every pause
+/// shorter than 1.5 s or during which the hand holds (sEMG above 5x the session's quiet level)
+/// bridged, so that a repetition is one movement from the onset of its reach to the end of its
+/// return, and decision times count from that onset, the first moment a robot could know.
+///
+/// Without the bridging the paper's segmentation cuts each repetition of the shared rosbags into
+/// 2-4 movements (259 in the 54 files' development part of 2 repetitions each), whose parts start
+/// mid-repetition and share the file's label whether they carry its direction or not. With it:
+/// 108 movements, exactly 2 in 52 of the files and 3 in 2, none merging two repetitions; by time
+/// alone no gap separates them (1.5 s: 161 movements; 2.5 s: 106, with 7 files' repetitions
+/// merged into one), since the rest between repetitions (2-5.75 s) can be shorter than a hold at
+/// the grasp or placement (up to 3 s).
+pub fn repetition_segmentation() -> SegmentationParams {
+    SegmentationParams {
+        merge_gap_s: 1.5,
+        hold_emg_ratio: 5.0,
+        ..SegmentationParams::default()
     }
 }
 

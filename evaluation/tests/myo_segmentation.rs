@@ -35,3 +35,42 @@ fn real_recordings_segment_into_about_four_movements_per_repetition() {
         none.len()
     );
 }
+
+/// The development part of every shared rosbag holds two repetitions: one movement each, from the
+/// reach's onset to the return's end, none merging the two.
+#[test]
+fn real_rosbags_segment_into_one_movement_per_repetition() {
+    let Some(dir) = reachcast_tests::shared_data("myo-franka-9dir") else {
+        return;
+    };
+    let sut = open(&dir).unwrap();
+    let params = segmentation_for(sut.format);
+    let counts: Vec<usize> = sut
+        .sessions
+        .iter()
+        .map(|s| params.segment(&s.frames).unwrap().movements().len())
+        .collect();
+    assert_eq!(counts.len(), 54);
+    let exactly_two = counts.iter().filter(|&&n| n == 2).count();
+    assert!(exactly_two >= 50, "{counts:?}");
+    assert!(counts.iter().all(|&n| (2..=3).contains(&n)), "{counts:?}");
+    // The repetitions last 4.5-7.8 s by the data's README, bridged holds add a little; where the
+    // rest reference at a file's end is short, a repetition may come out in pieces.
+    let lengths: Vec<usize> = sut
+        .sessions
+        .iter()
+        .flat_map(|s| params.segment(&s.frames).unwrap().movements())
+        .map(|m| m.len())
+        .collect();
+    let pieces = lengths.iter().filter(|&&n| n < 300).count();
+    assert!(pieces <= 4, "{pieces} movements under 3 s: {lengths:?}");
+    assert!(lengths.iter().all(|&n| n <= 1100), "{lengths:?}");
+    // The paper's parameters cut the repetitions into their parts.
+    let paper = reachcast_motion::segmentation::SegmentationParams::default();
+    let parts: usize = sut
+        .sessions
+        .iter()
+        .map(|s| paper.segment(&s.frames).unwrap().movements().len())
+        .sum();
+    assert!(parts > 200, "{parts} movements with the paper's parameters");
+}

@@ -13,10 +13,13 @@
 //! up to `window·(½ − threshold 2)` on each side (0.4 s with the defaults), which offline onset times
 //! inherit. Recordings without rest at their ends (the real two-Myo files) need
 //! [`RestReference::Quietest`] and a shorter window: the same procedure, other parameters.
+//! Tasks that pause inside a repetition (a grasp between reach and carry) can bridge those pauses
+//! afterwards, by their length ([`SegmentationParams::merge_gap_s`]) or by the muscles holding
+//! through them ([`SegmentationParams::hold_emg_ratio`]), so that a repetition is one movement.
 
 use std::ops::Range;
 
-use crate::Frame;
+use crate::{Armband, Frame};
 
 use crate::dsp::{
     ButterworthError, FilterBand, SosFilterError, butterworth, moving_average, sosfiltfilt,
@@ -59,6 +62,18 @@ pub struct SegmentationParams {
     pub window_s: f64,
     /// Threshold 2, the fraction of the window above threshold 1 that makes a sample MOTION, 0-1.
     pub motion_fraction: f64,
+    /// A REST run shorter than this between two MOTION runs becomes MOTION, s; 0, the paper's,
+    /// bridges nothing. For tasks that pause inside a repetition (a grasp between a reach and a
+    /// carry), so that the repetition is one movement, with the onset of its first part.
+    #[serde(default)]
+    pub merge_gap_s: f64,
+    /// A pause between two MOTION runs during which the muscles hold — the mean summed sEMG
+    /// envelope of both armbands over the pause above this many times the session's quiet level
+    /// (its 10th percentile) — becomes MOTION, however long: a hand holding what it grasped is
+    /// not at rest. 0, the paper's, bridges no pause for its sEMG. Only [`Self::segment`] sees
+    /// the sEMG; [`Self::segment_speed`] bridges by [`Self::merge_gap_s`] alone.
+    #[serde(default)]
+    pub hold_emg_ratio: f64,
 }
 
 impl Default for SegmentationParams {
@@ -72,6 +87,8 @@ impl Default for SegmentationParams {
             rest_sigmas: 6.0,
             window_s: 1.0,
             motion_fraction: 0.1,
+            merge_gap_s: 0.0,
+            hold_emg_ratio: 0.0,
         }
     }
 }
@@ -161,6 +178,12 @@ impl SegmentationParams {
         if !(self.window_s.is_finite() && self.window_s >= 0.0) {
             return bad("window_s", self.window_s, "≥ 0 s");
         }
+        if !(self.merge_gap_s.is_finite() && self.merge_gap_s >= 0.0) {
+            return bad("merge_gap_s", self.merge_gap_s, "≥ 0 s");
+        }
+        if !(self.hold_emg_ratio.is_finite() && self.hold_emg_ratio >= 0.0) {
+            return bad("hold_emg_ratio", self.hold_emg_ratio, "≥ 0");
+        }
         if !(0.0..1.0).contains(&self.motion_fraction) {
             return bad("motion_fraction", self.motion_fraction, "0 ≤ f < 1");
         }
@@ -178,7 +201,38 @@ impl SegmentationParams {
     /// Segments a session of frames into REST and MOTION.
     pub fn segment(&self, frames: &[Frame]) -> Result<Segmentation, SegmentationError> {
         let speed: Vec<f64> = frames.iter().map(gyro_speed).collect();
-        self.segment_speed(&speed)
+        let mut segmentation = self.segment_speed(&speed)?;
+        if self.hold_emg_ratio > 0.0 {
+            self.bridge_holds(frames, &mut segmentation.motion);
+        }
+        Ok(segmentation)
+    }
+
+    /// Turns the pauses of `motion` during which the muscles hold ([`Self::hold_emg_ratio`]) into
+    /// MOTION. A session whose quiet sEMG level is 0 (no sEMG recorded) has no holds.
+    fn bridge_holds(&self, frames: &[Frame], motion: &mut [bool]) {
+        let emg: Vec<f64> = frames
+            .iter()
+            .map(|f| {
+                Armband::ALL
+                    .iter()
+                    .map(|b| f[b.emg()].iter().sum::<f64>())
+                    .sum()
+            })
+            .collect();
+        let mut sorted = emg.clone();
+        sorted.sort_by(f64::total_cmp);
+        let quiet = sorted.get(sorted.len() / 10).copied().unwrap_or(0.0);
+        if quiet.is_nan() || quiet <= 0.0 {
+            return;
+        }
+        for pause in runs(motion, false) {
+            let between = pause.start > 0 && pause.end < motion.len();
+            let mean = emg[pause.clone()].iter().sum::<f64>() / pause.len() as f64;
+            if between && mean > self.hold_emg_ratio * quiet {
+                motion[pause].fill(true);
+            }
+        }
     }
 
     /// Segments a precomputed gyro-speed signal (rad/s, one value per frame).
@@ -205,10 +259,17 @@ impl SegmentationParams {
             .collect();
         let window = (self.window_s * self.sample_rate_hz).round() as usize;
         let motion_share = moving_average(&above, window);
-        let motion = motion_share
+        let mut motion: Vec<bool> = motion_share
             .iter()
             .map(|&s| s > self.motion_fraction)
             .collect();
+        let gap = (self.merge_gap_s * self.sample_rate_hz).round() as usize;
+        for pause in runs(&motion, false) {
+            // Only pauses between two movements: the rest before the first and after the last stays.
+            if pause.start > 0 && pause.end < motion.len() && pause.len() < gap {
+                motion[pause].fill(true);
+            }
+        }
         Ok(Segmentation {
             filtered,
             threshold,
@@ -298,6 +359,87 @@ mod tests {
         .unwrap();
         assert!(quiet.threshold < paper.threshold);
         assert_eq!(quiet.movements().len(), 4);
+    }
+
+    #[test]
+    fn a_merge_gap_joins_the_parts_of_a_repetition_and_nothing_else() {
+        let (mut speed, truth) = session();
+        // A second part 1 s after the first movement, as a carry after a grasp.
+        for (i, v) in speed.iter_mut().enumerate().skip(700).take(100) {
+            *v += 2.0
+                * (std::f64::consts::PI * (i - 700) as f64 / 100.0)
+                    .sin()
+                    .powi(2);
+        }
+        let apart = SegmentationParams::default().segment_speed(&speed).unwrap();
+        assert_eq!(apart.movements().len(), 4);
+        let joined = SegmentationParams {
+            merge_gap_s: 2.0,
+            ..Default::default()
+        }
+        .segment_speed(&speed)
+        .unwrap();
+        let found = joined.movements();
+        assert_eq!(found.len(), 3, "{found:?}");
+        // The onset is the first part's, the end the second's; the 4 s pause after stays REST.
+        assert_eq!(found[0].start, apart.movements()[0].start);
+        assert_eq!(found[0].end, apart.movements()[1].end);
+        assert_eq!(found[1..], apart.movements()[2..]);
+        assert!(found[0].start > 400 && found[2].end < truth[2].end + 100);
+        let bad = SegmentationParams {
+            merge_gap_s: -1.0,
+            ..Default::default()
+        };
+        assert!(matches!(
+            bad.segment_speed(&speed),
+            Err(SegmentationError::BadParameter {
+                name: "merge_gap_s",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn a_pause_while_the_muscles_hold_is_bridged_and_a_relaxed_one_is_not() {
+        let (speed, _) = session();
+        // Frames whose summed gyro speed is `speed` (all on the upper arm's x), sEMG at 1 but for
+        // a hold at `hold` of 10 on every electrode.
+        let frames = |hold: Range<usize>| -> Vec<Frame> {
+            speed
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| {
+                    let mut f = [0.0; crate::CHANNELS];
+                    f[Armband::UpperArm.gyro().start] = v;
+                    let level = if hold.contains(&i) { 10.0 } else { 1.0 };
+                    for band in Armband::ALL {
+                        f[band.emg()].fill(level);
+                    }
+                    f
+                })
+                .collect()
+        };
+        let params = SegmentationParams {
+            hold_emg_ratio: 5.0,
+            ..Default::default()
+        };
+        let apart = SegmentationParams::default()
+            .segment(&frames(0..0))
+            .unwrap()
+            .movements();
+        assert_eq!(apart.len(), 3);
+        // Held through the pause between the first two movements: one movement of both.
+        let held = params.segment(&frames(550..1250)).unwrap().movements();
+        assert_eq!(held.len(), 2, "{held:?}");
+        assert_eq!(held[0], apart[0].start..apart[1].end);
+        // Relaxed, or held for only part of the pause (mean below 5x quiet): apart.
+        assert_eq!(params.segment(&frames(0..0)).unwrap().movements(), apart);
+        assert_eq!(
+            params.segment(&frames(700..900)).unwrap().movements(),
+            apart
+        );
+        // A hold in the rest before the first movement is rest.
+        assert_eq!(params.segment(&frames(0..450)).unwrap().movements(), apart);
     }
 
     #[test]
