@@ -4,7 +4,7 @@ use std::path::Path;
 
 use clap::Args;
 use reachcast_datasets::open_with;
-use reachcast_datasets::rosbag::{BagTopics, ImuUnits};
+use reachcast_datasets::rosbag::{BagTopics, DEFAULT_TOPICS, ImuUnits};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::segmentation_for;
@@ -40,7 +40,7 @@ pub struct BagArgs {
     #[arg(
         long,
         value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
-        default_value = "/RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg"
+        default_value = DEFAULT_TOPICS
     )]
     bag_topics: BagTopics,
     /// With rosbag2 files: the units of the IMU messages, `myo` (deg/s and g, what the `ros_myo`

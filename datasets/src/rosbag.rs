@@ -17,6 +17,7 @@ mod records;
 pub mod ros2msg;
 
 use std::collections::HashMap;
+use std::collections::hash_map::Entry;
 use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
@@ -70,6 +71,9 @@ impl ImuUnits {
     }
 }
 
+/// The `ros_myo` driver's topics, as [`BagTopics`] reads them from a command line.
+pub const DEFAULT_TOPICS: &str = "/RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg";
+
 /// Which topics carry the two armbands' streams, upper arm first, and the IMU's units.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct BagTopics {
@@ -118,7 +122,11 @@ impl std::str::FromStr for BagTopics {
         let topics: Vec<&str> = text.split(',').map(str::trim).collect();
         match topics.as_slice() {
             [upper_imu, forearm_imu, upper_emg, forearm_emg]
-                if topics.iter().all(|t| t.starts_with('/') && t.len() > 1) =>
+                if topics.iter().all(|t| t.starts_with('/') && t.len() > 1)
+                    && topics
+                        .iter()
+                        .enumerate()
+                        .all(|(i, t)| !topics[..i].contains(t)) =>
             {
                 Ok(Self {
                     imu: [(*upper_imu).into(), (*forearm_imu).into()],
@@ -127,7 +135,7 @@ impl std::str::FromStr for BagTopics {
                 })
             }
             _ => Err(format!(
-                "'{text}' is not four topics UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG, each starting with / (e.g. /RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg)"
+                "'{text}' is not four different topics UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG, each starting with / (e.g. {DEFAULT_TOPICS})"
             )),
         }
     }
@@ -250,7 +258,8 @@ pub fn class_of_file(path: &Path) -> Option<String> {
     let stem = path.file_name()?.to_str()?.strip_suffix(MCAP_EXTENSION)?;
     let (_, after) = stem.rsplit_once("deg")?;
     let digits: String = after.chars().take_while(char::is_ascii_digit).collect();
-    (!digits.is_empty()).then_some(digits)
+    // As a number, so that `deg045` and `deg45` are one class.
+    digits.parse::<u32>().ok().map(|angle| angle.to_string())
 }
 
 /// The `.mcap` files in `dir`, in file-name order.
@@ -327,6 +336,7 @@ pub fn read_streams(
             .or_else(|| find(&topics.emg).map(Feed::Emg))
     };
     let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+    let mut definitions: HashMap<u16, MessageDefinition> = HashMap::new();
     let mut channels: HashMap<u16, Reading> = HashMap::new();
     let mut imu: [Samples<6>; 2] = Default::default();
     let mut emg: [Samples<8>; 2] = Default::default();
@@ -339,7 +349,7 @@ pub fn read_streams(
                 if let Some(feed) = feed_of(&channel.topic)
                     && !channels.contains_key(&channel.id)
                 {
-                    let reading = reading(path, feed, &channel, &schemas)?;
+                    let reading = reading(path, feed, &channel, &schemas, &mut definitions)?;
                     channels.insert(channel.id, reading);
                 }
             }
@@ -378,7 +388,10 @@ pub fn read_streams(
                         let samples: [f64; 8] = raw.as_slice().try_into().map_err(|_| {
                             value_error(format!("{} EMG values; the armband has 8", raw.len()))
                         })?;
-                        if let Some(x) = samples.iter().find(|x| !(-128.0..=127.0).contains(*x)) {
+                        if let Some(x) = samples
+                            .iter()
+                            .find(|x| x.fract() != 0.0 || !(-128.0..=127.0).contains(*x))
+                        {
                             return Err(value_error(format!(
                                 "EMG value {x} is outside the armband's int8 samples"
                             )));
@@ -423,6 +436,7 @@ fn reading(
     feed: Feed,
     channel: &mcap::records::Channel,
     schemas: &HashMap<u16, (String, String, Vec<u8>)>,
+    definitions: &mut HashMap<u16, MessageDefinition>,
 ) -> Result<Reading, RosbagError> {
     let topic = channel.topic.clone();
     let unexpected = |found: String, expected: &str| RosbagError::UnexpectedType {
@@ -456,7 +470,7 @@ fn reading(
         Feed::Imu(_) => (&IMU_FIELDS, IMU_TYPE),
         Feed::Emg(_) => (
             &[EMG_FIELD],
-            "an EMG array type with `int16[] data` (ros_myo_interfaces/msg/EmgArray)",
+            "an EMG type with a numeric `data` array (ros_myo_interfaces/msg/EmgArray)",
         ),
     };
     if matches!(feed, Feed::Imu(_)) && name != IMU_TYPE {
@@ -468,9 +482,16 @@ fn reading(
         schema: name.clone(),
         source: Box::new(source),
     };
-    let text = std::str::from_utf8(text)
-        .map_err(|_| unexpected(format!("schema {name} whose text is not UTF-8"), expected))?;
-    let definition = MessageDefinition::parse(name, text).map_err(schema_error)?;
+    // Parsed once per schema, however many channels name it.
+    let definition = match definitions.entry(channel.schema_id) {
+        Entry::Occupied(parsed) => parsed.into_mut(),
+        Entry::Vacant(slot) => {
+            let text = std::str::from_utf8(text).map_err(|_| {
+                unexpected(format!("schema {name} whose text is not UTF-8"), expected)
+            })?;
+            slot.insert(MessageDefinition::parse(name, text).map_err(schema_error)?)
+        }
+    };
     let fields = definition.reader(paths).map_err(|source| match feed {
         Feed::Emg(_) => unexpected(format!("type {name}"), expected),
         Feed::Imu(_) => schema_error(source),
@@ -544,6 +565,7 @@ mod tests {
         assert_eq!(class("data/H_r2deg45h1.mcap").as_deref(), Some("45"));
         assert_eq!(class("H_r1deg0h0.mcap").as_deref(), Some("0"));
         assert_eq!(class("reach_deg180.mcap").as_deref(), Some("180"));
+        assert_eq!(class("reach_deg045.mcap").as_deref(), Some("45"));
         assert_eq!(class("H_r2deg45h1.db3"), None);
         assert_eq!(class("degree.mcap"), None);
         let bags: Vec<PathBuf> = ["H_r1deg90h0.mcap", "H_r1deg112h0.mcap", "H_r2deg90h1.mcap"]
@@ -561,14 +583,18 @@ mod tests {
 
     #[test]
     fn topics_and_units_are_read_as_a_command_line_gives_them() {
-        let topics: BagTopics = "/RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg"
-            .parse()
-            .unwrap();
+        let topics: BagTopics = DEFAULT_TOPICS.parse().unwrap();
         assert_eq!(topics, BagTopics::default());
         let swapped: BagTopics = "/b/imu, /a/imu, /b/emg, /a/emg".parse().unwrap();
         assert_eq!(swapped.imu, ["/b/imu", "/a/imu"]);
         assert_eq!(swapped.emg[1], "/a/emg");
-        for bad in ["/a,/b,/c", "/a,/b,/c,/d,/e", "/a,b,/c,/d", "/a,/b,/c,"] {
+        for bad in [
+            "/a,/b,/c",
+            "/a,/b,/c,/d,/e",
+            "/a,b,/c,/d",
+            "/a,/b,/c,",
+            "/a,/a,/b,/c",
+        ] {
             let err = bad.parse::<BagTopics>().unwrap_err();
             assert!(err.contains("UPPER_IMU,FOREARM_IMU"), "{bad}: {err}");
         }

@@ -361,6 +361,27 @@ fn a_corrupted_byte_in_a_chunk_is_damage_at_the_chunk() {
     }
 }
 
+/// Records the reader does not need are stepped over unparsed: an attachment too short for its
+/// CRC (which the `mcap` crate's parser would slice out of bounds on) changes nothing.
+#[test]
+fn a_damaged_record_the_reader_does_not_need_is_stepped_over() {
+    let whole = bytes(FILES[2]);
+    let (_, _, header) = records(&whole)[0].clone();
+    // log_time, create_time, empty name and media type, data_len 0, and no CRC.
+    let body = [0u8; 8 + 8 + 4 + 4 + 8];
+    let mut attachment = vec![0x09];
+    attachment.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    attachment.extend_from_slice(&body);
+    let mut copy = whole[..header.end].to_vec();
+    copy.extend_from_slice(&attachment);
+    copy.extend_from_slice(&whole[header.end..]);
+    let topics = BagTopics::default();
+    assert_eq!(
+        read_streams(&copy, FILES[2], &topics).unwrap(),
+        read_streams(&whole, FILES[2], &topics).unwrap()
+    );
+}
+
 /// A chunk header claiming an absurd uncompressed size is damage, not an allocation of that size.
 #[test]
 fn a_chunk_claiming_a_huge_size_is_damage_not_an_allocation() {

@@ -137,7 +137,8 @@ pub struct Segmentation {
     pub threshold: f64,
     /// Stage-2 moving average of the stage-1 decision, 0-1.
     pub motion_share: Vec<f64>,
-    /// The result: `true` for MOTION.
+    /// The result: `true` for MOTION, where `motion_share` is above threshold 2 or a pause
+    /// between two movements was bridged.
     pub motion: Vec<bool>,
 }
 

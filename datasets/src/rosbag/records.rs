@@ -1,11 +1,12 @@
 //! An MCAP file's records in file order, each with the byte offset where it starts, chunks opened.
 //!
-//! The `mcap` crate parses each record and decompresses chunks (none, zstd, lz4); the framing
+//! The `mcap` crate parses the records a rosbag's streams need and decompresses chunks (none,
+//! zstd, lz4); the framing
 //! around them (magic, then `opcode u8, length u64 LE, body` records, a footer, magic again) is
 //! walked here, so that an error can say where in the file it is: a damaged rosbag is reported as
 //! the file and the offset, which a person can then look at with a hex viewer or `mcap doctor`.
 
-use mcap::records::Record;
+use mcap::records::{Record, op};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 /// The first and last eight bytes of every MCAP file.
@@ -14,9 +15,14 @@ const MAGIC: &[u8] = mcap::MAGIC;
 /// Bytes of a record's opcode and length.
 const RECORD_HEADER: usize = 9;
 
-/// Largest uncompressed chunk accepted, bytes. rosbag2 writes chunks of under a MiB by default;
-/// a size far beyond this is a damaged header, which would otherwise be allocated.
-const MAX_CHUNK_BYTES: u64 = 1 << 30;
+/// The records a rosbag's streams are read from, and the footer that ends the file. The others
+/// (header, indexes, statistics, attachments, metadata) are stepped over unparsed: nothing in
+/// them is needed, and the `mcap` crate's parser panics on some damaged attachments.
+const USED: [u8; 5] = [op::FOOTER, op::SCHEMA, op::CHANNEL, op::MESSAGE, op::CHUNK];
+
+/// Largest uncompressed chunk accepted, bytes. Recorders write chunks of a few MiB at most; a
+/// larger size is a damaged header, and the decompressor would allocate it before reading a byte.
+const MAX_CHUNK_BYTES: u64 = 64 << 20;
 
 /// Where a file stops being an MCAP file, and how.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -36,8 +42,8 @@ impl Damage {
     }
 }
 
-/// Calls `visit` with every record of `bytes` and the offset it starts at (a chunk's records
-/// get the chunk's offset), in file order, through the closing magic; stops at the first record
+/// Calls `visit` with every record of `bytes` that [`USED`] lists and the offset it starts at (a
+/// chunk's records get the chunk's offset), in file order, through the closing magic; stops at the first record
 /// that cannot be read, or at the first error `visit` returns.
 pub fn walk<E>(
     bytes: &[u8],
@@ -79,6 +85,10 @@ pub fn walk<E>(
             )));
         }
         let body = &rest[RECORD_HEADER..RECORD_HEADER + length as usize];
+        if !USED.contains(&opcode) {
+            offset += RECORD_HEADER + length as usize;
+            continue;
+        }
         let record = mcap::parse_record(opcode, body).map_err(|e| {
             WalkError::Damage(Damage::at(offset, format!("record 0x{opcode:02x}: {e}")))
         })?;
@@ -87,11 +97,7 @@ pub fn walk<E>(
             if let Some(reason) = implausible_size(&header, data.len()) {
                 return Err(WalkError::Damage(Damage::at(offset, reason)));
             }
-            let records = chunk_records(&rest[..RECORD_HEADER + length as usize])
-                .map_err(|e| WalkError::Damage(Damage::at(offset, format!("chunk: {e}"))))?;
-            for inner in records {
-                visit(offset as u64, inner).map_err(WalkError::Visit)?;
-            }
+            visit_chunk(&rest[..RECORD_HEADER + length as usize], offset, &mut visit)?;
         } else {
             visit(offset as u64, record).map_err(WalkError::Visit)?;
         }
@@ -112,10 +118,17 @@ pub fn walk<E>(
     }
 }
 
-/// The records inside one chunk record (`bytes`, its opcode and length included), read whole and
-/// checked against the chunk's CRC before any is returned, so that a damaged chunk gives none of
-/// its records as data; no record longer than [`MAX_CHUNK_BYTES`] is allocated for.
-fn chunk_records(bytes: &[u8]) -> Result<Vec<Record<'static>>, mcap::McapError> {
+/// Calls `visit` with the records inside one chunk record (`bytes`, its opcode and length
+/// included), all at the chunk's `offset`. A chunk with a CRC is decompressed and checked against
+/// it before its first record is visited, so a damaged chunk gives none of its records as data
+/// (one without a CRC is checked record by record, and an error anywhere still fails the walk);
+/// no record longer than [`MAX_CHUNK_BYTES`] is allocated for.
+fn visit_chunk<E>(
+    bytes: &[u8],
+    offset: usize,
+    visit: &mut impl FnMut(u64, Record<'_>) -> Result<(), E>,
+) -> Result<(), WalkError<E>> {
+    let damage = |e: mcap::McapError| WalkError::Damage(Damage::at(offset, format!("chunk: {e}")));
     let options = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
@@ -123,21 +136,22 @@ fn chunk_records(bytes: &[u8]) -> Result<Vec<Record<'static>>, mcap::McapError> 
         .with_record_length_limit(MAX_CHUNK_BYTES as usize);
     let mut reader = LinearReader::new_with_options(options);
     let mut unread = bytes;
-    let mut records = Vec::new();
     while let Some(event) = reader.next_event() {
-        match event? {
+        match event.map_err(damage)? {
             LinearReadEvent::ReadRequest(need) => {
                 let n = need.min(unread.len());
                 reader.insert(n).copy_from_slice(&unread[..n]);
                 reader.notify_read(n);
                 unread = &unread[n..];
             }
-            LinearReadEvent::Record { data, opcode } => {
-                records.push(mcap::parse_record(opcode, data)?.into_owned());
+            LinearReadEvent::Record { data, opcode } if USED.contains(&opcode) => {
+                let record = mcap::parse_record(opcode, data).map_err(damage)?;
+                visit(offset as u64, record).map_err(WalkError::Visit)?;
             }
+            LinearReadEvent::Record { .. } => {}
         }
     }
-    Ok(records)
+    Ok(())
 }
 
 /// Why a chunk's stated uncompressed size cannot be right, if it cannot: the decompressor

@@ -11,7 +11,7 @@
 //! it is used, so a corrupt message is a [`CdrError`] naming its byte offset, never a panic or a
 //! huge allocation.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
 /// Deepest nesting of message types accepted; deeper (or recursive) definitions are an error, so that
@@ -20,6 +20,9 @@ const MAX_DEPTH: usize = 64;
 
 /// Size of the CDR encapsulation header that precedes every message.
 const HEADER_LEN: usize = 4;
+
+/// Most padding a DDS payload carries after its last field.
+const MAX_PADDING: usize = 3;
 
 /// Why a `ros2msg` schema could not be parsed, or a path could not be read with it. Lines are 1-based
 /// within the schema text.
@@ -191,6 +194,16 @@ pub enum CdrError {
         /// The field being decoded.
         field: String,
     },
+    /// More bytes after the last field than padding can explain: the message is not of this type.
+    #[error(
+        "{len} bytes after the last field at byte {offset}: the message has more than its type"
+    )]
+    TrailingBytes {
+        /// Where the last field ends.
+        offset: usize,
+        /// Bytes left after it.
+        len: usize,
+    },
     /// A value this decoder cannot walk over (`wstring`, whose width differs between middlewares).
     #[error("unsupported {what} at byte {offset} ({field})")]
     Unsupported {
@@ -212,7 +225,7 @@ impl CdrError {
             | CdrError::SequenceTooLong { field, .. }
             | CdrError::BoundExceeded { field, .. }
             | CdrError::Unsupported { field, .. } => field,
-            CdrError::Encapsulation { .. } => return self,
+            CdrError::Encapsulation { .. } | CdrError::TrailingBytes { .. } => return self,
         };
         *field = if field.is_empty() {
             name.to_owned()
@@ -352,11 +365,9 @@ struct RawType {
 
 /// A message type parsed from its `ros2msg` schema text, with the types it uses.
 ///
-/// Kept so that one parse of a topic's schema serves every reader made for that topic.
+/// Kept so that one parse of a schema serves every reader made with it.
 #[derive(Debug, Clone)]
 pub struct MessageDefinition {
-    /// The schema name as given (`sensor_msgs/msg/Imu`).
-    name: String,
     /// The root type is `types[0]`.
     types: Arc<[MsgType]>,
 }
@@ -373,6 +384,8 @@ impl MessageDefinition {
             name: root_name,
             fields: Vec::new(),
         }];
+        let mut type_names = HashSet::from([raw[0].name.clone()]);
+        let mut field_names: HashSet<String> = HashSet::new();
         let mut after_separator = false;
         for (i, full_line) in text.lines().enumerate() {
             let line = i + 1;
@@ -393,9 +406,10 @@ impl MessageDefinition {
                         text: content.to_owned(),
                     });
                 };
-                if raw.iter().any(|t| t.name == type_name) {
+                if !type_names.insert(type_name.clone()) {
                     return Err(SchemaError::DuplicateType { type_name, line });
                 }
+                field_names.clear();
                 raw.push(RawType {
                     name: type_name,
                     fields: Vec::new(),
@@ -409,11 +423,9 @@ impl MessageDefinition {
                     text: content.to_owned(),
                 });
             }
-            let Some(current) = raw.last_mut() else {
-                continue;
-            };
+            let current = raw.last_mut().expect("the root type is always there");
             if let Some(field) = parse_field(&current.name, content, line)? {
-                if current.fields.iter().any(|f| f.name == field.name) {
+                if !field_names.insert(field.name.clone()) {
                     return Err(SchemaError::DuplicateField {
                         type_name: current.name.clone(),
                         line,
@@ -426,15 +438,8 @@ impl MessageDefinition {
         let types = resolve(raw)?;
         check_depth(&types)?;
         Ok(MessageDefinition {
-            name: name.to_owned(),
             types: types.into(),
         })
-    }
-
-    /// The schema name as given to [`MessageDefinition::parse`], so a caller holding several can tell
-    /// them apart.
-    pub fn name(&self) -> &str {
-        &self.name
     }
 
     /// A reader of numeric fields named by dotted paths ("angular_velocity.x", "data", "header.stamp.sec").
@@ -555,8 +560,8 @@ impl FieldReader {
     /// Decodes one CDR-serialised message (with its 4-byte encapsulation header) and returns, per path given to `reader`, its numbers in order (a scalar gives one).
     ///
     /// The whole message is walked, not only up to the last path, so a message that does not match
-    /// the schema is an error rather than numbers read from the wrong place. Bytes after the last field
-    /// (DDS pads payloads to 4 bytes) are ignored.
+    /// the schema is an error rather than numbers read from the wrong place: so are more than 3
+    /// bytes after the last field (DDS pads a payload to a multiple of 4, no further).
     pub fn read(&self, cdr: &[u8]) -> Result<Vec<Vec<f64>>, CdrError> {
         if cdr.len() < HEADER_LEN {
             return Err(CdrError::TooShort {
@@ -578,6 +583,13 @@ impl FieldReader {
         };
         let mut out = vec![Vec::new(); self.outputs];
         self.walk_type(0, Some(&self.plan), &mut cur, &mut out)?;
+        let left = cdr.len() - cur.pos;
+        if left > MAX_PADDING {
+            return Err(CdrError::TrailingBytes {
+                offset: cur.pos,
+                len: left,
+            });
+        }
         Ok(out)
     }
 
@@ -718,15 +730,17 @@ impl<'a> Cursor<'a> {
         self.take(total, size)
     }
 
-    fn u32(&mut self) -> Result<u32, CdrError> {
+    /// A uint32 (a count or a length), and the offset it starts at after its padding.
+    fn u32(&mut self) -> Result<(usize, u32), CdrError> {
         let b = self.take(4, 4)?;
         let mut a = [0u8; 4];
         a.copy_from_slice(b);
-        Ok(if self.big_endian {
+        let value = if self.big_endian {
             u32::from_be_bytes(a)
         } else {
             u32::from_le_bytes(a)
-        })
+        };
+        Ok((self.pos - 4, value))
     }
 
     /// The number of elements of a field: fixed, or a sequence's count checked against its bound and
@@ -736,9 +750,7 @@ impl<'a> Cursor<'a> {
             Arity::Single => Ok(1),
             Arity::Fixed(n) => Ok(n),
             Arity::Seq(bound) => {
-                let rel = self.pos - HEADER_LEN;
-                let offset = self.pos + (4 - rel % 4) % 4;
-                let count = self.u32()?;
+                let (offset, count) = self.u32()?;
                 let n = usize::try_from(count).unwrap_or(usize::MAX);
                 if let Some(bound) = bound
                     && n > bound
@@ -766,9 +778,7 @@ impl<'a> Cursor<'a> {
 
     /// Walks over one string: a uint32 length that includes the NUL, then the bytes.
     fn string(&mut self) -> Result<(), CdrError> {
-        let rel = self.pos - HEADER_LEN;
-        let offset = self.pos + (4 - rel % 4) % 4;
-        let len = self.u32()?;
+        let (offset, len) = self.u32()?;
         let n = usize::try_from(len).unwrap_or(usize::MAX);
         if n == 0 {
             // Not what ROS 2 writes (an empty string is just its NUL), but unambiguous.
@@ -1163,6 +1173,14 @@ string frame_id
         let mut padded = whole.clone();
         padded.extend_from_slice(&[0, 0, 0]);
         assert!(sut.read(&padded).is_ok());
+        padded.push(0);
+        assert_eq!(
+            sut.read(&padded).unwrap_err(),
+            CdrError::TrailingBytes {
+                offset: whole.len(),
+                len: 4
+            }
+        );
     }
 
     #[test]
@@ -1233,7 +1251,6 @@ string frame_id
     #[test]
     fn paths_are_checked_when_the_reader_is_made() {
         let definition = MessageDefinition::parse("demo/msg/Sample", SCHEMA).unwrap();
-        assert_eq!(definition.name(), "demo/msg/Sample");
         let err = |path| definition.reader(&[path]).unwrap_err();
         assert!(matches!(
             err("header.frame_id"),

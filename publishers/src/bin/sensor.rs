@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
-use reachcast_datasets::rosbag::{BagTopics, ImuUnits};
+use reachcast_datasets::rosbag::{BagTopics, DEFAULT_TOPICS, ImuUnits};
 use reachcast_datasets::simulate::FRAME_RATE_HZ;
 use reachcast_datasets::simulate::cued::CuedSubject;
 use reachcast_motion::Frame;
@@ -46,7 +46,7 @@ struct Args {
     #[arg(
         long,
         value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
-        default_value = "/RU_myo/imu,/RL_myo/imu,/RU_myo/emg,/RL_myo/emg"
+        default_value = DEFAULT_TOPICS
     )]
     bag_topics: BagTopics,
     /// With `--source rosbag`: the units of the IMU messages, `myo` (deg/s and g, what the
