@@ -561,8 +561,8 @@ fn plot_session_draws_a_real_rosbag_and_names_what_is_wrong_with_a_damaged_one()
         assert!(said.contains("H_r2deg90h1.mcap: 1972 frames"), "{said}");
     }
 
-    let whole = std::fs::read(fixtures.join("H_r1deg45h0.mcap")).unwrap();
-    let cut = dir.join("H_r1deg45h0.mcap");
+    let whole = std::fs::read(fixtures.join("synthetic_deg45_zstd.mcap")).unwrap();
+    let cut = dir.join("synthetic_deg45_zstd.mcap");
     std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
     let run = reachcast(&[
         "plot-session",
@@ -574,7 +574,7 @@ fn plot_session_draws_a_real_rosbag_and_names_what_is_wrong_with_a_damaged_one()
     assert_eq!(run.status.code(), Some(1), "{said}");
     assert!(!said.contains("panicked"), "{said}");
     assert!(
-        said.contains("H_r1deg45h0.mcap: offset ") && said.contains("truncated"),
+        said.contains("synthetic_deg45_zstd.mcap: offset ") && said.contains("truncated"),
         "{said}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -15,7 +15,11 @@ use reachcast_datasets::{OpenError, RecordingFormat, open};
 use reachcast_motion::Armband;
 use serde_json::Value;
 
-const FILES: [&str; 3] = ["H_r1deg45h0.mcap", "H_r2deg90h1.mcap", "H_r3deg135h0.mcap"];
+const FILES: [&str; 3] = [
+    "synthetic_deg45_zstd.mcap",
+    "synthetic_deg90_lz4.mcap",
+    "synthetic_deg135_plain.mcap",
+];
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/reference/fixtures/rosbag")
@@ -412,19 +416,20 @@ fn a_file_and_a_folder_open_as_rosbag_sessions() {
     let all = open(&dir).unwrap();
     assert_eq!(all.format, RecordingFormat::Rosbag);
     let classes: Vec<Option<usize>> = all.sessions.iter().map(|s| s.movement_class).collect();
+    // Sessions in file-name order (deg135, deg45, deg90), classes in numeric order.
     assert_eq!(all.sessions[0].classes, ["45", "90", "135"]);
-    assert_eq!(classes, [Some(0), Some(1), Some(2)]);
+    assert_eq!(classes, [Some(2), Some(0), Some(1)]);
     let folder = dir.file_name().unwrap().to_str().unwrap();
     assert!(all.sessions.iter().all(|s| s.subject == folder));
 
     std::fs::copy(
         fixtures().join("wrong_schema.mcap"),
-        dir.join("H_r4deg0h0.mcap"),
+        dir.join("wrong_deg0.mcap"),
     )
     .unwrap();
     let err = open(&dir).unwrap_err();
     assert!(matches!(err, OpenError::Rosbag(_)), "{err}");
-    assert!(err.to_string().contains("H_r4deg0h0.mcap"), "{err}");
+    assert!(err.to_string().contains("wrong_deg0.mcap"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

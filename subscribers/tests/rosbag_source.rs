@@ -18,7 +18,7 @@ fn fixture(name: &str) -> PathBuf {
 
 #[test]
 fn a_rosbag_file_runs_through_the_pipeline_frame_for_frame() {
-    let bag = fixture("H_r1deg45h0.mcap");
+    let bag = fixture("synthetic_deg45_zstd.mcap");
     let session = reachcast_datasets::open(&bag).unwrap().sessions.remove(0);
     let dir = std::env::temp_dir().join(format!("reachcast-rosbag-source-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -54,7 +54,7 @@ fn a_bag_with_the_wrong_schema_is_refused_naming_the_topic() {
     // Named as a recording is, so that it is the schema that is refused.
     let dir = std::env::temp_dir().join(format!("reachcast-rosbag-wrong-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let bag = dir.join("H_r3deg135h0.mcap");
+    let bag = dir.join("wrong_deg135.mcap");
     std::fs::copy(fixture("wrong_schema.mcap"), &bag).unwrap();
     let run = Command::new(reachcast_tests::process_binaries().join("sensor"))
         .args(["--source", "rosbag", "--path"])

@@ -1,5 +1,5 @@
-"""Regenerates tools/reference/fixtures/rosbag/, small rosbag2 recordings (MCAP, profile `ros2`,
-CDR messages, `ros2msg` schemas) of two Myo armbands as the ROS 2 Iron driver publishes them, for
+"""Regenerates tools/reference/fixtures/rosbag/, small synthetic rosbag2 files (MCAP, profile `ros2`,
+CDR messages, `ros2msg` schemas) laid out as the ROS 2 Iron Myo driver's topics are recorded, for
 reachcast's reader of such recordings, and expected.json, what every message in them decodes to
 as read back by the PyPI package mcap-ros2-support 0.6.0 (the independent reference).
 
@@ -8,10 +8,10 @@ mcap-ros2-support's own `Writer` wraps, used directly so that channels are numbe
 our choosing) and mcap-ros2-support's ROS 2 CDR encoder, and read back with
 `mcap.reader.make_reader` and `mcap_ros2.decoder.DecoderFactory`:
 
-- H_r1deg45h0.mcap: zstd chunks, and a topic a reader must skip (/rosout, rcl_interfaces/msg/Log);
-- H_r2deg90h1.mcap: lz4 chunks, the RL channels numbered first;
-- H_r3deg135h0.mcap: chunks without compression (rosbag2's default);
-- wrong_schema.mcap: H_r3deg135h0.mcap with /RU_myo/imu carrying std_msgs/msg/String.
+- synthetic_deg45_zstd.mcap: zstd chunks, and a topic a reader must skip (/rosout, rcl_interfaces/msg/Log);
+- synthetic_deg90_lz4.mcap: lz4 chunks, the RL channels numbered first;
+- synthetic_deg135_plain.mcap: chunks without compression (rosbag2's default);
+- wrong_schema.mcap: synthetic_deg135_plain.mcap with /RU_myo/imu carrying std_msgs/msg/String.
 
 Schemas are embedded as rosbag2 writes them: the root type's .msg text, then for each dependency
 (depth first, in alphabetical order at each level) a line of 80 `=`, `MSG: pkg/Name` and its text.
@@ -229,7 +229,7 @@ COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "": Com
 # length of the recording. Channel ids differ between the H_ files for every topic.
 FILES = [
     {
-        "name": "H_r1deg45h0.mcap",
+        "name": "synthetic_deg45_zstd.mcap",
         "compression": "zstd",
         "channels": [
             ("/RU_myo/imu", IMU),
@@ -243,7 +243,7 @@ FILES = [
         "seconds": 2.0,
     },
     {
-        "name": "H_r2deg90h1.mcap",
+        "name": "synthetic_deg90_lz4.mcap",
         "compression": "lz4",
         "channels": [
             ("/RL_myo/emg", EMG),
@@ -256,7 +256,7 @@ FILES = [
         "seconds": 2.0,
     },
     {
-        "name": "H_r3deg135h0.mcap",
+        "name": "synthetic_deg135_plain.mcap",
         "compression": "",
         "channels": [
             ("/RU_myo/emg", EMG),
