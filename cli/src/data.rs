@@ -4,11 +4,12 @@ use std::path::Path;
 
 use clap::Args;
 use reachcast_datasets::open_with;
-use reachcast_datasets::rosbag::{BagTopics, DEFAULT_TOPICS, ImuUnits};
+use reachcast_datasets::rosbag::BagTopics;
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::segmentation_for;
 use reachcast_motion::gmm::DirectionParams;
+pub use reachcast_publishers::source::BagArgs;
 
 /// Which recordings of a `--data` folder to use.
 #[derive(Debug, Args)]
@@ -31,32 +32,6 @@ pub struct DataArgs {
     /// How rosbag2 files are read.
     #[command(flatten)]
     pub bag: BagArgs,
-}
-
-/// How rosbag2 files are read: which topics are which armband's, and the units of the IMU.
-#[derive(Debug, Clone, Args)]
-pub struct BagArgs {
-    /// With rosbag2 files: the upper arm's and the forearm's IMU topics, then their EMG topics.
-    #[arg(
-        long,
-        value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
-        default_value = DEFAULT_TOPICS
-    )]
-    bag_topics: BagTopics,
-    /// With rosbag2 files: the units of the IMU messages, `myo` (deg/s and g, what the `ros_myo`
-    /// driver publishes) or `si` (rad/s and m/s², the `sensor_msgs` convention).
-    #[arg(long, default_value = "myo")]
-    imu_units: ImuUnits,
-}
-
-impl BagArgs {
-    /// The topics and units to read rosbags with.
-    pub fn topics(&self) -> BagTopics {
-        BagTopics {
-            imu_units: self.imu_units,
-            ..self.bag_topics.clone()
-        }
-    }
 }
 
 /// Reads `FROM:TO`, two shares in 0-1 with FROM < TO.

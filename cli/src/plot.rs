@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use plotters::prelude::*;
 use reachcast_datasets::format::read_session;
-use reachcast_datasets::rosbag::MCAP_EXTENSION;
+use reachcast_datasets::rosbag::is_bag;
 use reachcast_datasets::{Session, open_with};
 
 use crate::data::BagArgs;
@@ -46,11 +46,7 @@ const HOME_CUE: RGBColor = RGBColor(120, 120, 120);
 
 /// Runs `plot-session`.
 pub fn run(args: &PlotArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let is_bag = args
-        .path
-        .to_str()
-        .is_some_and(|p| p.ends_with(MCAP_EXTENSION));
-    let (session, params) = if args.path.is_dir() || is_bag {
+    let (session, params) = if args.path.is_dir() || is_bag(&args.path) {
         let dataset = open_with(&args.path, &args.bag.topics())?;
         let count = dataset.sessions.len();
         let session = dataset

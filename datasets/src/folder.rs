@@ -4,7 +4,9 @@ use std::path::Path;
 
 use crate::format::{FormatError, SESSION_EXTENSION, read_session};
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
-use crate::rosbag::{BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, load_bag};
+use crate::rosbag::{
+    BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, is_bag, load_bag,
+};
 use crate::session::Session;
 
 /// What a folder held: the format its recordings were read from.
@@ -68,7 +70,7 @@ pub fn open(path: impl AsRef<Path>) -> Result<Dataset, OpenError> {
 pub fn open_with(path: impl AsRef<Path>, topics: &BagTopics) -> Result<Dataset, OpenError> {
     let dir = path.as_ref();
     let name = dir.display().to_string();
-    if dir.is_file() && name.ends_with(MCAP_EXTENSION) {
+    if is_bag(dir) {
         return open_bags(&[dir.to_path_buf()], dir.parent(), topics);
     }
     let entries = std::fs::read_dir(dir).map_err(|source| OpenError::Io {

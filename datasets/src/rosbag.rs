@@ -37,7 +37,7 @@ const STANDARD_GRAVITY: f64 = 9.806_65;
 const IMU_TYPE: &str = "sensor_msgs/msg/Imu";
 
 /// The IMU fields read, in frame order: angular velocity, then linear acceleration.
-const IMU_FIELDS: [&str; 6] = [
+pub const IMU_FIELDS: [&str; 6] = [
     "angular_velocity.x",
     "angular_velocity.y",
     "angular_velocity.z",
@@ -262,6 +262,11 @@ pub fn class_of_file(path: &Path) -> Option<String> {
     digits.parse::<u32>().ok().map(|angle| angle.to_string())
 }
 
+/// Whether `path` is a rosbag2 file: a file whose name ends in [`MCAP_EXTENSION`].
+pub fn is_bag(path: &Path) -> bool {
+    path.is_file() && path.to_str().is_some_and(|s| s.ends_with(MCAP_EXTENSION))
+}
+
 /// The `.mcap` files in `dir`, in file-name order.
 pub fn find_bags(dir: &Path) -> Result<Vec<PathBuf>, RosbagError> {
     let entries = std::fs::read_dir(dir).map_err(|source| RosbagError::Io {
@@ -270,7 +275,7 @@ pub fn find_bags(dir: &Path) -> Result<Vec<PathBuf>, RosbagError> {
     })?;
     let mut bags: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file() && p.to_str().is_some_and(|s| s.ends_with(MCAP_EXTENSION)))
+        .filter(|p| is_bag(p))
         .collect();
     bags.sort();
     Ok(bags)

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use reachcast_datasets::myo::{Stream, assemble};
 use reachcast_datasets::rosbag::ros2msg::MessageDefinition;
 use reachcast_datasets::rosbag::{
-    BagTopics, ImuUnits, RosbagError, bag_classes, find_bags, load_bag, read_streams,
+    BagTopics, IMU_FIELDS, ImuUnits, RosbagError, bag_classes, find_bags, load_bag, read_streams,
 };
 use reachcast_datasets::{OpenError, RecordingFormat, open};
 use reachcast_motion::Armband;
@@ -64,19 +64,10 @@ fn reference(file: &Value, topic: &str, paths: &[&str]) -> Vec<(f64, Vec<f64>)> 
         .collect()
 }
 
-const IMU_PATHS: [&str; 6] = [
-    "angular_velocity.x",
-    "angular_velocity.y",
-    "angular_velocity.z",
-    "linear_acceleration.x",
-    "linear_acceleration.y",
-    "linear_acceleration.z",
-];
-
 /// The reference's four streams of a file in the frames' units (the driver's deg/s to rad/s).
 fn reference_streams(file: &Value, topics: &BagTopics) -> ([Stream<6>; 2], [Stream<8>; 2]) {
     let imu = |topic: &str| {
-        let samples = reference(file, topic, &IMU_PATHS);
+        let samples = reference(file, topic, &IMU_FIELDS);
         Stream {
             t: samples.iter().map(|s| s.0).collect(),
             values: samples
@@ -193,7 +184,7 @@ fn the_cdr_decoder_reads_every_topic_as_the_reference() {
                 "orientation.w",
             ]
             .into_iter()
-            .chain(IMU_PATHS)
+            .chain(IMU_FIELDS)
             .collect(),
         ),
         ("ros_myo_interfaces/msg/EmgArray", vec!["data"]),

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use reachcast_datasets::format::{FormatError, read_session};
-use reachcast_datasets::rosbag::BagTopics;
+use reachcast_datasets::rosbag::{BagTopics, DEFAULT_TOPICS, ImuUnits};
 use reachcast_datasets::simulate::{SimParams, SimulateError, simulate_subject};
 use reachcast_datasets::{Dataset, OpenError, Session, open, open_with};
 
@@ -32,6 +32,33 @@ pub enum FrameSource {
     /// A rosbag2 MCAP file, or one of a folder of them (0-based, in file-name order), read from
     /// these topics.
     Rosbag(PathBuf, usize, BagTopics),
+}
+
+/// How rosbag2 recordings are read, as the options of every command that reads them: which topics
+/// are which armband's, and the units of the IMU.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BagArgs {
+    /// rosbag2 recordings: the upper arm's and the forearm's IMU topics, then their EMG topics.
+    #[arg(
+        long,
+        value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
+        default_value = DEFAULT_TOPICS
+    )]
+    bag_topics: BagTopics,
+    /// rosbag2 recordings: the units of the IMU messages, `myo` (deg/s and g, what the `ros_myo`
+    /// driver publishes) or `si` (rad/s and m/s², the `sensor_msgs` convention).
+    #[arg(long, default_value = "myo")]
+    imu_units: ImuUnits,
+}
+
+impl BagArgs {
+    /// The topics and units to read rosbags with.
+    pub fn topics(&self) -> BagTopics {
+        BagTopics {
+            imu_units: self.imu_units,
+            ..self.bag_topics.clone()
+        }
+    }
 }
 
 /// Why a source gave no session.

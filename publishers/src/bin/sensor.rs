@@ -5,12 +5,12 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use iceoryx2::prelude::*;
-use reachcast_datasets::rosbag::{BagTopics, DEFAULT_TOPICS, ImuUnits};
 use reachcast_datasets::simulate::FRAME_RATE_HZ;
 use reachcast_datasets::simulate::cued::CuedSubject;
 use reachcast_motion::Frame;
 #[cfg(feature = "myo-ble")]
 use reachcast_publishers::LiveSensorHandler;
+use reachcast_publishers::source::BagArgs;
 use reachcast_publishers::{
     CHAIN_TIMEOUT, CuedSensorHandler, FrameSource, Pacing, SensorHandler, sensor_loop,
     wait_for_chain,
@@ -42,17 +42,9 @@ struct Args {
     /// Simulated repetitions of each direction.
     #[arg(long, default_value_t = 5)]
     repetitions: usize,
-    /// With `--source rosbag`: the upper arm's and the forearm's IMU topics, then their EMG topics.
-    #[arg(
-        long,
-        value_name = "UPPER_IMU,FOREARM_IMU,UPPER_EMG,FOREARM_EMG",
-        default_value = DEFAULT_TOPICS
-    )]
-    bag_topics: BagTopics,
-    /// With `--source rosbag`: the units of the IMU messages, `myo` (deg/s and g, what the
-    /// `ros_myo` driver publishes) or `si` (rad/s and m/s², the `sensor_msgs` convention).
-    #[arg(long, default_value = "myo")]
-    imu_units: ImuUnits,
+    /// With `--source rosbag`: how the recording is read.
+    #[command(flatten)]
+    bag: BagArgs,
     /// Which session (simulator), task (myo-csv) or file of a folder (rosbag), 0-based.
     #[arg(long, default_value_t = 0)]
     index: usize,
@@ -138,14 +130,7 @@ fn run() -> Result<(), Box<dyn core::error::Error>> {
         },
         Kind::Replay => FrameSource::Replay(path()?),
         Kind::MyoCsv => FrameSource::MyoCsv(path()?, args.index),
-        Kind::Rosbag => FrameSource::Rosbag(
-            path()?,
-            args.index,
-            BagTopics {
-                imu_units: args.imu_units,
-                ..args.bag_topics.clone()
-            },
-        ),
+        Kind::Rosbag => FrameSource::Rosbag(path()?, args.index, args.bag.topics()),
         Kind::Myo => unreachable!("handled above"),
     };
     let session = source.load()?;
