@@ -1,10 +1,7 @@
 //! Reading `--data` folders into segmented, labelled subjects.
 
-use std::path::Path;
-
 use clap::Args;
-use reachcast_datasets::open_with;
-use reachcast_datasets::rosbag::BagTopics;
+use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::segmentation_for;
@@ -52,50 +49,42 @@ fn parse_part(text: &str) -> Result<(f64, f64), String> {
 impl DataArgs {
     /// Opens, filters, segments and labels.
     pub fn subjects(&self) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
-        load(
-            &self.data,
-            self.subject.as_deref(),
-            &self.sessions,
-            self.part,
-            &self.bag.topics(),
-        )
+        let (format, sessions) = self.sessions()?;
+        Ok(Subject::group(sessions, &segmentation_for(format))?)
     }
-}
 
-fn load(
-    dir: &Path,
-    subject: Option<&str>,
-    sessions: &[u32],
-    part: Option<(f64, f64)>,
-    topics: &BagTopics,
-) -> Result<Vec<Subject>, Box<dyn std::error::Error>> {
-    let dataset = open_with(dir, topics)?;
-    let mut chosen: Vec<_> = dataset
-        .sessions
-        .into_iter()
-        .filter(|s| subject.is_none_or(|name| s.subject == name))
-        .filter(|s| sessions.is_empty() || sessions.contains(&s.session))
-        .map(|s| match part {
-            Some((from, to)) => s.part(from, to).map_err(|e| {
-                format!(
-                    "{} session {}: --part {from}:{to}: {e}",
-                    s.subject, s.session
-                )
-            }),
-            None => Ok(s),
-        })
-        .collect::<Result<_, _>>()?;
-    if chosen.is_empty() {
-        return Err(format!(
-            "{}: no session matches (subject {}, sessions {:?})",
-            dir.display(),
-            subject.unwrap_or("any"),
-            sessions
-        )
-        .into());
+    /// Opens and filters: the chosen sessions (or parts of them) in subject and session order, and
+    /// the format they were read from.
+    pub fn sessions(&self) -> Result<(RecordingFormat, Vec<Session>), Box<dyn std::error::Error>> {
+        let dataset = open_with(&self.data, &self.bag.topics())?;
+        let (subject, sessions) = (self.subject.as_deref(), &self.sessions);
+        let mut chosen: Vec<_> = dataset
+            .sessions
+            .into_iter()
+            .filter(|s| subject.is_none_or(|name| s.subject == name))
+            .filter(|s| sessions.is_empty() || sessions.contains(&s.session))
+            .map(|s| match self.part {
+                Some((from, to)) => s.part(from, to).map_err(|e| {
+                    format!(
+                        "{} session {}: --part {from}:{to}: {e}",
+                        s.subject, s.session
+                    )
+                }),
+                None => Ok(s),
+            })
+            .collect::<Result<_, _>>()?;
+        if chosen.is_empty() {
+            return Err(format!(
+                "{}: no session matches (subject {}, sessions {:?})",
+                self.data.display(),
+                subject.unwrap_or("any"),
+                sessions
+            )
+            .into());
+        }
+        chosen.sort_by(|a, b| (&a.subject, a.session).cmp(&(&b.subject, b.session)));
+        Ok((dataset.format, chosen))
     }
-    chosen.sort_by(|a, b| (&a.subject, a.session).cmp(&(&b.subject, b.session)));
-    Ok(Subject::group(chosen, &segmentation_for(dataset.format))?)
 }
 
 /// How the cross-validated fits are made.

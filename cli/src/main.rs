@@ -3,6 +3,7 @@
 mod data;
 mod demo;
 mod evaluate;
+mod export;
 mod figures;
 mod monitor;
 mod plot;
@@ -40,6 +41,9 @@ enum Command {
     TestModel(test_model::TestModelArgs),
     /// Cross-validated evaluation: the paper's figures and tables as PNG, Markdown, CSV and JSON.
     Evaluate(evaluate::EvaluateArgs),
+    /// Write sessions (simulated, recorded or converted) as rosbag2 MCAP files with ROS 2 message
+    /// types, optionally replayed through a model, or as session files.
+    Export(export::ExportArgs),
     /// Replay recordings through the four live processes and score them as test-model's live block.
     ReplayEval(replay_eval::ReplayEvalArgs),
     /// Cue an operator through the training protocol (shuffled targets, ~2 s on each, rest) and
@@ -58,6 +62,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train::run(&args),
         Command::TestModel(args) => test_model::run(&args),
         Command::Evaluate(args) => evaluate::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::ReplayEval(args) => replay_eval::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Monitor(args) => monitor::run(&args),

@@ -579,3 +579,91 @@ fn plot_session_draws_a_real_rosbag_and_names_what_is_wrong_with_a_damaged_one()
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn export_writes_mcap_files_that_open_as_the_sessions_they_were_and_converts_them_back() {
+    let dir = scratch("export");
+    let sim = dir.join("sim");
+    simulate_into(&sim);
+    let mcap = dir.join("mcap");
+    let run = reachcast_ok(&[
+        "export",
+        "--data",
+        sim.to_str().unwrap(),
+        "--out",
+        mcap.to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        said.contains("[4/4] ") && said.contains("s2-session1.mcap"),
+        "{said}"
+    );
+    let original = reachcast_datasets::open(&sim).unwrap();
+    let exported = reachcast_datasets::open(&mcap).unwrap();
+    // Read from session files, and segmented as they are.
+    assert_eq!(exported.format, original.format);
+    assert_eq!(exported.sessions.len(), 4);
+    for (a, b) in exported.sessions.iter().zip(&original.sessions) {
+        assert_eq!(
+            (&a.subject, a.session, &a.trials),
+            (&b.subject, b.session, &b.trials)
+        );
+        assert_eq!(a.frames.len(), b.frames.len());
+    }
+    // Back to session files: what the exported files hold, exactly.
+    let back = dir.join("back");
+    reachcast_ok(&[
+        "export",
+        "--data",
+        mcap.to_str().unwrap(),
+        "--format",
+        "session",
+        "--out",
+        back.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        reachcast_datasets::open(&back).unwrap().sessions,
+        exported.sessions
+    );
+
+    let run = reachcast(&[
+        "export",
+        "--data",
+        sim.to_str().unwrap(),
+        "--format",
+        "session",
+        "--model",
+        "model.json",
+        "--out",
+        back.to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{said}");
+    assert!(
+        said.contains("--model replays sessions into MCAP files"),
+        "{said}"
+    );
+
+    // A recording beside the exports: the folder is refused, naming both kinds.
+    let fixtures =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tools/reference/fixtures/rosbag");
+    std::fs::copy(
+        fixtures.join("synthetic_deg45_zstd.mcap"),
+        mcap.join("synthetic_deg45_zstd.mcap"),
+    )
+    .unwrap();
+    let png = dir.join("mixed.png");
+    let run = reachcast(&[
+        "plot-session",
+        mcap.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{said}");
+    assert!(
+        said.contains("mix sessions exported from sessions and rosbag recordings"),
+        "{said}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

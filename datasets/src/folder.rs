@@ -4,8 +4,9 @@ use std::path::Path;
 
 use crate::format::{FormatError, SESSION_EXTENSION, read_session};
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
+use crate::rosbag::export::{read_export, session_metadata};
 use crate::rosbag::{
-    BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, is_bag, load_bag,
+    BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, is_bag, load_bag, read_bag,
 };
 use crate::session::Session;
 
@@ -18,6 +19,29 @@ pub enum RecordingFormat {
     MyoCsv,
     /// rosbag2 MCAP files (`*.mcap`) of two Myo armbands, one direction per file.
     Rosbag,
+}
+
+impl RecordingFormat {
+    /// Its name, as an exported session's metadata records it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sessions => "sessions",
+            Self::MyoCsv => "myo-csv",
+            Self::Rosbag => "rosbag",
+        }
+    }
+}
+
+impl std::str::FromStr for RecordingFormat {
+    type Err = String;
+
+    /// A [`name`](RecordingFormat::name).
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        [Self::Sessions, Self::MyoCsv, Self::Rosbag]
+            .into_iter()
+            .find(|f| f.name() == text)
+            .ok_or_else(|| format!("'{text}' is not a recording format"))
+    }
 }
 
 /// Sessions read from one folder.
@@ -50,6 +74,19 @@ pub enum OpenError {
     /// A rosbag is malformed.
     #[error(transparent)]
     Rosbag(#[from] RosbagError),
+    /// A folder of rosbags some of which reachcast exported and some not, or exports of sessions
+    /// read from different formats: their sessions would not be segmented alike.
+    #[error(
+        "{path}: its .mcap files mix {first} and {second}; put sessions that came from one format in a folder of their own"
+    )]
+    MixedBags {
+        /// The folder.
+        path: String,
+        /// What the first file is.
+        first: String,
+        /// What a later one is.
+        second: String,
+    },
     /// Nothing recognisable.
     #[error(
         "{path}: no recordings found; expected session files (*{SESSION_EXTENSION}, e.g. from `reachcast simulate`), two-Myo CSV files (task_1-RU_myo-imu.csv, …) or rosbag2 files (*{MCAP_EXTENSION})"
@@ -119,19 +156,59 @@ fn subject_of(dir: Option<&Path>) -> String {
         .map_or_else(|| "myo".into(), |n| n.to_string_lossy().into_owned())
 }
 
-/// Sessions of rosbags, numbered in file-name order, all of the subject named after `dir`.
+/// Sessions of rosbags: recordings numbered in file-name order, all of the subject named after
+/// `dir`; or sessions reachcast exported, each as it was, in the format it was read from.
 fn open_bags(
     bags: &[std::path::PathBuf],
     dir: Option<&Path>,
     topics: &BagTopics,
 ) -> Result<Dataset, OpenError> {
+    let mut files = Vec::with_capacity(bags.len());
+    for bag in bags {
+        let bytes = read_bag(bag)?;
+        let kind = match session_metadata(&bytes) {
+            Some(_) => Some(read_export(&bytes, &bag.display().to_string())?),
+            None => None,
+        };
+        files.push((bag, bytes, kind));
+    }
+    let what = |kind: &Option<(Session, RecordingFormat)>| match kind {
+        Some((_, format)) => format!("sessions exported from {}", format.name()),
+        None => "rosbag recordings".to_owned(),
+    };
+    if let Some((_, _, second)) = files.iter().find(|f| what(&f.2) != what(&files[0].2)) {
+        return Err(OpenError::MixedBags {
+            path: dir.map_or_else(String::new, |d| d.display().to_string()),
+            first: what(&files[0].2),
+            second: what(second),
+        });
+    }
+    if let Some((_, _, Some((_, format)))) = files.first() {
+        let format = *format;
+        let sessions = files
+            .into_iter()
+            .filter_map(|(_, _, kind)| kind.map(|(session, _)| session))
+            .collect();
+        return Ok(Dataset { format, sessions });
+    }
     let (classes, class_of) = bag_classes(bags)?;
     let subject = subject_of(dir);
-    let sessions = bags
+    let sessions = files
         .iter()
         .zip(class_of)
         .enumerate()
-        .map(|(i, (bag, class))| load_bag(bag, topics, &subject, i as u32, classes.clone(), class))
+        .map(|(i, ((bag, bytes, _), class))| {
+            let name = bag.display().to_string();
+            load_bag(
+                bytes,
+                &name,
+                topics,
+                &subject,
+                i as u32,
+                classes.clone(),
+                class,
+            )
+        })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Dataset {
         format: RecordingFormat::Rosbag,

@@ -12,7 +12,11 @@
 //!
 //! The class of a recording comes from its file name ([`class_of_file`]): the number after `deg`,
 //! `H_r2deg45h1.mcap` being a reach towards 45°.
+//!
+//! A file that reachcast wrote itself (`reachcast export --format mcap`) already holds frames and
+//! says so in a metadata record; [`export`] reads it back as the session it was.
 
+pub mod export;
 mod records;
 pub mod ros2msg;
 
@@ -242,6 +246,14 @@ pub enum RosbagError {
         /// What is wrong.
         reason: String,
     },
+    /// An exported session (see [`export`]) that contradicts itself.
+    #[error("{path}: {reason}")]
+    Export {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// The file name does not say the class.
     #[error(
         "{path}: the file name does not give the class; name rosbags after the direction as `…deg<angle>…{MCAP_EXTENSION}` (e.g. H_r1deg45h0{MCAP_EXTENSION})"
@@ -340,7 +352,7 @@ pub fn read_streams(
             .map(Feed::Imu)
             .or_else(|| find(&topics.emg).map(Feed::Emg))
     };
-    let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+    let mut schemas: Schemas = HashMap::new();
     let mut definitions: HashMap<u16, MessageDefinition> = HashMap::new();
     let mut channels: HashMap<u16, Reading> = HashMap::new();
     let mut imu: [Samples<6>; 2] = Default::default();
@@ -363,15 +375,7 @@ pub fn read_streams(
                     return Ok(());
                 };
                 let t = header.log_time as f64 * 1e-9;
-                let values = reading
-                    .fields
-                    .read(&data)
-                    .map_err(|source| RosbagError::Message {
-                        path: path.into(),
-                        offset,
-                        topic: reading.topic.clone(),
-                        source: Box::new(source),
-                    })?;
+                let values = decode(&reading.fields, &data, path, offset, &reading.topic)?;
                 let value_error = |reason: String| RosbagError::Value {
                     path: path.into(),
                     offset,
@@ -409,17 +413,7 @@ pub fn read_streams(
         }
         Ok(())
     });
-    match result {
-        Ok(()) => {}
-        Err(WalkError::Damage(d)) => {
-            return Err(RosbagError::Damaged {
-                path: path.into(),
-                offset: d.offset,
-                reason: d.reason,
-            });
-        }
-        Err(WalkError::Visit(e)) => return Err(e),
-    }
+    walked(result, path)?;
     let [upper_imu, forearm_imu] = imu;
     let [upper_emg, forearm_emg] = emg;
     Ok(BagStreams {
@@ -434,16 +428,42 @@ pub fn read_streams(
     })
 }
 
-/// Checks a channel of one of the four topics against what it must carry and prepares its
-/// decoding from the schema it names.
-fn reading(
+/// A walk's end as a loading error: damage is the file and the offset.
+fn walked(result: Result<(), WalkError<RosbagError>>, path: &str) -> Result<(), RosbagError> {
+    match result {
+        Ok(()) => Ok(()),
+        Err(WalkError::Damage(d)) => Err(RosbagError::Damaged {
+            path: path.into(),
+            offset: d.offset,
+            reason: d.reason,
+        }),
+        Err(WalkError::Visit(e)) => Err(e),
+    }
+}
+
+/// What a topic must carry: its type (by name, or any type with the fields), and the fields read.
+struct Expected<'a> {
+    /// The type's name, when only it will do.
+    type_name: Option<&'a str>,
+    /// The type in words, for errors.
+    description: &'a str,
+    /// The fields read, as paths for [`MessageDefinition::reader`].
+    fields: &'a [&'a str],
+}
+
+/// Schema records by id: name, encoding, text.
+type Schemas = HashMap<u16, (String, String, Vec<u8>)>;
+
+/// Checks a channel against what it must carry and prepares its decoding from the schema it
+/// names (each schema parsed once, however many channels name it).
+fn field_reader(
     path: &str,
-    feed: Feed,
     channel: &mcap::records::Channel,
-    schemas: &HashMap<u16, (String, String, Vec<u8>)>,
+    schemas: &Schemas,
     definitions: &mut HashMap<u16, MessageDefinition>,
-) -> Result<Reading, RosbagError> {
-    let topic = channel.topic.clone();
+    expected: &Expected<'_>,
+) -> Result<FieldReader, RosbagError> {
+    let topic = &channel.topic;
     let unexpected = |found: String, expected: &str| RosbagError::UnexpectedType {
         path: path.into(),
         topic: topic.clone(),
@@ -471,15 +491,8 @@ fn reading(
             "ros2msg",
         ));
     }
-    let (paths, expected): (&[&str], &str) = match feed {
-        Feed::Imu(_) => (&IMU_FIELDS, IMU_TYPE),
-        Feed::Emg(_) => (
-            &[EMG_FIELD],
-            "an EMG type with a numeric `data` array (ros_myo_interfaces/msg/EmgArray)",
-        ),
-    };
-    if matches!(feed, Feed::Imu(_)) && name != IMU_TYPE {
-        return Err(unexpected(format!("type {name}"), expected));
+    if expected.type_name.is_some_and(|t| t != name) {
+        return Err(unexpected(format!("type {name}"), expected.description));
     }
     let schema_error = |source| RosbagError::Schema {
         path: path.into(),
@@ -487,24 +500,69 @@ fn reading(
         schema: name.clone(),
         source: Box::new(source),
     };
-    // Parsed once per schema, however many channels name it.
     let definition = match definitions.entry(channel.schema_id) {
         Entry::Occupied(parsed) => parsed.into_mut(),
         Entry::Vacant(slot) => {
             let text = std::str::from_utf8(text).map_err(|_| {
-                unexpected(format!("schema {name} whose text is not UTF-8"), expected)
+                unexpected(
+                    format!("schema {name} whose text is not UTF-8"),
+                    expected.description,
+                )
             })?;
             slot.insert(MessageDefinition::parse(name, text).map_err(schema_error)?)
         }
     };
-    let fields = definition.reader(paths).map_err(|source| match feed {
-        Feed::Emg(_) => unexpected(format!("type {name}"), expected),
-        Feed::Imu(_) => schema_error(source),
-    })?;
+    // A type taken for its fields that lacks them is another type; a named type that lacks them
+    // has a broken schema.
+    definition
+        .reader(expected.fields)
+        .map_err(|source| match expected.type_name {
+            None => unexpected(format!("type {name}"), expected.description),
+            Some(_) => schema_error(source),
+        })
+}
+
+/// Decodes one message of `topic` at `offset`, an error naming both when it does not decode.
+fn decode(
+    fields: &FieldReader,
+    data: &[u8],
+    path: &str,
+    offset: u64,
+    topic: &str,
+) -> Result<Vec<Vec<f64>>, RosbagError> {
+    fields.read(data).map_err(|source| RosbagError::Message {
+        path: path.into(),
+        offset,
+        topic: topic.into(),
+        source: Box::new(source),
+    })
+}
+
+/// Checks a channel of one of the four topics against what it must carry and prepares its
+/// decoding.
+fn reading(
+    path: &str,
+    feed: Feed,
+    channel: &mcap::records::Channel,
+    schemas: &Schemas,
+    definitions: &mut HashMap<u16, MessageDefinition>,
+) -> Result<Reading, RosbagError> {
+    let expected = match feed {
+        Feed::Imu(_) => Expected {
+            type_name: Some(IMU_TYPE),
+            description: IMU_TYPE,
+            fields: &IMU_FIELDS,
+        },
+        Feed::Emg(_) => Expected {
+            type_name: None,
+            description: "an EMG type with a numeric `data` array (ros_myo_interfaces/msg/EmgArray)",
+            fields: &[EMG_FIELD],
+        },
+    };
     Ok(Reading {
         feed,
-        topic,
-        fields,
+        topic: channel.topic.clone(),
+        fields: field_reader(path, channel, schemas, definitions, &expected)?,
     })
 }
 
@@ -538,23 +596,28 @@ fn stream<const N: usize>(
     })
 }
 
-/// Loads one bag as a session at 100 Hz whose every movement has class `class`.
+/// The bytes of the bag at `path`.
+pub fn read_bag(path: &Path) -> Result<Vec<u8>, RosbagError> {
+    std::fs::read(path).map_err(|source| RosbagError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Loads the bag `bytes` (`path` names it in errors) as a session at 100 Hz whose every movement
+/// has class `class`.
 pub fn load_bag(
-    path: &Path,
+    bytes: &[u8],
+    path: &str,
     topics: &BagTopics,
     subject: &str,
     session: u32,
     classes: Vec<String>,
     class: usize,
 ) -> Result<Session, RosbagError> {
-    let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| RosbagError::Io {
-        path: name.clone(),
-        source,
-    })?;
-    let streams = read_streams(&bytes, &name, topics)?;
+    let streams = read_streams(bytes, path, topics)?;
     let frames = assemble(&streams.imu, &streams.emg).map_err(|reason| RosbagError::NoOverlap {
-        path: name,
+        path: path.into(),
         reason: reason.into(),
     })?;
     Ok(one_class_session(subject, session, classes, class, frames))

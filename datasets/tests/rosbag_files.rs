@@ -149,7 +149,7 @@ fn the_session_is_the_shared_assembler_over_the_reference_samples() {
     let topics = BagTopics::default();
     for (k, name) in FILES.into_iter().enumerate() {
         let classes = vec!["45".to_owned(), "90".to_owned(), "135".to_owned()];
-        let sut = load_bag(&fixtures().join(name), &topics, "H", 7, classes.clone(), k).unwrap();
+        let sut = load_bag(&bytes(name), name, &topics, "H", 7, classes.clone(), k).unwrap();
         let (imu, emg) = reference_streams(&expected["files"][name], &topics);
         let frames = assemble(&imu, &emg).unwrap();
         assert_eq!(sut.frames, frames, "{name}");
@@ -464,14 +464,15 @@ fn real_franka_recordings_load_with_classes_and_rates() {
     let topics = BagTopics::default();
     for bag in bags.iter().step_by(9) {
         let name = bag.display().to_string();
-        let streams = read_streams(&std::fs::read(bag).unwrap(), &name, &topics).unwrap();
+        let whole = std::fs::read(bag).unwrap();
+        let streams = read_streams(&whole, &name, &topics).unwrap();
         let rate = |t: &[f64]| (t.len() - 1) as f64 / (t[t.len() - 1] - t[0]);
         for band in 0..2 {
             let (imu, emg) = (rate(&streams.imu[band].t), rate(&streams.emg[band].t));
             assert!((45.0..55.0).contains(&imu), "{name}: IMU at {imu} Hz");
             assert!((190.0..210.0).contains(&emg), "{name}: EMG at {emg} Hz");
         }
-        let session = load_bag(bag, &topics, "H", 0, classes.clone(), 0).unwrap();
+        let session = load_bag(&whole, &name, &topics, "H", 0, classes.clone(), 0).unwrap();
         for band in Armband::ALL {
             let mut g: Vec<f64> = session
                 .frames

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FsmStatus.msg"
   "msg/RobotCommand.msg"
   "msg/Command.msg"
+  "msg/Trial.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -162,3 +162,20 @@ pub struct Command {
     /// With `GO_TO`, the target's class name.
     pub target: String,
 }
+
+/// `reachcast_msgs/msg/Trial`: one trial of a session's protocol, in an exported session.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Trial {
+    /// Stamp of its first known frame.
+    pub header: Header,
+    /// The target's class index.
+    pub target: u32,
+    /// Its class name.
+    pub target_name: String,
+    /// The forward movement's frames, `[first, one past the last]`, or empty.
+    pub forward: Vec<u64>,
+    /// The backward movement's, or empty.
+    pub backward: Vec<u64>,
+    /// The cue window's, or empty.
+    pub cued: Vec<u64>,
+}

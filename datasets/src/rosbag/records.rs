@@ -15,10 +15,18 @@ const MAGIC: &[u8] = mcap::MAGIC;
 /// Bytes of a record's opcode and length.
 const RECORD_HEADER: usize = 9;
 
-/// The records a rosbag's streams are read from, and the footer that ends the file. The others
-/// (header, indexes, statistics, attachments, metadata) are stepped over unparsed: nothing in
-/// them is needed, and the `mcap` crate's parser panics on some damaged attachments.
-const USED: [u8; 5] = [op::FOOTER, op::SCHEMA, op::CHANNEL, op::MESSAGE, op::CHUNK];
+/// The records a rosbag's streams are read from, the metadata that marks an exported session, and
+/// the footer that ends the file. The others (header, indexes, statistics, attachments) are
+/// stepped over unparsed: nothing in them is needed, and the `mcap` crate's parser panics on some
+/// damaged attachments.
+const USED: [u8; 6] = [
+    op::FOOTER,
+    op::SCHEMA,
+    op::CHANNEL,
+    op::MESSAGE,
+    op::CHUNK,
+    op::METADATA,
+];
 
 /// Largest uncompressed chunk accepted, bytes. Recorders write chunks of a few MiB at most; a
 /// larger size is a damaged header, and the decompressor would allocate it before reading a byte.
