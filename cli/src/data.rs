@@ -4,7 +4,7 @@ use clap::Args;
 use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
-use reachcast_evaluation::movements::segmentation_for;
+use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
 use reachcast_motion::gmm::DirectionParams;
 pub use reachcast_publishers::source::BagArgs;
 
@@ -26,6 +26,16 @@ pub struct DataArgs {
     /// session (default: all of it).
     #[arg(long, value_parser = parse_part)]
     pub part: Option<(f64, f64)>,
+    /// With `--part`: move each cut to the middle of the nearest rest between two movements of the
+    /// recording's offline segmentation, so that no movement (a whole repetition, in a rosbag) is
+    /// cut in two.
+    #[arg(long, requires = "part")]
+    pub cut_at_rest: bool,
+    /// Only these classes, comma-separated names (e.g. `0,45,90,135,180` of the rosbags' nine):
+    /// recordings of one other class are left out, trials of other classes unlabelled, and the
+    /// classes renumbered in the order given (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub only_classes: Vec<String>,
     /// How rosbag2 files are read.
     #[command(flatten)]
     pub bag: BagArgs,
@@ -63,14 +73,18 @@ impl DataArgs {
             .into_iter()
             .filter(|s| subject.is_none_or(|name| s.subject == name))
             .filter(|s| sessions.is_empty() || sessions.contains(&s.session))
-            .map(|s| match self.part {
-                Some((from, to)) => s.part(from, to).map_err(|e| {
-                    format!(
-                        "{} session {}: --part {from}:{to}: {e}",
-                        s.subject, s.session
-                    )
-                }),
-                None => Ok(s),
+            .filter_map(|s| match self.only_classes.as_slice() {
+                [] => Some(Ok(s)),
+                keep => s
+                    .with_classes(keep)
+                    .map_err(|e| {
+                        format!("{} session {}: --only-classes: {e}", s.subject, s.session)
+                    })
+                    .transpose(),
+            })
+            .map(|s| match (s, self.part) {
+                (Ok(s), Some((from, to))) => self.part_of(&s, from, to, dataset.format),
+                (s, _) => s,
             })
             .collect::<Result<_, _>>()?;
         if chosen.is_empty() {
@@ -84,6 +98,27 @@ impl DataArgs {
         }
         chosen.sort_by(|a, b| (&a.subject, a.session).cmp(&(&b.subject, b.session)));
         Ok((dataset.format, chosen))
+    }
+
+    /// The part `from`-`to` of `session`, its cuts moved into rests with `--cut-at-rest`.
+    fn part_of(
+        &self,
+        session: &Session,
+        from: f64,
+        to: f64,
+        format: RecordingFormat,
+    ) -> Result<Session, String> {
+        let part = if self.cut_at_rest {
+            part_at_rest(session, from, to, &segmentation_for(format)).map_err(|e| e.to_string())
+        } else {
+            session.part(from, to).map_err(|e| e.to_string())
+        };
+        part.map_err(|e| {
+            format!(
+                "{} session {}: --part {from}:{to}: {e}",
+                session.subject, session.session
+            )
+        })
     }
 }
 

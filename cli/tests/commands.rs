@@ -644,6 +644,50 @@ fn export_writes_mcap_files_that_open_as_the_sessions_they_were_and_converts_the
         "{said}"
     );
 
+    // A class subset, renumbered in the order given; a class the recordings lack is named.
+    let subset = dir.join("subset");
+    reachcast_ok(&[
+        "export",
+        "--data",
+        sim.to_str().unwrap(),
+        "--only-classes",
+        "W,N",
+        "--format",
+        "session",
+        "--out",
+        subset.to_str().unwrap(),
+    ]);
+    let kept = reachcast_datasets::open(&subset).unwrap();
+    for (a, b) in kept.sessions.iter().zip(&original.sessions) {
+        assert_eq!(a.classes, ["W", "N"]);
+        let names = |s: &reachcast_datasets::Session| -> Vec<String> {
+            s.trials
+                .iter()
+                .map(|t| s.classes[t.class].clone())
+                .collect()
+        };
+        let expected: Vec<String> = names(b)
+            .into_iter()
+            .filter(|c| c == "W" || c == "N")
+            .collect();
+        assert_eq!(names(a), expected);
+        assert_eq!(a.frames, b.frames);
+    }
+    let run = reachcast(&[
+        "export",
+        "--data",
+        sim.to_str().unwrap(),
+        "--only-classes",
+        "N,up",
+        "--out",
+        subset.to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{said}");
+    assert!(said.contains("--only-classes: no class \"up\""), "{said}");
+    let run = reachcast(&["export", "--data", "x", "--cut-at-rest", "--out", "y"]);
+    assert_eq!(run.status.code(), Some(2), "--cut-at-rest needs --part");
+
     // A recording beside the exports: the folder is refused, naming both kinds.
     let fixtures =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tools/reference/fixtures/rosbag");

@@ -161,9 +161,24 @@ impl Session {
     /// trials have no known span to place them by, or when none of them lies within it (the
     /// session would pass for a recording without a protocol).
     pub fn part(&self, from: f64, to: f64) -> Result<Session, PartError> {
+        let (start, end) = (
+            self.frame_at(from),
+            self.frame_at(to).max(self.frame_at(from)),
+        );
+        self.frames_part(start..end)
+    }
+
+    /// The frame a share `share` of the frames in (0-1, clamped) begins at.
+    pub fn frame_at(&self, share: f64) -> usize {
         let n = self.frames.len();
-        let at = |share: f64| ((share.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
-        let (start, end) = (at(from), at(to).max(at(from)));
+        ((share.clamp(0.0, 1.0) * n as f64).round() as usize).min(n)
+    }
+
+    /// [`part`](Self::part) by frames: `frames` (clamped to the session), and the trials within it.
+    pub fn frames_part(&self, frames: Range<usize>) -> Result<Session, PartError> {
+        let n = self.frames.len();
+        let (start, end) = (frames.start.min(n), frames.end.min(n));
+        let end = end.max(start);
         let shift = |r: &Option<Range<usize>>| -> Option<Option<Range<usize>>> {
             match r {
                 None => Some(None),
@@ -251,6 +266,45 @@ impl Session {
             }
         }
         labels
+    }
+
+    /// The session with only the classes named in `keep`, renumbered in that order: a one-class
+    /// recording of another class is `Ok(None)`; of a protocol, the trials of other classes are
+    /// dropped (their movements stay in the frames, unlabelled). A name the session lacks, or
+    /// trials without a known span (which are labelled by their order, which dropping breaks),
+    /// are refused.
+    pub fn with_classes(&self, keep: &[String]) -> Result<Option<Session>, String> {
+        let renumber: Vec<Option<usize>> = self
+            .classes
+            .iter()
+            .map(|c| keep.iter().position(|k| k == c))
+            .collect();
+        if let Some(missing) = keep.iter().find(|k| !self.classes.contains(k)) {
+            return Err(format!(
+                "no class {missing:?}; its classes are {}",
+                self.classes.join(", ")
+            ));
+        }
+        if let Some(class) = self.movement_class {
+            return Ok(renumber[class].map(|class| Session {
+                classes: keep.to_vec(),
+                movement_class: Some(class),
+                ..self.clone()
+            }));
+        }
+        let placed = |t: &Trial| t.forward.is_some() || t.cued.is_some();
+        if !self.trials.iter().all(placed) {
+            return Err("its trials have no frame spans, so they cannot be left out".into());
+        }
+        Ok(Some(Session {
+            classes: keep.to_vec(),
+            trials: self
+                .trials
+                .iter()
+                .filter_map(|t| renumber[t.class].map(|class| Trial { class, ..t.clone() }))
+                .collect(),
+            ..self.clone()
+        }))
     }
 
     /// Duration in seconds.
@@ -367,6 +421,38 @@ mod tests {
             ..sut
         };
         assert!(one_class.part(0.7, 0.2).unwrap().frames.is_empty());
+        assert_eq!(one_class.frames_part(20..35).unwrap().frames[0][0], 20.0);
+        assert_eq!(one_class.frames_part(90..500).unwrap().frames.len(), 10);
+    }
+
+    #[test]
+    fn a_class_subset_renumbers_the_kept_classes_and_leaves_the_rest_out() {
+        let trial = |class, a: usize| Trial {
+            class,
+            forward: Some(a..a + 10),
+            backward: None,
+            cued: None,
+        };
+        let mut sut = session("s1", 0, 4);
+        sut.trials = vec![trial(0, 5), trial(2, 30), trial(3, 60)];
+        let keep = |names: &[&str]| names.iter().map(|n| n.to_string()).collect::<Vec<_>>();
+        let kept = sut.with_classes(&keep(&["W", "N"])).unwrap().unwrap();
+        assert_eq!(kept.classes, ["W", "N"]);
+        assert_eq!(kept.trials, [trial(1, 5), trial(0, 60)]);
+        let err = sut.with_classes(&keep(&["N", "up"])).unwrap_err();
+        assert!(
+            err.contains("no class \"up\"") && err.contains("N, E, S, W"),
+            "{err}"
+        );
+        sut.trials[1].forward = None;
+        let err = sut.with_classes(&keep(&["N"])).unwrap_err();
+        assert!(err.contains("no frame spans"), "{err}");
+
+        let mut one_class = session("s1", 1, 4);
+        one_class.movement_class = Some(2);
+        let kept = one_class.with_classes(&keep(&["S", "N"])).unwrap().unwrap();
+        assert_eq!((kept.movement_class, kept.classes.len()), (Some(0), 2));
+        assert_eq!(one_class.with_classes(&keep(&["N", "E"])), Ok(None));
     }
 
     fn session(subject: &str, session: u32, classes: usize) -> Session {

@@ -166,6 +166,9 @@ pub enum EvalError {
     /// Segmentation failed.
     #[error("segmentation: {0}")]
     Segmentation(#[from] SegmentationError),
+    /// A part of a session that cannot be one.
+    #[error("{0}")]
+    Part(#[from] reachcast_datasets::PartError),
     /// A fit failed.
     #[error("training: {0}")]
     Training(#[from] TrainingError),

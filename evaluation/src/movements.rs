@@ -20,6 +20,36 @@ pub fn segmentation_for(format: RecordingFormat) -> SegmentationParams {
     }
 }
 
+/// The part `from`-`to` of `session` (shares of its frames, as [`Session::part`]) with each cut
+/// moved to the middle of the nearest rest between two movements of its segmentation by
+/// `params`, so that no movement is cut in two: in a rosbag of two repetitions, `0:0.5` is the
+/// first whole and `0.5:1` the second.
+pub fn part_at_rest(
+    session: &Session,
+    from: f64,
+    to: f64,
+    params: &SegmentationParams,
+) -> Result<Session, EvalError> {
+    let movements = params.segment(&session.frames)?.movements();
+    let n = session.frames.len();
+    let cut = |share| rest_cut(&movements, session.frame_at(share), n);
+    Ok(session.frames_part(cut(from)..cut(to))?)
+}
+
+/// Where to cut a session near frame `at` so that no movement is cut in two: the middle of the
+/// rest between two of its `movements` (in time order) whose middle is nearest to `at`; `at`
+/// itself at the session's ends or with fewer than two movements.
+fn rest_cut(movements: &[Range<usize>], at: usize, frames: usize) -> usize {
+    if at == 0 || at >= frames {
+        return at;
+    }
+    movements
+        .windows(2)
+        .map(|pair| (pair[0].end + pair[1].start) / 2)
+        .min_by_key(|middle| middle.abs_diff(at))
+        .unwrap_or(at)
+}
+
 /// One movement per repetition of a pick-and-place task (reach to a start, grasp, carry to the
 /// target, place, return; a rest between repetitions): the paper's procedure, then every pause
 /// shorter than 1.5 s or during which the hand holds (sEMG above 5x the session's quiet level)
@@ -313,5 +343,26 @@ impl Subject {
     /// Frame rate, Hz, of every session ([`Subject::new`] refuses mixed rates).
     pub fn sample_rate_hz(&self) -> f64 {
         self.sessions[0].sample_rate_hz
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cut_moves_to_the_middle_of_the_nearest_rest_between_movements() {
+        let movements = [10..40, 60..100, 140..150];
+        assert_eq!(rest_cut(&movements, 45, 200), 50);
+        assert_eq!(
+            rest_cut(&movements, 90, 200),
+            120,
+            "inside the second, nearer the second rest"
+        );
+        assert_eq!(rest_cut(&movements, 75, 200), 50);
+        assert_eq!(rest_cut(&movements, 199, 200), 120);
+        assert_eq!(rest_cut(&movements, 0, 200), 0);
+        assert_eq!(rest_cut(&movements, 200, 200), 200);
+        assert_eq!(rest_cut(&movements[..1], 45, 200), 45);
     }
 }

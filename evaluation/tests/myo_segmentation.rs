@@ -2,7 +2,7 @@
 //! not there).
 
 use reachcast_datasets::open;
-use reachcast_evaluation::movements::segmentation_for;
+use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
 
 #[test]
 fn real_recordings_segment_into_about_four_movements_per_repetition() {
@@ -73,4 +73,31 @@ fn real_rosbags_segment_into_one_movement_per_repetition() {
         .map(|s| paper.segment(&s.frames).unwrap().movements().len())
         .sum();
     assert!(parts > 200, "{parts} movements with the paper's parameters");
+
+    // Halves cut in the rest between the repetitions hold one whole repetition each; halves cut
+    // by frames alone cut some in two.
+    let halves = |at_rest: bool| -> Vec<[usize; 2]> {
+        sut.sessions
+            .iter()
+            .map(|s| {
+                [(0.0, 0.5), (0.5, 1.0)].map(|(from, to)| {
+                    let part = match at_rest {
+                        true => part_at_rest(s, from, to, &params).unwrap(),
+                        false => s.part(from, to).unwrap(),
+                    };
+                    params.segment(&part.frames).unwrap().movements().len()
+                })
+            })
+            .collect()
+    };
+    let at_rest = halves(true);
+    let whole = at_rest.iter().filter(|h| **h == [1, 1]).count();
+    assert!(whole >= 50, "{at_rest:?}");
+    assert!(at_rest.iter().flatten().all(|&n| n >= 1), "{at_rest:?}");
+    let by_frames = halves(false);
+    // Measured: 53 files of 54 at rest, 25 by frames.
+    assert!(
+        by_frames.iter().filter(|h| **h == [1, 1]).count() + 10 < whole,
+        "{by_frames:?}"
+    );
 }

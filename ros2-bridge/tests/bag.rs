@@ -273,6 +273,13 @@ fn the_pypi_mcap_reader_decodes_every_message_as_it_was_written() {
     );
     let topic = |name: &str| &peer["topics"][name];
     let n = session.frames.len();
+    let all: usize = peer["topics"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|t| t["messages"].as_array().unwrap().len())
+        .sum();
+    assert_eq!(peer["linear_messages"].as_u64(), Some(all as u64));
     for (name, schema, count) in [
         ("/reachcast/upper_arm/imu", "sensor_msgs/msg/Imu", n),
         ("/reachcast/forearm/imu", "sensor_msgs/msg/Imu", n),

@@ -2,7 +2,10 @@
 reachcast's own reader, and prints it as JSON: the header's profile and library, the metadata
 records, and per topic its schema name, schema encoding, message encoding and every message in log
 time order, decoded from the schema embedded in the file (`mcap_ros2.decoder.DecoderFactory`) into
-plain fields, with its log time, publish time and sequence number.
+plain fields, with its log time, publish time and sequence number. The messages are read through
+the file's summary and chunk indexes (the seeking reader, as Foxglove opens a file), and counted
+again by a reader that walks the data section from the start (`linear_messages`), both checking
+chunk CRCs.
 
     python3 tools/reference/read_mcap.py FILE.mcap
 
@@ -13,7 +16,7 @@ writes to what this prints. The reader checks chunk CRCs, so a damaged file fail
 import json
 import sys
 
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 
@@ -30,7 +33,7 @@ def plain(value):
 
 def main(path):
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         header = reader.get_header()
         out = {
             "profile": header.profile,
@@ -56,6 +59,9 @@ def main(path):
                     "fields": plain(decoded),
                 }
             )
+    with open(path, "rb") as f:
+        linear = NonSeekingReader(f, validate_crcs=True)
+        out["linear_messages"] = sum(1 for _ in linear.iter_messages())
     json.dump(out, sys.stdout)
 
 
