@@ -2,13 +2,15 @@
 
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
 use reachcast_datasets::format::{SESSION_EXTENSION, write_session};
 use reachcast_datasets::rosbag::MCAP_EXTENSION;
+use reachcast_datasets::{RecordingFormat, Session};
 use reachcast_motion::model::Model;
+use reachcast_ros2_bridge::bag::write_session as write_session_mcap;
 
 use crate::data::DataArgs;
 
@@ -41,6 +43,19 @@ pub struct ExportArgs {
     out: PathBuf,
 }
 
+/// A session's file name: `<subject>-session<N><extension>`, with every character of the subject
+/// that is not a letter, digit, `-`, `_` or `.` replaced by `_` (a subject comes from the data).
+fn file_name(subject: &str, session: u32, extension: &str) -> String {
+    let subject: String = subject
+        .chars()
+        .map(|c| match c {
+            c if c.is_alphanumeric() || matches!(c, '-' | '_' | '.') => c,
+            _ => '_',
+        })
+        .collect();
+    format!("{subject}-session{session}{extension}")
+}
+
 /// Runs `export`.
 pub fn run(args: &ExportArgs) -> Result<(), Box<dyn std::error::Error>> {
     if args.model.is_some() && args.format != ExportFormat::Mcap {
@@ -48,34 +63,39 @@ pub fn run(args: &ExportArgs) -> Result<(), Box<dyn std::error::Error>> {
     }
     let model = args.model.as_ref().map(Model::load).transpose()?;
     let (format, sessions) = args.data.sessions()?;
+    let extension = match args.format {
+        ExportFormat::Mcap => MCAP_EXTENSION,
+        ExportFormat::Session => SESSION_EXTENSION,
+    };
+    let names: Vec<String> = sessions
+        .iter()
+        .map(|s| file_name(&s.subject, s.session, extension))
+        .collect();
+    // Everything that can be refused is, before a file is written.
+    for (i, (session, name)) in sessions.iter().zip(&names).enumerate() {
+        if names[..i].contains(name) {
+            return Err(format!("two sessions would both be written as {name}").into());
+        }
+        if let Some(model) = &model {
+            model
+                .check_rate(session.sample_rate_hz)
+                .map_err(|e| format!("{} session {}: {e}", session.subject, session.session))?;
+        }
+    }
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let started = Instant::now();
-    for (i, session) in sessions.iter().enumerate() {
-        let extension = match args.format {
-            ExportFormat::Mcap => MCAP_EXTENSION,
-            ExportFormat::Session => SESSION_EXTENSION,
-        };
-        let path = args.out.join(format!(
-            "{}-session{}{extension}",
-            session.subject, session.session
-        ));
-        let failed = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-        match args.format {
-            ExportFormat::Mcap => {
-                let file = File::create(&path).map_err(|e| failed(&e))?;
-                let out = reachcast_ros2_bridge::bag::write_session(
-                    BufWriter::new(file),
-                    session,
-                    format,
-                    model.as_ref(),
-                )
-                .map_err(|e| failed(&e))?;
-                out.into_inner()
-                    .map_err(|e| failed(&e.into_error()))?
-                    .sync_all()
-                    .map_err(|e| failed(&e))?;
-            }
-            ExportFormat::Session => write_session(session, &path)?,
+    for (i, (session, name)) in sessions.iter().zip(&names).enumerate() {
+        let path = args.out.join(name);
+        // Written beside, then renamed: a failure leaves no partial file for a later open to trip on.
+        let partial = args.out.join(format!(".{name}.partial"));
+        let written = match args.format {
+            ExportFormat::Mcap => write_mcap(&partial, session, format, model.as_ref()),
+            ExportFormat::Session => write_session(session, &partial).map_err(|e| e.to_string()),
+        }
+        .and_then(|()| std::fs::rename(&partial, &path).map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&partial);
+            return Err(format!("{}: {e}", path.display()).into());
         }
         let bytes = std::fs::metadata(&path).map_or(0, |m| m.len());
         println!(
@@ -96,4 +116,18 @@ pub fn run(args: &ExportArgs) -> Result<(), Box<dyn std::error::Error>> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Writes `session` to `path` as an MCAP file, synced to the disk.
+fn write_mcap(
+    path: &Path,
+    session: &Session,
+    format: RecordingFormat,
+    model: Option<&Model>,
+) -> Result<(), String> {
+    let file = File::create(path).map_err(|e| e.to_string())?;
+    let out = write_session_mcap(BufWriter::new(file), session, format, model)
+        .map_err(|e| e.to_string())?;
+    let file = out.into_inner().map_err(|e| e.into_error().to_string())?;
+    file.sync_all().map_err(|e| e.to_string())
 }

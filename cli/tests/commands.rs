@@ -658,6 +658,7 @@ fn export_writes_mcap_files_that_open_as_the_sessions_they_were_and_converts_the
         subset.to_str().unwrap(),
     ]);
     let kept = reachcast_datasets::open(&subset).unwrap();
+    assert_eq!(kept.sessions.len(), original.sessions.len());
     for (a, b) in kept.sessions.iter().zip(&original.sessions) {
         assert_eq!(a.classes, ["W", "N"]);
         let names = |s: &reachcast_datasets::Session| -> Vec<String> {
@@ -686,7 +687,12 @@ fn export_writes_mcap_files_that_open_as_the_sessions_they_were_and_converts_the
     assert_eq!(run.status.code(), Some(1), "{said}");
     assert!(said.contains("--only-classes: no class \"up\""), "{said}");
     let run = reachcast(&["export", "--data", "x", "--cut-at-rest", "--out", "y"]);
-    assert_eq!(run.status.code(), Some(2), "--cut-at-rest needs --part");
+    let said = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("--part"),
+        "--cut-at-rest needs --part: {said}"
+    );
 
     // A recording beside the exports: the folder is refused, naming both kinds.
     let fixtures =

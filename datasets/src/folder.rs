@@ -4,7 +4,7 @@ use std::path::Path;
 
 use crate::format::{FormatError, SESSION_EXTENSION, read_session};
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
-use crate::rosbag::export::{read_export, session_metadata};
+use crate::rosbag::export::read_export;
 use crate::rosbag::{
     BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, is_bag, load_bag, read_bag,
 };
@@ -163,44 +163,39 @@ fn open_bags(
     dir: Option<&Path>,
     topics: &BagTopics,
 ) -> Result<Dataset, OpenError> {
-    let mut files = Vec::with_capacity(bags.len());
+    // Each file read once to tell an export (read whole now) from a recording (loaded below, one
+    // file in memory at a time).
+    let mut exports = Vec::with_capacity(bags.len());
     for bag in bags {
-        let bytes = read_bag(bag)?;
-        let kind = match session_metadata(&bytes) {
-            Some(_) => Some(read_export(&bytes, &bag.display().to_string())?),
-            None => None,
-        };
-        files.push((bag, bytes, kind));
+        exports.push(read_export(&read_bag(bag)?, &bag.display().to_string())?);
     }
-    let what = |kind: &Option<(Session, RecordingFormat)>| match kind {
+    let what = |export: &Option<(Session, RecordingFormat)>| match export {
         Some((_, format)) => format!("sessions exported from {}", format.name()),
         None => "rosbag recordings".to_owned(),
     };
-    if let Some((_, _, second)) = files.iter().find(|f| what(&f.2) != what(&files[0].2)) {
+    if let Some(second) = exports.iter().find(|e| what(e) != what(&exports[0])) {
         return Err(OpenError::MixedBags {
             path: dir.map_or_else(String::new, |d| d.display().to_string()),
-            first: what(&files[0].2),
+            first: what(&exports[0]),
             second: what(second),
         });
     }
-    if let Some((_, _, Some((_, format)))) = files.first() {
+    if let Some(Some((_, format))) = exports.first() {
         let format = *format;
-        let sessions = files
-            .into_iter()
-            .filter_map(|(_, _, kind)| kind.map(|(session, _)| session))
-            .collect();
+        let sessions = exports.into_iter().flatten().map(|(s, _)| s).collect();
         return Ok(Dataset { format, sessions });
     }
     let (classes, class_of) = bag_classes(bags)?;
     let subject = subject_of(dir);
-    let sessions = files
+    let sessions = bags
         .iter()
         .zip(class_of)
         .enumerate()
-        .map(|(i, ((bag, bytes, _), class))| {
+        .map(|(i, (bag, class))| {
             let name = bag.display().to_string();
+            let bytes = read_bag(bag)?;
             load_bag(
-                bytes,
+                &bytes,
                 &name,
                 topics,
                 &subject,

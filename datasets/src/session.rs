@@ -18,6 +18,14 @@ pub struct Trial {
     pub cued: Option<Range<usize>>,
 }
 
+impl Trial {
+    /// The span its forward movement is labelled by: the movement itself where known, else the
+    /// cue window it lies in.
+    pub fn labelling_span(&self) -> Option<&Range<usize>> {
+        self.forward.as_ref().or(self.cued.as_ref())
+    }
+}
+
 /// A recording at a fixed frame rate.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Session {
@@ -168,7 +176,7 @@ impl Session {
         self.frames_part(start..end)
     }
 
-    /// The frame a share `share` of the frames in (0-1, clamped) begins at.
+    /// The frame at which a share `share` (0-1, clamped) of the frames has gone by.
     pub fn frame_at(&self, share: f64) -> usize {
         let n = self.frames.len();
         ((share.clamp(0.0, 1.0) * n as f64).round() as usize).min(n)
@@ -269,11 +277,18 @@ impl Session {
     }
 
     /// The session with only the classes named in `keep`, renumbered in that order: a one-class
-    /// recording of another class is `Ok(None)`; of a protocol, the trials of other classes are
-    /// dropped (their movements stay in the frames, unlabelled). A name the session lacks, or
-    /// trials without a known span (which are labelled by their order, which dropping breaks),
-    /// are refused.
+    /// recording of another class, or a protocol with no trial of them, is `Ok(None)`; of a
+    /// protocol, the trials of other classes are dropped (their movements stay in the frames,
+    /// unlabelled). A name the session lacks or one given twice, or trials without a known span
+    /// (which are labelled by their order, which dropping breaks), are refused.
     pub fn with_classes(&self, keep: &[String]) -> Result<Option<Session>, String> {
+        if let Some((i, twice)) = keep
+            .iter()
+            .enumerate()
+            .find(|(i, k)| keep[..*i].contains(k))
+        {
+            return Err(format!("class {twice:?} given twice (at {i})"));
+        }
         let renumber: Vec<Option<usize>> = self
             .classes
             .iter()
@@ -292,17 +307,21 @@ impl Session {
                 ..self.clone()
             }));
         }
-        let placed = |t: &Trial| t.forward.is_some() || t.cued.is_some();
-        if !self.trials.iter().all(placed) {
+        if !self.trials.iter().all(|t| t.labelling_span().is_some()) {
             return Err("its trials have no frame spans, so they cannot be left out".into());
+        }
+        let trials: Vec<Trial> = self
+            .trials
+            .iter()
+            .filter_map(|t| renumber[t.class].map(|class| Trial { class, ..t.clone() }))
+            .collect();
+        // Without its trials, a protocol session would pass for a recording without one.
+        if trials.is_empty() && !self.trials.is_empty() {
+            return Ok(None);
         }
         Ok(Some(Session {
             classes: keep.to_vec(),
-            trials: self
-                .trials
-                .iter()
-                .filter_map(|t| renumber[t.class].map(|class| Trial { class, ..t.clone() }))
-                .collect(),
+            trials,
             ..self.clone()
         }))
     }
@@ -439,6 +458,9 @@ mod tests {
         let kept = sut.with_classes(&keep(&["W", "N"])).unwrap().unwrap();
         assert_eq!(kept.classes, ["W", "N"]);
         assert_eq!(kept.trials, [trial(1, 5), trial(0, 60)]);
+        assert_eq!(sut.with_classes(&keep(&["E"])), Ok(None), "no trial of E");
+        let err = sut.with_classes(&keep(&["N", "W", "N"])).unwrap_err();
+        assert!(err.contains("\"N\" given twice"), "{err}");
         let err = sut.with_classes(&keep(&["N", "up"])).unwrap_err();
         assert!(
             err.contains("no class \"up\"") && err.contains("N, E, S, W"),

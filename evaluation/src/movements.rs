@@ -31,23 +31,23 @@ pub fn part_at_rest(
     params: &SegmentationParams,
 ) -> Result<Session, EvalError> {
     let movements = params.segment(&session.frames)?.movements();
-    let n = session.frames.len();
-    let cut = |share| rest_cut(&movements, session.frame_at(share), n);
+    let cut = |share| rest_cut(&movements, session.frame_at(share));
     Ok(session.frames_part(cut(from)..cut(to))?)
 }
 
-/// Where to cut a session near frame `at` so that no movement is cut in two: the middle of the
-/// rest between two of its `movements` (in time order) whose middle is nearest to `at`; `at`
-/// itself at the session's ends or with fewer than two movements.
-fn rest_cut(movements: &[Range<usize>], at: usize, frames: usize) -> usize {
-    if at == 0 || at >= frames {
-        return at;
+/// Where to cut a session near frame `at` so that no movement is cut in two and each side keeps a
+/// second of rest at the cut (what a session's segmentation takes its rest level from): between
+/// the first and the last of `movements` (in time order), the middle of the nearest rest between
+/// two of them; before the first or after the last, `at` itself.
+fn rest_cut(movements: &[Range<usize>], at: usize) -> usize {
+    match (movements.first(), movements.last()) {
+        (Some(first), Some(last)) if first.start < at && at < last.end => movements
+            .windows(2)
+            .map(|pair| (pair[0].end + pair[1].start) / 2)
+            .min_by_key(|middle| middle.abs_diff(at))
+            .unwrap_or(at),
+        _ => at,
     }
-    movements
-        .windows(2)
-        .map(|pair| (pair[0].end + pair[1].start) / 2)
-        .min_by_key(|middle| middle.abs_diff(at))
-        .unwrap_or(at)
 }
 
 /// One movement per repetition of a pick-and-place task (reach to a start, grasp, carry to the
@@ -146,7 +146,7 @@ pub fn label(
     let spans: Option<Vec<Range<usize>>> = session
         .trials
         .iter()
-        .map(|t| t.forward.clone().or_else(|| t.cued.clone()))
+        .map(|t| t.labelling_span().cloned())
         .collect();
     if let Some(spans) = spans {
         let mut used = vec![false; found.len()];
@@ -353,16 +353,20 @@ mod tests {
     #[test]
     fn a_cut_moves_to_the_middle_of_the_nearest_rest_between_movements() {
         let movements = [10..40, 60..100, 140..150];
-        assert_eq!(rest_cut(&movements, 45, 200), 50);
+        assert_eq!(rest_cut(&movements, 90), 120, "nearer the second rest");
+        assert_eq!(rest_cut(&movements, 75), 50);
+        assert_eq!(rest_cut(&movements, 45), 50, "in a rest, to its middle");
+        assert_eq!(rest_cut(&movements, 12), 50, "each side keeps a movement");
+        assert_eq!(rest_cut(&movements, 148), 120);
+        // Before the first movement or after the last, a cut loses none.
+        for at in [0, 10, 150, 199, 200] {
+            assert_eq!(rest_cut(&movements, at), at);
+        }
+        assert_eq!(rest_cut(&[], 45), 45);
         assert_eq!(
-            rest_cut(&movements, 90, 200),
-            120,
-            "inside the second, nearer the second rest"
+            rest_cut(&movements[1..2], 70),
+            70,
+            "one movement: no rest to move to"
         );
-        assert_eq!(rest_cut(&movements, 75, 200), 50);
-        assert_eq!(rest_cut(&movements, 199, 200), 120);
-        assert_eq!(rest_cut(&movements, 0, 200), 0);
-        assert_eq!(rest_cut(&movements, 200, 200), 200);
-        assert_eq!(rest_cut(&movements[..1], 45, 200), 45);
     }
 }

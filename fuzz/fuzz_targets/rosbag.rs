@@ -23,7 +23,7 @@ fuzz_target!(|data: &[u8]| {
             holds(emg, is_int8);
         }
     }
-    if let Ok((session, _)) = read_export(data, "fuzz.mcap") {
+    if let Ok(Some((session, _))) = read_export(data, "fuzz.mcap") {
         assert_eq!(session.validate(), Ok(()));
         assert!(session.frames.iter().flatten().all(|x| x.is_finite()));
     }

@@ -29,7 +29,7 @@ use reachcast_datasets::rosbag::export::{
     EMG_TOPIC, EMG_TYPE, IMU_TOPICS, SESSION_METADATA, TRIAL_TOPIC, TRIAL_TYPE, metadata,
     span_values,
 };
-use reachcast_datasets::{RecordingFormat, Session};
+use reachcast_datasets::{RecordingFormat, Session, SessionError};
 use reachcast_motion::Armband;
 use reachcast_motion::model::{Model, RateMismatch};
 use reachcast_motion::online::{OnlineChain, Stamp};
@@ -98,6 +98,9 @@ pub enum BagError {
         #[source]
         source: cdr_encoding::Error,
     },
+    /// The session contradicts itself (its trials and its class names or frames).
+    #[error("the session's protocol: {0}")]
+    Protocol(#[from] SessionError),
     /// The model is for frames of another rate.
     #[error("the model does not fit the session: {0}")]
     Rate(#[from] RateMismatch),
@@ -173,7 +176,8 @@ impl<W: Write + Seek> Bag<W> {
                 stamp: clock.stamp(t_ns),
                 frame_id: EMG_FRAME_ID.into(),
             },
-            target: u32::try_from(trial.class).unwrap_or(u32::MAX),
+            // A valid session's class indexes its names, of which there are far fewer.
+            target: trial.class as u32,
             target_name: session.classes[trial.class].clone(),
             forward: span_values(&trial.forward),
             backward: span_values(&trial.backward),
@@ -191,6 +195,7 @@ pub fn write_session<W: Write + Seek>(
     format: RecordingFormat,
     model: Option<&Model>,
 ) -> Result<W, BagError> {
+    session.validate()?;
     if let Some(model) = model {
         model.check_rate(session.sample_rate_hz)?;
     }

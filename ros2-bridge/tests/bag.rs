@@ -10,7 +10,7 @@ use std::process::Command;
 use byteorder::LittleEndian;
 use proptest::prelude::*;
 use reachcast_datasets::rosbag::RosbagError;
-use reachcast_datasets::rosbag::export::{metadata, read_export};
+use reachcast_datasets::rosbag::export::{SESSION_METADATA, metadata, read_export};
 use reachcast_datasets::{RecordingFormat, Session, Trial, class_names};
 use reachcast_evaluation::test::record_live;
 use reachcast_motion::fsm::{Action, FsmState};
@@ -22,7 +22,7 @@ use reachcast_ros2_bridge::bag::{
     FSM_STATUS_TOPIC, PREDICTION_TOPIC, ROBOT_COMMAND_TOPIC, write_session,
 };
 use reachcast_ros2_bridge::convert::{STANDARD_GRAVITY, state_name};
-use reachcast_ros2_bridge::messages::{FsmStatus, Prediction, RobotCommand};
+use reachcast_ros2_bridge::messages::{Emg, FsmStatus, Header, Prediction, RobotCommand};
 use reachcast_tests::{shared_data, trained_on_simulation};
 use serde::de::DeserializeOwned;
 use serde_json::Value;
@@ -53,7 +53,7 @@ fn assert_frames_match(read: &[Frame], written: &[Frame]) {
 
 /// Reads `bytes` back, checks it is `session`, and that writing what was read gives `bytes` again.
 fn assert_round_trip(session: &Session, format: RecordingFormat, bytes: &[u8]) {
-    let (read, read_format) = read_export(bytes, "written.mcap").unwrap();
+    let (read, read_format) = read_export(bytes, "written.mcap").unwrap().unwrap();
     assert_eq!(read_format, format);
     assert_eq!(read.subject, session.subject);
     assert_eq!(read.session, session.session);
@@ -65,7 +65,7 @@ fn assert_round_trip(session: &Session, format: RecordingFormat, bytes: &[u8]) {
     // MCAP → session → MCAP: the same bytes, and the session read from them is the same exactly.
     let again = written(&read, read_format, None);
     assert!(again == bytes, "a second export differs from the first");
-    assert_eq!(read_export(&again, "again.mcap").unwrap().0, read);
+    assert_eq!(read_export(&again, "again.mcap").unwrap().unwrap().0, read);
 }
 
 #[test]
@@ -196,22 +196,161 @@ fn a_damaged_or_contradictory_export_is_an_error_naming_the_file_and_never_a_pan
     let (_, session) = trained_on_simulation(4, ReducerKind::Fda, 5);
     let bytes = written(&session, RecordingFormat::Sessions, None);
     for cut in (0..bytes.len()).step_by(bytes.len() / 97) {
-        let err = read_export(&bytes[..cut], "cut.mcap").unwrap_err();
-        assert!(err.to_string().starts_with("cut.mcap: "), "{err}");
+        // Cut before its metadata record, a file is no export; after it, a damaged one.
+        match read_export(&bytes[..cut], "cut.mcap") {
+            Ok(None) => assert!(cut < 200, "cut at {cut} of {}", bytes.len()),
+            Ok(Some(_)) => panic!("a file cut at {cut} of {} read", bytes.len()),
+            Err(err) => assert!(err.to_string().starts_with("cut.mcap: "), "{err}"),
+        }
     }
-    // A metadata record that says one frame more than the file holds: the record has no CRC.
-    let frames = format!("{}", session.frames.len());
-    let more = format!("{}", session.frames.len() + 1);
-    assert_eq!(frames.len(), more.len(), "a replacement of the same length");
-    let at = bytes
-        .windows(frames.len())
-        .position(|w| w == frames.as_bytes())
+    // A metadata record that says one frame, or one trial, more than the file holds: the record
+    // has no CRC. Its entries are length-prefixed strings.
+    let entry = |key: &str, value: &str| -> Vec<u8> {
+        let mut out = Vec::new();
+        for text in [key, value] {
+            out.extend_from_slice(&(text.len() as u32).to_le_bytes());
+            out.extend_from_slice(text.as_bytes());
+        }
+        out
+    };
+    for (key, held) in [
+        ("frames", session.frames.len()),
+        ("trials", session.trials.len()),
+    ] {
+        let (said, more) = (held.to_string(), (held + 1).to_string());
+        assert_eq!(said.len(), more.len(), "a replacement of the same length");
+        let (was, now) = (entry(key, &said), entry(key, &more));
+        let at = bytes.windows(was.len()).position(|w| w == was).unwrap();
+        let mut told = bytes.clone();
+        told[at..at + was.len()].copy_from_slice(&now);
+        let err = read_export(&told, "told.mcap").unwrap_err();
+        assert!(matches!(err, RosbagError::Export { .. }), "{err}");
+        let expected = format!("{held} {key}, but its metadata says {more}");
+        assert!(err.to_string().ends_with(&expected), "{err}");
+    }
+}
+
+/// `reachcast_msgs/msg/Trial` as a file might declare it, its integers as `float64`.
+#[derive(serde::Serialize)]
+struct FloatTrial {
+    header: Header,
+    target: f64,
+    target_name: String,
+    forward: Vec<f64>,
+    backward: Vec<f64>,
+    cued: Vec<f64>,
+}
+
+const FLOAT_TRIAL: &str = "std_msgs/Header header\nfloat64 target\nstring target_name\n\
+float64[] forward\nfloat64[] backward\nfloat64[] cued\n\
+================================================================================\n\
+MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
+================================================================================\n\
+MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
+
+fn cdr<M: serde::Serialize>(message: &M) -> Vec<u8> {
+    let mut data = vec![0, 1, 0, 0];
+    cdr_encoding::to_writer::<_, LittleEndian, _>(&mut data, message).unwrap();
+    data
+}
+
+/// The small session's export written again message by message with the `mcap` crate's writer:
+/// the trial as `trial` gives it, in `FLOAT_TRIAL`'s schema, and every Emg message through `emg`.
+fn rewritten(trial: &FloatTrial, emg: impl Fn(Emg) -> Emg) -> Vec<u8> {
+    let bytes = written(&small_session(), RecordingFormat::Sessions, None);
+    let mut out = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(Cursor::new(Vec::new()))
         .unwrap();
-    let mut told = bytes.clone();
-    told[at..at + frames.len()].copy_from_slice(more.as_bytes());
-    let err = read_export(&told, "told.mcap").unwrap_err();
-    assert!(matches!(err, RosbagError::Export { .. }), "{err}");
-    assert!(err.to_string().contains("but its metadata says"), "{err}");
+    out.write_metadata(&mcap::records::Metadata {
+        name: SESSION_METADATA.into(),
+        metadata: metadata(&small_session(), RecordingFormat::Sessions),
+    })
+    .unwrap();
+    for message in mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+    {
+        let mut message = message.clone();
+        match message.channel.topic.as_str() {
+            "/reachcast/trial" => {
+                let mut channel = (*message.channel).clone();
+                let mut schema = (**channel.schema.as_ref().unwrap()).clone();
+                schema.data = FLOAT_TRIAL.as_bytes().to_vec().into();
+                channel.schema = Some(std::sync::Arc::new(schema));
+                message.channel = std::sync::Arc::new(channel);
+                message.data = cdr(trial).into();
+            }
+            "/reachcast/emg" => {
+                let decoded: Emg =
+                    cdr_encoding::from_bytes::<Emg, LittleEndian>(&message.data[4..])
+                        .unwrap()
+                        .0;
+                message.data = cdr(&emg(decoded)).into();
+            }
+            _ => {}
+        }
+        out.write(&message).unwrap();
+    }
+    out.finish().unwrap();
+    out.into_inner().into_inner()
+}
+
+#[test]
+fn numbers_that_are_not_a_trials_or_a_frames_are_refused_whatever_type_the_schema_gives_them() {
+    let trial = |target: f64, forward: Vec<f64>| FloatTrial {
+        header: Header::default(),
+        target,
+        target_name: "S".into(),
+        forward,
+        backward: vec![4.0, 6.0],
+        cued: Vec::new(),
+    };
+    let same = |e: Emg| e;
+    // Whole numbers in another type read as the writer's.
+    let (read, _) = read_export(&rewritten(&trial(2.0, vec![1.0, 3.0]), same), "float.mcap")
+        .unwrap()
+        .unwrap();
+    assert_eq!(read.trials, small_session().trials);
+    for (bad, says) in [
+        (
+            trial(2.5, vec![1.0, 3.0]),
+            "target is 2.5, not a whole number",
+        ),
+        (
+            trial(-1.0, vec![1.0, 3.0]),
+            "target is -1.0, not a whole number",
+        ),
+        (trial(f64::NAN, vec![1.0, 3.0]), "target is NaN"),
+        (trial(2.0, vec![1.0, 1e300]), "forward is 1e300"),
+        (trial(2.0, vec![1.0, 3.0, 5.0]), "forward has 3 values"),
+    ] {
+        let err = read_export(&rewritten(&bad, same), "float.mcap").unwrap_err();
+        assert!(
+            matches!(&err, RosbagError::Value { topic, .. } if topic == "/reachcast/trial"),
+            "{err}"
+        );
+        assert!(err.to_string().contains(says), "{err}");
+    }
+    // A class beyond the names, or a span beyond the frames, is the protocol's to refuse.
+    let err = read_export(&rewritten(&trial(7.0, vec![1.0, 3.0]), same), "float.mcap").unwrap_err();
+    assert!(
+        err.to_string().contains("its protocol: trials[0].class"),
+        "{err}"
+    );
+    // Two frames with one stamp: the IMU of one of them would go unread.
+    let twice = |mut e: Emg| {
+        if e.seq == 3 {
+            e.header.stamp.nanosec -= 10_000_000;
+        }
+        e
+    };
+    let err =
+        read_export(&rewritten(&trial(2.0, vec![1.0, 3.0]), twice), "twice.mcap").unwrap_err();
+    assert!(
+        err.to_string().contains("frame 3 has the stamp of another"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -430,7 +569,7 @@ proptest! {
         if let Some(cut) = cut {
             bytes.truncate(cut.index(bytes.len()));
         }
-        if let Ok((session, _)) = read_export(&bytes, "twin.mcap") {
+        if let Ok(Some((session, _))) = read_export(&bytes, "twin.mcap") {
             prop_assert_eq!(session.validate(), Ok(()));
             prop_assert!(session.frames.iter().flatten().all(|x| x.is_finite()));
         }

@@ -9,7 +9,7 @@
 //! frames, so a session written and read back is the session again (accelerations to within the
 //! rounding of one multiplication by g, which a second round trip no longer changes).
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::Range;
 
 use mcap::records::Record;
@@ -55,9 +55,8 @@ const TRIAL_FIELDS: [&str; 4] = ["target", "forward", "backward", "cued"];
 
 /// The metadata record of `session`, which was read from a folder of `format`.
 pub fn metadata(session: &Session, format: RecordingFormat) -> BTreeMap<String, String> {
-    let text = |v: &str| v.to_owned();
     BTreeMap::from([
-        ("subject".into(), text(&session.subject)),
+        ("subject".into(), session.subject.clone()),
         ("session".into(), session.session.to_string()),
         ("sample_rate_hz".into(), session.sample_rate_hz.to_string()),
         (
@@ -70,8 +69,9 @@ pub fn metadata(session: &Session, format: RecordingFormat) -> BTreeMap<String, 
                 .movement_class
                 .map_or_else(String::new, |c| c.to_string()),
         ),
-        ("format".into(), text(format.name())),
+        ("format".into(), format.name().to_owned()),
         ("frames".into(), session.frames.len().to_string()),
+        ("trials".into(), session.trials.len().to_string()),
     ])
 }
 
@@ -91,10 +91,17 @@ pub fn session_metadata(bytes: &[u8]) -> Option<BTreeMap<String, String>> {
     found
 }
 
+/// How many frames and trials an export's metadata says it holds: a file that lost messages on
+/// the way (a tool that filtered topics, a cut) is refused rather than read as another session.
+struct Counts {
+    frames: usize,
+    trials: usize,
+}
+
 /// The session fields of a metadata record, frames and trials empty.
 fn session_of(
     metadata: &BTreeMap<String, String>,
-) -> Result<(Session, RecordingFormat, usize), String> {
+) -> Result<(Session, RecordingFormat, Counts), String> {
     let field = |key: &str| {
         metadata
             .get(key)
@@ -129,8 +136,27 @@ fn session_of(
         frames: Vec::new(),
         trials: Vec::new(),
     };
-    Ok((session, format, number("frames")?))
+    let counts = Counts {
+        frames: number("frames")?,
+        trials: number("trials")?,
+    };
+    Ok((session, format, counts))
 }
+
+/// `x` as a whole number from 0 to `max`, or why it is not one: what the writer puts in an
+/// unsigned integer field, whatever type a file's schema declares for it.
+fn whole(x: f64, max: u64, what: &str) -> Result<u64, String> {
+    if x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x <= max as f64 {
+        Ok(x as u64)
+    } else {
+        Err(format!(
+            "{what} is {x:?}, not a whole number from 0 to {max}"
+        ))
+    }
+}
+
+/// The largest frame number taken: beyond it, `f64` no longer holds every whole number.
+const MAX_FRAME: u64 = 1 << 53;
 
 /// One of the topics read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,24 +166,27 @@ enum Topic {
     Trial,
 }
 
-/// A message's header stamp, ns.
+/// A message's header stamp, ns: the key its frame's three messages are joined by (the values are
+/// a stamp's `int32` and `uint32`, which `f64` holds exactly).
 fn stamp_ns(sec: f64, nanosec: f64) -> i128 {
     sec as i128 * 1_000_000_000 + nanosec as i128
 }
 
-/// Reads an exported session from `bytes` (`path` names it in errors): the metadata record, the
-/// three topics of the frames joined by their stamps, and the trials.
-pub fn read_export(bytes: &[u8], path: &str) -> Result<(Session, RecordingFormat), RosbagError> {
+/// Reads the session `bytes` hold (`path` names it in errors) if reachcast exported it
+/// ([`session_metadata`]): the metadata record, the three topics of the frames joined by their
+/// stamps, and the trials; `Ok(None)` for any other MCAP file.
+pub fn read_export(
+    bytes: &[u8],
+    path: &str,
+) -> Result<Option<(Session, RecordingFormat)>, RosbagError> {
     let refused = |reason: String| RosbagError::Export {
         path: path.into(),
         reason,
     };
-    let metadata = session_metadata(bytes).ok_or_else(|| {
-        refused(format!(
-            "no {SESSION_METADATA} metadata before its messages"
-        ))
-    })?;
-    let (mut session, format, frames) = session_of(&metadata).map_err(refused)?;
+    let Some(metadata) = session_metadata(bytes) else {
+        return Ok(None);
+    };
+    let (mut session, format, counts) = session_of(&metadata).map_err(refused)?;
     let mut schemas: Schemas = HashMap::new();
     let mut definitions: HashMap<u16, MessageDefinition> = HashMap::new();
     let mut channels: HashMap<u16, (Topic, FieldReader)> = HashMap::new();
@@ -215,6 +244,7 @@ pub fn read_export(bytes: &[u8], path: &str) -> Result<(Session, RecordingFormat
                     reason,
                 };
                 let first = |i: usize| v[i].first().copied().unwrap_or(f64::NAN);
+                let whole = |x, max, what: &str| whole(x, max, what).map_err(value_error);
                 match *topic {
                     Topic::Imu(band) => {
                         let raw: [f64; 6] = core::array::from_fn(|i| first(i + 2));
@@ -235,18 +265,17 @@ pub fn read_export(bytes: &[u8], path: &str) -> Result<(Session, RecordingFormat
                         if let Some(x) = envelope.iter().find(|x| !x.is_finite() || **x < 0.0) {
                             return Err(value_error(format!("an envelope of {x}")));
                         }
-                        emg.push((
-                            first(2) as u64,
-                            stamp_ns(first(0), first(1)),
-                            offset,
-                            envelope,
-                        ));
+                        let seq = whole(first(2), MAX_FRAME, "seq")?;
+                        emg.push((seq, stamp_ns(first(0), first(1)), offset, envelope));
                     }
                     Topic::Trial => {
-                        let class = first(0) as usize;
+                        let class = whole(first(0), u64::from(u32::MAX), "target")? as usize;
                         let span = |i: usize, field: &str| match v[i].as_slice() {
                             [] => Ok(None),
-                            [start, end] => Ok(Some(*start as usize..*end as usize)),
+                            [start, end] => {
+                                let start = whole(*start, MAX_FRAME, field)? as usize;
+                                Ok(Some(start..whole(*end, MAX_FRAME, field)? as usize))
+                            }
                             other => Err(value_error(format!(
                                 "{field} has {} values; a span has 2, or none when unknown",
                                 other.len()
@@ -268,18 +297,22 @@ pub fn read_export(bytes: &[u8], path: &str) -> Result<(Session, RecordingFormat
     });
     walked(result, path)?;
     session.frames = join(path, imu, emg)?;
-    if session.frames.len() != frames {
-        return Err(refused(format!(
-            "{} frames, but its metadata says {frames}",
-            session.frames.len()
-        )));
+    for (what, held, said) in [
+        ("frames", session.frames.len(), counts.frames),
+        ("trials", trials.len(), counts.trials),
+    ] {
+        if held != said {
+            return Err(refused(format!(
+                "{held} {what}, but its metadata says {said}"
+            )));
+        }
     }
     trials.sort_by_key(|(sequence, _)| *sequence);
     session.trials = trials.into_iter().map(|(_, t)| t).collect();
     session
         .validate()
         .map_err(|e| refused(format!("its protocol: {e}")))?;
-    Ok((session, format))
+    Ok(Some((session, format)))
 }
 
 /// The IMU fields read from an exported file: the stamp, then [`IMU_FIELDS`].
@@ -348,6 +381,14 @@ fn join(
                 format!("{} messages for {} frames", samples.len(), emg.len()),
             ));
         }
+    }
+    let mut stamps = HashSet::with_capacity(emg.len());
+    if let Some(e) = emg.iter().find(|e| !stamps.insert(e.1)) {
+        return Err(value_error(
+            EMG_TOPIC,
+            e.2,
+            format!("frame {} has the stamp of another, {} ns", e.0, e.1),
+        ));
     }
     let [upper, forearm] = imu;
     let imu = [
