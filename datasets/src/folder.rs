@@ -3,10 +3,11 @@
 use std::path::Path;
 
 use crate::format::{FormatError, SESSION_EXTENSION, read_session};
+use crate::myo::one_class_session;
 use crate::myo::{MyoError, find_tasks, load_task, task_class_name};
 use crate::rosbag::export::read_export;
 use crate::rosbag::{
-    BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, find_bags, is_bag, load_bag, read_bag,
+    BagTopics, MCAP_EXTENSION, RosbagError, bag_classes, bag_frames, find_bags, is_bag, read_bag,
 };
 use crate::session::Session;
 
@@ -163,50 +164,60 @@ fn open_bags(
     dir: Option<&Path>,
     topics: &BagTopics,
 ) -> Result<Dataset, OpenError> {
-    // Each file read once to tell an export (read whole now) from a recording (loaded below, one
-    // file in memory at a time).
-    let mut exports = Vec::with_capacity(bags.len());
+    // Each file read once: an export into its session, a recording into its frames.
+    let mut files = Vec::with_capacity(bags.len());
     for bag in bags {
-        exports.push(read_export(&read_bag(bag)?, &bag.display().to_string())?);
+        let (bytes, name) = (read_bag(bag)?, bag.display().to_string());
+        files.push(match read_export(&bytes, &name)? {
+            Some(export) => Bag::Export(export),
+            None => Bag::Recording(bag_frames(&bytes, &name, topics)),
+        });
     }
-    let what = |export: &Option<(Session, RecordingFormat)>| match export {
-        Some((_, format)) => format!("sessions exported from {}", format.name()),
-        None => "rosbag recordings".to_owned(),
+    let what = |bag: &Bag| match bag {
+        Bag::Export((_, format)) => format!("sessions exported from {}", format.name()),
+        Bag::Recording(_) => "rosbag recordings".to_owned(),
     };
-    if let Some(second) = exports.iter().find(|e| what(e) != what(&exports[0])) {
+    if let Some(second) = files.iter().find(|f| what(f) != what(&files[0])) {
         return Err(OpenError::MixedBags {
             path: dir.map_or_else(String::new, |d| d.display().to_string()),
-            first: what(&exports[0]),
+            first: what(&files[0]),
             second: what(second),
         });
     }
-    if let Some(Some((_, format))) = exports.first() {
+    if let Some(Bag::Export((_, format))) = files.first() {
         let format = *format;
-        let sessions = exports.into_iter().flatten().map(|(s, _)| s).collect();
+        let sessions = files
+            .into_iter()
+            .filter_map(|f| match f {
+                Bag::Export((session, _)) => Some(session),
+                Bag::Recording(_) => None,
+            })
+            .collect();
         return Ok(Dataset { format, sessions });
     }
     let (classes, class_of) = bag_classes(bags)?;
     let subject = subject_of(dir);
-    let sessions = bags
-        .iter()
+    let sessions = files
+        .into_iter()
         .zip(class_of)
         .enumerate()
-        .map(|(i, (bag, class))| {
-            let name = bag.display().to_string();
-            let bytes = read_bag(bag)?;
-            load_bag(
-                &bytes,
-                &name,
-                topics,
-                &subject,
-                i as u32,
-                classes.clone(),
-                class,
-            )
+        .filter_map(|(i, (file, class))| match file {
+            Bag::Recording(frames) => Some(frames.map(|frames| {
+                one_class_session(&subject, i as u32, classes.clone(), class, frames)
+            })),
+            Bag::Export(_) => None,
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Dataset {
         format: RecordingFormat::Rosbag,
         sessions,
     })
+}
+
+/// One rosbag of a folder, read.
+enum Bag {
+    /// A session reachcast exported, and the format it came from.
+    Export((Session, RecordingFormat)),
+    /// A recording's frames, or why it has none (reported after the file names' classes).
+    Recording(Result<Vec<reachcast_motion::Frame>, RosbagError>),
 }

@@ -26,6 +26,8 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
 
+use reachcast_motion::{Frame, STANDARD_GRAVITY};
+
 use crate::myo::{Stream, assemble, one_class_session, step_problem};
 use crate::session::Session;
 use records::{WalkError, walk};
@@ -34,11 +36,8 @@ use ros2msg::{CdrError, FieldReader, MessageDefinition, SchemaError};
 /// File name ending of rosbag2 MCAP files.
 pub const MCAP_EXTENSION: &str = ".mcap";
 
-/// Standard gravity, m/s²: SI accelerations are converted to the g that frames carry.
-const STANDARD_GRAVITY: f64 = 9.806_65;
-
 /// The IMU message type both IMU topics must carry.
-const IMU_TYPE: &str = "sensor_msgs/msg/Imu";
+pub const IMU_TYPE: &str = "sensor_msgs/msg/Imu";
 
 /// The IMU fields read, in frame order: angular velocity, then linear acceleration.
 pub const IMU_FIELDS: [&str; 6] = [
@@ -72,6 +71,14 @@ impl ImuUnits {
             (Self::Si, false) => v[i] / STANDARD_GRAVITY,
             _ => v[i],
         })
+    }
+
+    /// [`IMU_FIELDS`]' values of a message in the frames' units, or which of them is not finite.
+    fn checked_frame(self, v: [f64; 6]) -> Result<[f64; 6], String> {
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(format!("{} is {}", IMU_FIELDS[i], v[i])),
+            None => Ok(self.to_frame(v)),
+        }
     }
 }
 
@@ -387,10 +394,8 @@ pub fn read_streams(
                         let v: [f64; 6] = core::array::from_fn(|i| {
                             values[i].first().copied().unwrap_or(f64::NAN)
                         });
-                        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                            return Err(value_error(format!("{} is {}", IMU_FIELDS[i], v[i])));
-                        }
-                        imu[band].push((t, offset, topics.imu_units.to_frame(v)));
+                        let v = topics.imu_units.checked_frame(v).map_err(value_error)?;
+                        imu[band].push((t, offset, v));
                     }
                     Feed::Emg(band) => {
                         let raw = &values[0];
@@ -449,6 +454,17 @@ struct Expected<'a> {
     description: &'a str,
     /// The fields read, as paths for [`MessageDefinition::reader`].
     fields: &'a [&'a str],
+}
+
+impl<'a> Expected<'a> {
+    /// Only the type `type_name` will do.
+    const fn named(type_name: &'a str, fields: &'a [&'a str]) -> Self {
+        Self {
+            type_name: Some(type_name),
+            description: type_name,
+            fields,
+        }
+    }
 }
 
 /// Schema records by id: name, encoding, text.
@@ -548,11 +564,7 @@ fn reading(
     definitions: &mut HashMap<u16, MessageDefinition>,
 ) -> Result<Reading, RosbagError> {
     let expected = match feed {
-        Feed::Imu(_) => Expected {
-            type_name: Some(IMU_TYPE),
-            description: IMU_TYPE,
-            fields: &IMU_FIELDS,
-        },
+        Feed::Imu(_) => Expected::named(IMU_TYPE, &IMU_FIELDS),
         Feed::Emg(_) => Expected {
             type_name: None,
             description: "an EMG type with a numeric `data` array (ros_myo_interfaces/msg/EmgArray)",
@@ -604,6 +616,15 @@ pub fn read_bag(path: &Path) -> Result<Vec<u8>, RosbagError> {
     })
 }
 
+/// The 100 Hz frames of the bag `bytes` (`path` names it in errors).
+pub fn bag_frames(bytes: &[u8], path: &str, topics: &BagTopics) -> Result<Vec<Frame>, RosbagError> {
+    let streams = read_streams(bytes, path, topics)?;
+    assemble(&streams.imu, &streams.emg).map_err(|reason| RosbagError::NoOverlap {
+        path: path.into(),
+        reason: reason.into(),
+    })
+}
+
 /// Loads the bag `bytes` (`path` names it in errors) as a session at 100 Hz whose every movement
 /// has class `class`.
 pub fn load_bag(
@@ -615,11 +636,7 @@ pub fn load_bag(
     classes: Vec<String>,
     class: usize,
 ) -> Result<Session, RosbagError> {
-    let streams = read_streams(bytes, path, topics)?;
-    let frames = assemble(&streams.imu, &streams.emg).map_err(|reason| RosbagError::NoOverlap {
-        path: path.into(),
-        reason: reason.into(),
-    })?;
+    let frames = bag_frames(bytes, path, topics)?;
     Ok(one_class_session(subject, session, classes, class, frames))
 }
 

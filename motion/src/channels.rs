@@ -2,6 +2,10 @@
 
 use core::ops::Range;
 
+/// Standard gravity, m/s² per g: frames carry acceleration in g, ROS 2's `sensor_msgs/Imu` and
+/// other SI sources in m/s².
+pub const STANDARD_GRAVITY: f64 = 9.806_65;
+
 /// Channels of one armband: 3 gyro + 3 accelerometer + 8 sEMG.
 pub const CHANNELS_PER_ARMBAND: usize = 14;
 

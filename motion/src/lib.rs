@@ -31,5 +31,6 @@ pub mod segmentation;
 
 pub use channels::{
     Armband, CHANNEL_NAMES, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS,
+    STANDARD_GRAVITY,
 };
 pub use gmm::MAX_CLASSES;

@@ -150,6 +150,16 @@ impl Segmentation {
     }
 }
 
+/// Turns into MOTION the pauses of `motion` between two movements that `bridged` picks; the rest
+/// before the first movement and after the last stays.
+fn bridge_pauses(motion: &mut [bool], bridged: impl Fn(&Range<usize>) -> bool) {
+    for pause in runs(motion, false) {
+        if pause.start > 0 && pause.end < motion.len() && bridged(&pause) {
+            motion[pause].fill(true);
+        }
+    }
+}
+
 /// The maximal runs of `value` in `mask`, as index ranges.
 pub fn runs(mask: &[bool], value: bool) -> Vec<Range<usize>> {
     let mut out = Vec::new();
@@ -227,13 +237,10 @@ impl SegmentationParams {
         if quiet.is_nan() || quiet <= 0.0 {
             return;
         }
-        for pause in runs(motion, false) {
-            let between = pause.start > 0 && pause.end < motion.len();
-            let mean = emg[pause.clone()].iter().sum::<f64>() / pause.len() as f64;
-            if between && mean > self.hold_emg_ratio * quiet {
-                motion[pause].fill(true);
-            }
-        }
+        bridge_pauses(motion, |pause| {
+            emg[pause.clone()].iter().sum::<f64>() / pause.len() as f64
+                > self.hold_emg_ratio * quiet
+        });
     }
 
     /// Segments a precomputed gyro-speed signal (rad/s, one value per frame).
@@ -265,12 +272,7 @@ impl SegmentationParams {
             .map(|&s| s > self.motion_fraction)
             .collect();
         let gap = (self.merge_gap_s * self.sample_rate_hz).round() as usize;
-        for pause in runs(&motion, false) {
-            // Only pauses between two movements: the rest before the first and after the last stays.
-            if pause.start > 0 && pause.end < motion.len() && pause.len() < gap {
-                motion[pause].fill(true);
-            }
-        }
+        bridge_pauses(&mut motion, |pause| pause.len() < gap);
         Ok(Segmentation {
             filtered,
             threshold,

@@ -25,6 +25,7 @@ use std::io::{Seek, Write};
 use byteorder::LittleEndian;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
+use reachcast_datasets::rosbag::IMU_TYPE;
 use reachcast_datasets::rosbag::export::{
     EMG_TOPIC, EMG_TYPE, IMU_TOPICS, SESSION_METADATA, TRIAL_TOPIC, TRIAL_TYPE, metadata,
     span_values,
@@ -219,11 +220,10 @@ pub fn write_session<W: Write + Seek>(
         ("geometry_msgs/Vector3", VECTOR3),
     ];
     let imu_schema = schema(IMU, &uses_imu);
-    let imu_type = "sensor_msgs/msg/Imu";
     let channels = Channels {
         imu: [
-            bag.channel(IMU_TOPICS[0], imu_type, &imu_schema)?,
-            bag.channel(IMU_TOPICS[1], imu_type, &imu_schema)?,
+            bag.channel(IMU_TOPICS[0], IMU_TYPE, &imu_schema)?,
+            bag.channel(IMU_TOPICS[1], IMU_TYPE, &imu_schema)?,
         ],
         emg: bag.channel(EMG_TOPIC, EMG_TYPE, &ours(EMG_MSG))?,
         trial: bag.channel(TRIAL_TOPIC, TRIAL_TYPE, &ours(TRIAL_MSG))?,

@@ -19,8 +19,7 @@ use crate::messages::{
     Command, Emg, FsmStatus, Header, Imu, Prediction, Quaternion, RobotCommand, Time, Vector3,
 };
 
-/// Standard gravity, m/s² per g: frames carry acceleration in g, `sensor_msgs/Imu` in m/s².
-pub const STANDARD_GRAVITY: f64 = 9.80665;
+pub use reachcast_motion::STANDARD_GRAVITY;
 
 /// The coordinate frame of an armband's IMU.
 pub fn frame_id(band: Armband) -> &'static str {

@@ -18,8 +18,7 @@ use reachcast_motion::{Armband, CHANNELS, Frame};
 use super::records::walk;
 use super::ros2msg::{FieldReader, MessageDefinition};
 use super::{
-    Expected, IMU_FIELDS, IMU_TYPE, RosbagError, STANDARD_GRAVITY, Schemas, decode, field_reader,
-    walked,
+    Expected, IMU_FIELDS, IMU_TYPE, ImuUnits, RosbagError, Schemas, decode, field_reader, walked,
 };
 use crate::folder::RecordingFormat;
 use crate::session::{Session, Trial};
@@ -204,28 +203,10 @@ pub fn read_export(
                 let (topic, expected) = match channel.topic.as_str() {
                     t if t == IMU_TOPICS[0] || t == IMU_TOPICS[1] => (
                         Topic::Imu(usize::from(t == IMU_TOPICS[1])),
-                        Expected {
-                            type_name: Some(IMU_TYPE),
-                            description: IMU_TYPE,
-                            fields: &IMU_STAMPED,
-                        },
+                        Expected::named(IMU_TYPE, &IMU_STAMPED),
                     ),
-                    EMG_TOPIC => (
-                        Topic::Emg,
-                        Expected {
-                            type_name: Some(EMG_TYPE),
-                            description: EMG_TYPE,
-                            fields: &EMG_FIELDS,
-                        },
-                    ),
-                    TRIAL_TOPIC => (
-                        Topic::Trial,
-                        Expected {
-                            type_name: Some(TRIAL_TYPE),
-                            description: TRIAL_TYPE,
-                            fields: &TRIAL_FIELDS,
-                        },
-                    ),
+                    EMG_TOPIC => (Topic::Emg, Expected::named(EMG_TYPE, &EMG_FIELDS)),
+                    TRIAL_TOPIC => (Topic::Trial, Expected::named(TRIAL_TYPE, &TRIAL_FIELDS)),
                     _ => return Ok(()),
                 };
                 let reader = field_reader(path, &channel, &schemas, &mut definitions, &expected)?;
@@ -248,13 +229,7 @@ pub fn read_export(
                 match *topic {
                     Topic::Imu(band) => {
                         let raw: [f64; 6] = core::array::from_fn(|i| first(i + 2));
-                        if let Some(i) = raw.iter().position(|x| !x.is_finite()) {
-                            return Err(value_error(format!("{} is {}", IMU_FIELDS[i], raw[i])));
-                        }
-                        let values = core::array::from_fn(|i| match i {
-                            0..3 => raw[i],
-                            _ => raw[i] / STANDARD_GRAVITY,
-                        });
+                        let values = ImuUnits::Si.checked_frame(raw).map_err(value_error)?;
                         imu[band].push((stamp_ns(first(0), first(1)), offset, values));
                     }
                     Topic::Emg => {
