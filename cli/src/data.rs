@@ -5,7 +5,7 @@ use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
-use reachcast_motion::gmm::DirectionParams;
+use reachcast_motion::gmm::{DirectionParams, GmmParams};
 pub use reachcast_publishers::source::BagArgs;
 
 /// Which recordings of a `--data` folder to use.
@@ -53,6 +53,14 @@ fn parse_part(text: &str) -> Result<(f64, f64), String> {
         Ok((from, to))
     } else {
         Err(bad())
+    }
+}
+
+/// Reads a covariance regularisation: a finite number ≥ 0.
+fn parse_reg_covar(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("'{text}' is not a finite number ≥ 0 (e.g. 1e-2)")),
     }
 }
 
@@ -131,6 +139,17 @@ pub struct FitArgs {
     /// Most Gaussian components per class (chosen by BIC from 1 up to this).
     #[arg(long, default_value_t = 3)]
     pub max_components: usize,
+    /// Independent k-means++ starts of every GMM fit, the most likely fit kept (scikit-learn's
+    /// `n_init`; its default, and the paper's, is 1). More starts steady a fit whose first
+    /// seeding places the components badly.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=100))]
+    pub gmm_starts: u16,
+    /// Added to every GMM covariance's diagonal (scikit-learn's `reg_covar`; its default, and the
+    /// paper's, is 1e-6). On standardised channels (`--reducer none`) 1e-2 is a hundredth of a
+    /// channel's variance: it keeps each class's mixture from wrapping its training frames so
+    /// tightly that every new sample's posterior is near 0 or 1.
+    #[arg(long, default_value_t = 1e-6, value_parser = parse_reg_covar, allow_hyphen_values = true)]
+    pub reg_covar: f64,
     /// How movements are dealt into folds: `stratified` (shuffled, the paper's) or `blocked`
     /// (contiguous runs in time, which predicts a later part of a session). Default: stratified
     /// for recordings with a protocol, blocked for recordings without one (the two-Myo files).
@@ -146,9 +165,15 @@ pub struct FitArgs {
 impl FitArgs {
     /// The per-class GMM parameters.
     pub fn direction(&self) -> DirectionParams {
+        let defaults = DirectionParams::default();
         DirectionParams {
             max_components: self.max_components,
-            ..DirectionParams::default()
+            gmm: GmmParams {
+                restarts: self.gmm_starts.into(),
+                reg_covar: self.reg_covar,
+                ..defaults.gmm
+            },
+            ..defaults
         }
     }
 
@@ -171,6 +196,16 @@ mod tests {
         ] {
             let err = parse_part(bad).unwrap_err();
             assert!(err.contains("FROM:TO"), "{bad}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_reg_covar_is_a_finite_number_not_below_zero() {
+        assert_eq!(parse_reg_covar("1e-2"), Ok(0.01));
+        assert_eq!(parse_reg_covar("0"), Ok(0.0));
+        for bad in ["-1e-3", "nan", "inf", "a"] {
+            let err = parse_reg_covar(bad).unwrap_err();
+            assert!(err.contains("finite number ≥ 0"), "{bad}: {err}");
         }
     }
 }

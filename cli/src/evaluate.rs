@@ -426,7 +426,11 @@ fn run_peer(
         .arg("--confidence")
         .arg(report.confidences.last().expect("confidences").to_string())
         .arg("--max-components")
-        .arg(fit.max_components.to_string());
+        .arg(fit.max_components.to_string())
+        .arg("--n-init")
+        .arg(fit.gmm_starts.to_string())
+        .arg("--reg-covar")
+        .arg(fit.reg_covar.to_string());
     if let Some(ms) = fit.max_decision_ms {
         command.arg("--max-decision-ms").arg(ms.to_string());
     }

@@ -543,6 +543,28 @@ fn train_refuses_an_intention_order_whose_filter_cannot_be_used_before_reading_d
 }
 
 #[test]
+fn train_refuses_gmm_starts_or_a_reg_covar_that_cannot_fit_before_reading_data() {
+    for (flag, value, said) in [
+        ("--gmm-starts", "0", "0 is not in 1..=100"),
+        ("--reg-covar", "-1e-3", "'-1e-3' is not a finite number ≥ 0"),
+    ] {
+        let run = reachcast(&[
+            "train",
+            "--data",
+            "/nonexistent",
+            flag,
+            value,
+            "--out",
+            "/tmp/never.json",
+        ]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success());
+        assert!(stderr.contains(said) && stderr.contains(flag), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+#[test]
 fn plot_session_draws_a_real_rosbag_and_names_what_is_wrong_with_a_damaged_one() {
     let dir = scratch("rosbag");
     std::fs::create_dir_all(&dir).unwrap();

@@ -241,16 +241,30 @@ fn gmm_em_iterates_match_scikit_learn_from_the_same_start() {
     )
     .unwrap();
     let iterations = f["iterations"].as_u64().unwrap() as usize;
-    let (sut, _) = start.em(&x, iterations, 0.0, 1e-6).unwrap();
-    assert!(max_abs_diff(sut.weights().as_slice(), &vector(&f["weights"])) < 1e-9);
-    assert!((sut.means() - matrix(&f["means"])).abs().max() < 1e-9);
-    for (got, want) in sut
-        .covariances()
-        .iter()
-        .zip(f["covariances"].as_array().unwrap())
-    {
-        assert!((got - matrix(want)).abs().max() < 1e-9);
+    // scikit-learn's default reg_covar, and the `--reg-covar 1e-2` of a continuous task.
+    let regularised = &f["regularised"];
+    for (reg_covar, want) in [
+        (1e-6, f),
+        (regularised["reg_covar"].as_f64().unwrap(), regularised),
+    ] {
+        let (sut, _) = start.em(&x, iterations, 0.0, reg_covar).unwrap();
+        assert!(max_abs_diff(sut.weights().as_slice(), &vector(&want["weights"])) < 1e-9);
+        assert!((sut.means() - matrix(&want["means"])).abs().max() < 1e-9);
+        for (got, want) in sut
+            .covariances()
+            .iter()
+            .zip(want["covariances"].as_array().unwrap())
+        {
+            assert!(
+                (got - matrix(want)).abs().max() < 1e-9,
+                "reg_covar {reg_covar}"
+            );
+        }
     }
+    // The two differ by more than the tolerance: the regularised case tests something.
+    let (loose, _) = start.em(&x, iterations, 0.0, 1e-6).unwrap();
+    let covariance = matrix(&regularised["covariances"][0]);
+    assert!((&loose.covariances()[0] - covariance).abs().max() > 1e-3);
 }
 
 #[test]

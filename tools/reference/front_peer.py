@@ -3,15 +3,16 @@ independent peer of `reachcast evaluate`'s accuracy-time front.
 
     pip install -r tools/reference/requirements.txt
     python3 tools/reference/front_peer.py MOVEMENTS.csv OUT.json [--confidence 0.9] [--max-decision-ms 250]
-        [--max-components 3] [--evidence posteriors|log-posteriors]
+        [--max-components 3] [--n-init 1] [--reg-covar 1e-6] [--evidence posteriors|log-posteriors]
 
 MOVEMENTS.csv is what `reachcast evaluate` writes as `movements-<class set>.csv`: a `# classes: …;
 rate_hz: …` line, then one row per frame, `movement,fold,class` and the frame's 28 channels. Per
 fold, on the other folds' frames: `LinearDiscriminantAnalysis(solver="eigen")` to C − 1 dimensions,
-one `GaussianMixture` (full covariances, 1 to --max-components by BIC) per class; then, along every test
-movement from its onset, the normalised class likelihoods are summed (evidence accumulation), and
-every (th_r, th_s) of reachcast's default grid is scored by rule T as reachcast scores it. OUT.json
-holds the cells, their front, the selection and the accuracy along the movement.
+one `GaussianMixture` (full covariances plus --reg-covar, 1 to --max-components by BIC, the best of
+--n-init starts) per class; then, along every test movement from its onset, the normalised class
+likelihoods are summed (evidence accumulation), and every (th_r, th_s) of reachcast's default grid
+is scored by rule T as reachcast scores it. OUT.json holds the cells, their front, the selection
+and the accuracy along the movement.
 """
 
 import argparse
@@ -39,23 +40,29 @@ def read(path):
     return meta["classes"].split(","), float(meta["rate_hz"]), rows
 
 
-def gmm(x, max_components):
+def gmm(x, max_components, n_init=1, reg_covar=1e-6):
     """The class model: 1 to max_components full-covariance components, the lowest BIC."""
     fits = [
-        GaussianMixture(n_components=k, covariance_type="full", reg_covar=1e-6, random_state=0).fit(x)
+        GaussianMixture(
+            n_components=k, covariance_type="full", reg_covar=reg_covar, n_init=n_init, random_state=0
+        ).fit(x)
         for k in range(1, max_components + 1)
         if len(x) > k
     ]
     return min(fits, key=lambda g: g.bic(x))
 
 
-def curves(train, test_movements, classes, max_components, evidence="posteriors"):
+def curves(
+    train, test_movements, classes, max_components, evidence="posteriors", n_init=1, reg_covar=1e-6
+):
     """The prediction and the ratio criterion after every sample of each test movement: the summed
     normalised posteriors and 1 - a2/a1, or (log-posteriors) the summed log posteriors, each
     floored at -10, and their top two's margin."""
     x, y = train[:, 3:], train[:, 2].astype(int)
     lda = LinearDiscriminantAnalysis(solver="eigen", n_components=len(classes) - 1).fit(x, y)
-    models = [gmm(lda.transform(x[y == c]), max_components) for c in range(len(classes))]
+    models = [
+        gmm(lda.transform(x[y == c]), max_components, n_init, reg_covar) for c in range(len(classes))
+    ]
     out = []
     for frames in test_movements:
         z = lda.transform(frames)
@@ -125,7 +132,10 @@ def select(front_cells, confidence, budget_s):
     return dict(front_cells[0], choice="fastest")
 
 
-def score(rows, classes, rate, confidence, budget_s, max_components, evidence="posteriors"):
+def score(
+    rows, classes, rate, confidence, budget_s, max_components, evidence="posteriors", n_init=1,
+    reg_covar=1e-6,
+):
     """The peer's report on `rows` (`movement,fold,class` then the features, one row per frame):
     the cells of the grid, their front, the selection and the accuracy along the movement."""
     movement = rows[:, 0].astype(int)
@@ -138,7 +148,8 @@ def score(rows, classes, rate, confidence, budget_s, max_components, evidence="p
         test = [m for m in ids if fold_of[m] == f]
         train = rows[np.isin(movement, test, invert=True)]
         frames = [rows[movement == m][:, 3:] for m in test]
-        for m, c in zip(test, curves(train, frames, classes, max_components, evidence)):
+        fold_curves = curves(train, frames, classes, max_components, evidence, n_init, reg_covar)
+        for m, c in zip(test, fold_curves):
             scored.append((f, class_of[m], c))
     ratios = MARGINS if evidence == "log-posteriors" else RATIOS
     cells = [cell(scored, folds, r, s, rate) for r in ratios for s in SUMS]
@@ -176,12 +187,17 @@ def main():
     parser.add_argument("--confidence", type=float, default=0.9)
     parser.add_argument("--max-decision-ms", type=float)
     parser.add_argument("--max-components", type=int, default=3)
+    parser.add_argument("--n-init", type=int, default=1)
+    parser.add_argument("--reg-covar", type=float, default=1e-6)
     parser.add_argument("--evidence", choices=["posteriors", "log-posteriors"], default="posteriors")
     args = parser.parse_args()
 
     classes, rate, rows = read(args.movements)
     budget = None if args.max_decision_ms is None else args.max_decision_ms / 1e3
-    report = score(rows, classes, rate, args.confidence, budget, args.max_components, args.evidence)
+    report = score(
+        rows, classes, rate, args.confidence, budget, args.max_components, args.evidence,
+        args.n_init, args.reg_covar,
+    )
     json.dump(report, open(args.out, "w"), indent=1)
 
 

@@ -188,12 +188,17 @@ def gmm(rng):
     w0 = np.array([0.4, 0.3, 0.3])
     m0 = np.array([[0.5, 0.5], [3.0, 0.0], [0.0, 3.0]])
     p0 = np.array([np.eye(2)] * 3)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        em = GaussianMixture(
-            n_components=3, covariance_type="full", weights_init=w0, means_init=m0,
-            precisions_init=p0, max_iter=5, tol=0.0, reg_covar=1e-6,
-        ).fit(x_em)
+    def em_from_start(reg_covar):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            return GaussianMixture(
+                n_components=3, covariance_type="full", weights_init=w0, means_init=m0,
+                precisions_init=p0, max_iter=5, tol=0.0, reg_covar=reg_covar,
+            ).fit(x_em)
+
+    em = em_from_start(1e-6)
+    # `train --reg-covar 1e-2`: the same start, covariances widened at every M-step.
+    em_regularised = em_from_start(1e-2)
     exact = {
         "x": tolist(x_em),
         "weights0": tolist(w0),
@@ -203,6 +208,12 @@ def gmm(rng):
         "weights": tolist(em.weights_),
         "means": tolist(em.means_),
         "covariances": tolist(em.covariances_),
+        "regularised": {
+            "reg_covar": 1e-2,
+            "weights": tolist(em_regularised.weights_),
+            "means": tolist(em_regularised.means_),
+            "covariances": tolist(em_regularised.covariances_),
+        },
     }
 
     # (c) A whole fit from k-means: compare the total log-likelihood.

@@ -549,6 +549,45 @@ mod tests {
     }
 
     #[test]
+    fn several_starts_keep_the_most_likely_of_the_single_starts_they_are_made_of() {
+        // Six clusters in the plane for three components: k-means++ groups them differently
+        // from one seed to the next, and EM keeps each grouping's local optimum.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let centres = [
+            (0.0, 0.0),
+            (4.0, 0.0),
+            (8.0, 0.5),
+            (0.0, 5.0),
+            (4.5, 5.0),
+            (9.0, 4.0),
+        ];
+        let x = DMatrix::from_fn(600, 2, |i, j| {
+            let (cx, cy) = centres[i % centres.len()];
+            [cx, cy][j] + rng.random::<f64>() - 0.5
+        });
+        let likelihood = |g: &GaussianMixture| g.score_samples(&x).iter().sum::<f64>();
+        let starts = 8;
+        let singles: Vec<f64> = (0..starts)
+            .map(|seed| {
+                let params = GmmParams {
+                    seed,
+                    ..GmmParams::new(3)
+                };
+                likelihood(&params.fit(&x).unwrap())
+            })
+            .collect();
+        let best = singles.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let worst = singles.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(best - worst > 1.0, "the starts should differ: {singles:?}");
+        let several = GmmParams {
+            restarts: starts as usize,
+            ..GmmParams::new(3)
+        };
+        assert_eq!(likelihood(&several.fit(&x).unwrap()), best);
+    }
+
+    #[test]
     fn more_than_max_components_are_refused() {
         assert_eq!(
             refused(GmmParams::new(MAX_COMPONENTS + 1)),
