@@ -140,15 +140,15 @@ pub struct FitArgs {
     #[arg(long, default_value_t = 3)]
     pub max_components: usize,
     /// Independent k-means++ starts of every GMM fit, the most likely fit kept (scikit-learn's
-    /// `n_init`; its default, and the paper's, is 1). More starts steady a fit whose first
-    /// seeding places the components badly.
+    /// `n_init`, whose default is 1). More starts steady a fit whose first seeding places the
+    /// components badly.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=100))]
     pub gmm_starts: u16,
-    /// Added to every GMM covariance's diagonal (scikit-learn's `reg_covar`; its default, and the
-    /// paper's, is 1e-6). On standardised channels (`--reducer none`) 1e-2 is a hundredth of a
-    /// channel's variance: it keeps each class's mixture from wrapping its training frames so
-    /// tightly that every new sample's posterior is near 0 or 1.
-    #[arg(long, default_value_t = 1e-6, value_parser = parse_reg_covar, allow_hyphen_values = true)]
+    /// Added to every GMM covariance's diagonal (scikit-learn's `reg_covar`, whose default is
+    /// 1e-6). On standardised channels (`--reducer none`) 1e-2 is a hundredth of a channel's
+    /// variance: it keeps each class's mixture from wrapping its training frames so tightly
+    /// that every new sample's posterior is near 0 or 1.
+    #[arg(long, default_value = "1e-6", value_parser = parse_reg_covar, allow_hyphen_values = true)]
     pub reg_covar: f64,
     /// How movements are dealt into folds: `stratified` (shuffled, the paper's) or `blocked`
     /// (contiguous runs in time, which predicts a later part of a session). Default: stratified
