@@ -261,10 +261,9 @@ fn gmm_em_iterates_match_scikit_learn_from_the_same_start() {
             );
         }
     }
-    // The two differ by more than the tolerance: the regularised case tests something.
-    let (loose, _) = start.em(&x, iterations, 0.0, 1e-6).unwrap();
-    let covariance = matrix(&regularised["covariances"][0]);
-    assert!((&loose.covariances()[0] - covariance).abs().max() > 1e-3);
+    // The two references differ by more than the tolerance: the regularised case tests something.
+    let loose = matrix(&f["covariances"][0]);
+    assert!((loose - matrix(&regularised["covariances"][0])).abs().max() > 1e-3);
 }
 
 #[test]

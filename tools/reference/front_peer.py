@@ -40,7 +40,7 @@ def read(path):
     return meta["classes"].split(","), float(meta["rate_hz"]), rows
 
 
-def gmm(x, max_components, n_init=1, reg_covar=1e-6):
+def gmm(x, max_components, n_init, reg_covar):
     """The class model: 1 to max_components full-covariance components, the lowest BIC."""
     fits = [
         GaussianMixture(
@@ -52,9 +52,7 @@ def gmm(x, max_components, n_init=1, reg_covar=1e-6):
     return min(fits, key=lambda g: g.bic(x))
 
 
-def curves(
-    train, test_movements, classes, max_components, evidence="posteriors", n_init=1, reg_covar=1e-6
-):
+def curves(train, test_movements, classes, max_components, evidence, n_init, reg_covar):
     """The prediction and the ratio criterion after every sample of each test movement: the summed
     normalised posteriors and 1 - a2/a1, or (log-posteriors) the summed log posteriors, each
     floored at -10, and their top two's margin."""
