@@ -5,6 +5,7 @@ use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
+use reachcast_motion::evidence::Accumulation;
 use reachcast_motion::gmm::{DirectionParams, GmmParams};
 pub use reachcast_publishers::source::BagArgs;
 
@@ -130,56 +131,171 @@ impl DataArgs {
     }
 }
 
-/// How the cross-validated fits are made.
+/// What a fit takes where the command line is silent.
+///
+/// Recordings with a protocol (the paper's cued out-and-back, as the simulator and `record` make)
+/// get the paper's settings, and `evaluate`, which compares with the paper, always does. `train`
+/// gives recordings without one — continuous tasks such as the two-Myo files and the rosbags —
+/// [`Defaults::CONTINUOUS`]: on the real two-Myo files the paper's settings choose a rule of
+/// 71.0 % in 130 ms on blocked folds, these 87.6 % in 128 ms, and on the later part of each file
+/// they command 42 of 46 movements, 91.8 % of them right, the first right one 293 ms after the
+/// onset (README, "Training and evaluation").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Defaults {
+    /// What the evidence adds up.
+    pub evidence: Accumulation,
+    /// Cross-validated accuracy the thresholds must reach.
+    pub confidence: f64,
+    /// The mean time to decision the thresholds may take, ms.
+    pub max_decision_ms: Option<f64>,
+    /// Most Gaussian components per class.
+    pub max_components: usize,
+    /// k-means++ starts per GMM fit.
+    pub gmm_starts: u16,
+    /// Added to every GMM covariance's diagonal.
+    pub reg_covar: f64,
+}
+
+impl Defaults {
+    /// The paper's procedure, with scikit-learn's GMM defaults.
+    pub const PAPER: Self = Self {
+        evidence: Accumulation::Posteriors,
+        confidence: 0.95,
+        max_decision_ms: None,
+        max_components: 3,
+        gmm_starts: 1,
+        reg_covar: 1e-6,
+    };
+
+    /// For recordings without a protocol: summed log posteriors, whose margin does not saturate
+    /// as the paper's ratio does on posteriors near 0 or 1; a 200 ms budget, since a continuous
+    /// task's next movement does not wait; regularised mixtures of up to 4 components and five
+    /// starts, which keep a class's 28-dimensional mixture from wrapping its training frames;
+    /// 90 %, which no rule on these files reaches at 95 %.
+    pub const CONTINUOUS: Self = Self {
+        evidence: Accumulation::LogPosteriors,
+        confidence: 0.9,
+        max_decision_ms: Some(200.0),
+        max_components: 4,
+        gmm_starts: 5,
+        reg_covar: 1e-2,
+    };
+
+    /// The defaults `train` takes for `subject`'s recordings.
+    pub fn for_recordings(subject: &Subject) -> &'static Self {
+        if subject.has_protocol() {
+            &Self::PAPER
+        } else {
+            &Self::CONTINUOUS
+        }
+    }
+
+    /// In words, for `train`'s output.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} evidence, {:.0} % {}, up to {} components of {} starts, reg_covar {:e}",
+            self.evidence.name(),
+            100.0 * self.confidence,
+            self.max_decision_ms
+                .map_or("with no time limit".into(), |ms| format!(
+                    "within {ms:.0} ms"
+                )),
+            self.max_components,
+            self.gmm_starts,
+            self.reg_covar
+        )
+    }
+}
+
+/// A time budget on the command line: milliseconds, or `none`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget(pub Option<f64>);
+
+/// Reads `none` or a number of milliseconds (checked with the rest of the rule).
+fn parse_budget(text: &str) -> Result<Budget, String> {
+    match text.trim() {
+        "none" => Ok(Budget(None)),
+        ms => ms
+            .parse()
+            .map(|ms| Budget(Some(ms)))
+            .map_err(|_| format!("'{text}' is neither a number of ms nor none")),
+    }
+}
+
+/// How the cross-validated fits are made. Where an option is not given, [`Defaults`] say.
 #[derive(Debug, Args)]
 pub struct FitArgs {
     /// Cross-validation folds.
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
-    /// Most Gaussian components per class (chosen by BIC from 1 up to this).
-    #[arg(long, default_value_t = 3)]
-    pub max_components: usize,
+    /// Most Gaussian components per class (chosen by BIC from 1 up to this). Default: 3, the
+    /// paper's; `train` takes 4 for recordings without a protocol.
+    #[arg(long)]
+    pub max_components: Option<usize>,
     /// Independent k-means++ starts of every GMM fit, the most likely fit kept (scikit-learn's
-    /// `n_init`, whose default is 1). More starts steady a fit whose first seeding places the
-    /// components badly.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=100))]
-    pub gmm_starts: u16,
-    /// Added to every GMM covariance's diagonal (scikit-learn's `reg_covar`, whose default is
-    /// 1e-6). On standardised channels (`--reducer none`) 1e-2 is a hundredth of a channel's
-    /// variance: it keeps each class's mixture from wrapping its training frames so tightly
-    /// that every new sample's posterior is near 0 or 1.
-    #[arg(long, default_value = "1e-6", value_parser = parse_reg_covar, allow_hyphen_values = true)]
-    pub reg_covar: f64,
+    /// `n_init`). More starts steady a fit whose first seeding places the components badly.
+    /// Default: 1, scikit-learn's; `train` takes 5 for recordings without a protocol.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=100))]
+    pub gmm_starts: Option<u16>,
+    /// Added to every GMM covariance's diagonal (scikit-learn's `reg_covar`). On standardised
+    /// channels (`--reducer none`) 1e-2 is a hundredth of a channel's variance: it keeps each
+    /// class's mixture from wrapping its training frames so tightly that every new sample's
+    /// posterior is near 0 or 1. Default: 1e-6, scikit-learn's; `train` takes 1e-2 for
+    /// recordings without a protocol.
+    #[arg(long, value_parser = parse_reg_covar, allow_hyphen_values = true)]
+    pub reg_covar: Option<f64>,
     /// How movements are dealt into folds: `stratified` (shuffled, the paper's) or `blocked`
     /// (contiguous runs in time, which predicts a later part of a session). Default: stratified
     /// for recordings with a protocol, blocked for recordings without one (the two-Myo files).
     #[arg(long)]
     pub split: Option<Split>,
-    /// The mean time from onset to decision the chosen thresholds may take, in ms. When no
-    /// thresholds within it reach the confidence, the most accurate within it are taken; when
-    /// none decides within it, the fastest.
-    #[arg(long)]
-    pub max_decision_ms: Option<f64>,
+    /// The mean time from onset to decision the chosen thresholds may take, in ms, or `none`.
+    /// When no thresholds within it reach the confidence, the most accurate within it are
+    /// taken; when none decides within it, the fastest. Default: none; `train` takes 200 for
+    /// recordings without a protocol.
+    #[arg(long, value_parser = parse_budget)]
+    pub max_decision_ms: Option<Budget>,
 }
 
 impl FitArgs {
+    /// Most components per class, as given or by `defaults`.
+    pub fn max_components(&self, defaults: &Defaults) -> usize {
+        self.max_components.unwrap_or(defaults.max_components)
+    }
+
+    /// GMM starts, as given or by `defaults`.
+    pub fn gmm_starts(&self, defaults: &Defaults) -> u16 {
+        self.gmm_starts.unwrap_or(defaults.gmm_starts)
+    }
+
+    /// The covariance regularisation, as given or by `defaults`.
+    pub fn reg_covar(&self, defaults: &Defaults) -> f64 {
+        self.reg_covar.unwrap_or(defaults.reg_covar)
+    }
+
     /// The per-class GMM parameters.
-    pub fn direction(&self) -> DirectionParams {
-        let defaults = DirectionParams::default();
+    pub fn direction(&self, defaults: &Defaults) -> DirectionParams {
+        let paper = DirectionParams::default();
         DirectionParams {
-            max_components: self.max_components,
+            max_components: self.max_components(defaults),
             gmm: GmmParams {
-                restarts: self.gmm_starts.into(),
-                reg_covar: self.reg_covar,
-                ..defaults.gmm
+                restarts: self.gmm_starts(defaults).into(),
+                reg_covar: self.reg_covar(defaults),
+                ..paper.gmm
             },
-            ..defaults
+            ..paper
         }
     }
 
+    /// The time budget, ms.
+    pub fn max_decision_ms(&self, defaults: &Defaults) -> Option<f64> {
+        self.max_decision_ms
+            .map_or(defaults.max_decision_ms, |b| b.0)
+    }
+
     /// The time budget, s.
-    pub fn max_decision_s(&self) -> Option<f64> {
-        self.max_decision_ms.map(|ms| ms / 1e3)
+    pub fn max_decision_s(&self, defaults: &Defaults) -> Option<f64> {
+        self.max_decision_ms(defaults).map(|ms| ms / 1e3)
     }
 }
 
@@ -197,6 +313,14 @@ mod tests {
             let err = parse_part(bad).unwrap_err();
             assert!(err.contains("FROM:TO"), "{bad}: {err}");
         }
+    }
+
+    #[test]
+    fn a_budget_is_a_number_of_ms_or_none() {
+        assert_eq!(parse_budget("200"), Ok(Budget(Some(200.0))));
+        assert_eq!(parse_budget("none"), Ok(Budget(None)));
+        let err = parse_budget("soon").unwrap_err();
+        assert!(err.contains("neither a number of ms nor none"), "{err}");
     }
 
     #[test]

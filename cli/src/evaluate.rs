@@ -18,7 +18,7 @@ use reachcast_evaluation::train::ALONG_PERCENTS;
 use reachcast_latency::time_online_chain;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::data::{DataArgs, FitArgs};
+use crate::data::{DataArgs, Defaults, FitArgs};
 use reachcast_latency::plot::register_font;
 
 use crate::figures::{accuracy_curves, front, heat_map};
@@ -78,9 +78,9 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
     );
     let params = EvaluateParams {
         folds: args.fit.folds,
-        direction: args.fit.direction(),
+        direction: args.fit.direction(&Defaults::PAPER),
         split: args.fit.split,
-        max_decision_s: args.fit.max_decision_s(),
+        max_decision_s: args.fit.max_decision_s(&Defaults::PAPER),
     };
     let mut reports = Vec::new();
     for set in &sets {
@@ -426,12 +426,12 @@ fn run_peer(
         .arg("--confidence")
         .arg(report.confidences.last().expect("confidences").to_string())
         .arg("--max-components")
-        .arg(fit.max_components.to_string())
+        .arg(fit.max_components(&Defaults::PAPER).to_string())
         .arg("--n-init")
-        .arg(fit.gmm_starts.to_string())
+        .arg(fit.gmm_starts(&Defaults::PAPER).to_string())
         .arg("--reg-covar")
-        .arg(fit.reg_covar.to_string());
-    if let Some(ms) = fit.max_decision_ms {
+        .arg(fit.reg_covar(&Defaults::PAPER).to_string());
+    if let Some(ms) = fit.max_decision_ms(&Defaults::PAPER) {
         command.arg("--max-decision-ms").arg(ms.to_string());
     }
     let run = command.output().map_err(|e| {

@@ -15,7 +15,7 @@ use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::data::{DataArgs, FitArgs};
+use crate::data::{DataArgs, Defaults, FitArgs};
 
 /// Options of `reachcast train`.
 #[derive(Debug, Args)]
@@ -35,12 +35,14 @@ pub struct TrainArgs {
     features: FeatureSet,
     /// What the evidence adds up per sample: `posteriors` (the paper's; th_r bounds
     /// 1 − α₂/α₁) or `log-posteriors` (the logs, each floored at −10, and th_r a margin in nats
-    /// between the two leading classes, from a grid of 1-1000).
-    #[arg(long, default_value = "posteriors")]
-    evidence: Accumulation,
-    /// Cross-validated accuracy the chosen thresholds must reach.
-    #[arg(long, default_value_t = 0.95)]
-    confidence: f64,
+    /// between the two leading classes, from a grid of 1-1000). Default: posteriors for
+    /// recordings with a protocol, log-posteriors for recordings without one.
+    #[arg(long)]
+    evidence: Option<Accumulation>,
+    /// Cross-validated accuracy the chosen thresholds must reach. Default: 0.95 for recordings
+    /// with a protocol, 0.9 for recordings without one.
+    #[arg(long)]
+    confidence: Option<f64>,
     #[command(flatten)]
     fit: FitArgs,
     /// Order of the causal intention band-pass: 4 is the paper's; lower orders detect the onset
@@ -114,8 +116,8 @@ pub fn fold_bar(subject: &str, folds: usize) -> ProgressBar {
     bar
 }
 
-/// Runs `train`.
-pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
+/// The training options of `args`, with `defaults` where they are silent (unchecked).
+fn train_options(args: &TrainArgs, defaults: &Defaults) -> TrainOptions {
     let (kind, choice) = match args.reducer {
         None => (ReducerKind::Fda, ReducerChoice::ByRecordings),
         Some(Reducer::Auto) => (ReducerKind::Fda, ReducerChoice::Chosen),
@@ -124,12 +126,12 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut options = TrainOptions::new(ReducerParams::new(kind));
     options.reducer_choice = choice;
     options.features = args.features;
-    options.rule.grid = Grid::of(args.evidence);
-    options.rule.confidence = args.confidence;
+    options.rule.grid = Grid::of(args.evidence.unwrap_or(defaults.evidence));
+    options.rule.confidence = args.confidence.unwrap_or(defaults.confidence);
     options.rule.folds = args.fit.folds;
     options.rule.split = args.fit.split;
-    options.rule.max_decision_s = args.fit.max_decision_s();
-    options.direction = args.fit.direction();
+    options.rule.max_decision_s = args.fit.max_decision_s(defaults);
+    options.direction = args.fit.direction(defaults);
     options.intention_order = args.intention_order.unwrap_or(IntentionOrder::ByRecordings);
     options.intention_detector = match args.intention_detector {
         Detector::Hmm => IntentionDetector::Hmm,
@@ -137,14 +139,23 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             threshold: args.cusum_threshold,
         },
     };
-    // Checked before the recordings are read: a bad option fails at once.
-    let options = options.check()?;
+    options
+}
+
+/// Runs `train`.
+pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
+    // Checked with either defaults before the recordings are read: a bad option fails at once.
+    for defaults in [&Defaults::PAPER, &Defaults::CONTINUOUS] {
+        train_options(args, defaults).check()?;
+    }
     let subjects = args.data.subjects()?;
     if subjects.len() > 1 {
         std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     }
     for subject in &subjects {
         let started = Instant::now();
+        let defaults = Defaults::for_recordings(subject);
+        let options = train_options(args, defaults).check()?;
         let bar = fold_bar(
             &subject.name,
             options.cross_validations(subject) * options.rule().folds(),
@@ -190,6 +201,12 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             path.display(),
             started.elapsed().as_secs_f64()
         );
+        if *defaults == Defaults::CONTINUOUS {
+            println!(
+                "  recordings without a protocol: {} unless given",
+                defaults.describe()
+            );
+        }
         for v in [chosen, other] {
             println!("  {}", along(v));
         }
@@ -281,4 +298,56 @@ fn gap(trained: &Trained, figure: impl Fn(&Validation) -> f64) -> f64 {
     };
     // + 0.0 turns a −0.0 into 0.0.
     sign * (figure(&trained.chosen) - figure(&trained.other)) + 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Command {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    fn options_of(line: &str, defaults: &Defaults) -> TrainOptions {
+        let words = ["train", "--data", "d", "--out", "m.json"];
+        let args = words.into_iter().chain(line.split_whitespace());
+        train_options(&Command::parse_from(args).train, defaults)
+    }
+
+    /// Most components, starts and covariance regularisation.
+    fn mixtures(options: &TrainOptions) -> (usize, usize, f64) {
+        let d = &options.direction;
+        (d.max_components, d.gmm.restarts, d.gmm.reg_covar)
+    }
+
+    #[test]
+    fn recordings_without_a_protocol_take_the_continuous_defaults_and_flags_override_each() {
+        let continuous = options_of("", &Defaults::CONTINUOUS);
+        assert_eq!(continuous.rule.grid, Grid::of(Accumulation::LogPosteriors));
+        assert_eq!(continuous.rule.confidence, 0.9);
+        assert_eq!(continuous.rule.max_decision_s, Some(0.2));
+        assert_eq!(mixtures(&continuous), (4, 5, 1e-2));
+
+        let paper = options_of("", &Defaults::PAPER);
+        assert_eq!(paper.rule.grid, Grid::of(Accumulation::Posteriors));
+        assert_eq!(paper.rule.confidence, 0.95);
+        assert_eq!(paper.rule.max_decision_s, None);
+        assert_eq!(mixtures(&paper), (3, 1, 1e-6));
+        assert_eq!(paper.direction, TrainOptions::new(paper.reducer).direction);
+
+        let given = options_of(
+            "--evidence posteriors --confidence 0.8 --max-decision-ms none --max-components 2 \
+             --gmm-starts 3 --reg-covar 1e-4",
+            &Defaults::CONTINUOUS,
+        );
+        assert_eq!(given.rule.grid, Grid::of(Accumulation::Posteriors));
+        assert_eq!(given.rule.confidence, 0.8);
+        assert_eq!(given.rule.max_decision_s, None);
+        assert_eq!(mixtures(&given), (2, 3, 1e-4));
+        let budget = options_of("--max-decision-ms 250", &Defaults::PAPER);
+        assert_eq!(budget.rule.max_decision_s, Some(0.25));
+    }
 }
