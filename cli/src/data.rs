@@ -5,7 +5,7 @@ use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
 use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
-use reachcast_motion::evidence::Accumulation;
+use reachcast_motion::evidence::{Accumulation, AtEnd};
 use reachcast_motion::gmm::{DirectionParams, GmmParams};
 pub use reachcast_publishers::source::BagArgs;
 
@@ -144,6 +144,8 @@ impl DataArgs {
 pub struct Defaults {
     /// What the evidence adds up.
     pub evidence: Accumulation,
+    /// What a movement that ends undecided gets.
+    pub at_end: AtEnd,
     /// Cross-validated accuracy the thresholds must reach.
     pub confidence: f64,
     /// The mean time to decision the thresholds may take, ms.
@@ -160,6 +162,7 @@ impl Defaults {
     /// The paper's procedure, with scikit-learn's GMM defaults.
     pub const PAPER: Self = Self {
         evidence: Accumulation::Posteriors,
+        at_end: AtEnd::Nothing,
         confidence: 0.95,
         max_decision_ms: None,
         max_components: 3,
@@ -168,12 +171,14 @@ impl Defaults {
     };
 
     /// For recordings without a protocol: summed log posteriors, whose margin does not saturate
-    /// as the paper's ratio does on posteriors near 0 or 1; a 200 ms budget, since a continuous
-    /// task's next movement does not wait; regularised mixtures of up to 4 components and five
-    /// starts, which keep a class's 28-dimensional mixture from wrapping its training frames;
-    /// 90 %, which no rule on these files reaches at 95 %.
+    /// as the paper's ratio does on posteriors near 0 or 1; the leading class for a short
+    /// movement that ends undecided, which a continuous task has many of; a 200 ms budget, since
+    /// a continuous task's next movement does not wait; regularised mixtures of up to 4
+    /// components and five starts, which keep a class's 28-dimensional mixture from wrapping its
+    /// training frames; 90 %, which no rule on these files reaches at 95 %.
     pub const CONTINUOUS: Self = Self {
         evidence: Accumulation::LogPosteriors,
+        at_end: AtEnd::LeadingClass,
         confidence: 0.9,
         max_decision_ms: Some(200.0),
         max_components: 4,
@@ -193,8 +198,12 @@ impl Defaults {
     /// In words, for `train`'s output.
     pub fn describe(&self) -> String {
         format!(
-            "{} evidence, {:.0} % {}, up to {} components of {} starts, reg_covar {:e}",
+            "{} evidence, {} at an undecided movement's end, {:.0} % {}, up to {} components of {} starts, reg_covar {:e}",
             self.evidence.name(),
+            match self.at_end {
+                AtEnd::Nothing => "no decision",
+                AtEnd::LeadingClass => "the leading class",
+            },
             100.0 * self.confidence,
             self.max_decision_ms
                 .map_or("with no time limit".into(), |ms| format!(

@@ -10,7 +10,7 @@ use reachcast_evaluation::grid::Grid;
 use reachcast_evaluation::train::{
     ALONG_PERCENTS, IntentionOrder, ReducerChoice, TrainOptions, Trained, Validation,
 };
-use reachcast_motion::evidence::Accumulation;
+use reachcast_motion::evidence::{Accumulation, AtEnd};
 use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
@@ -39,6 +39,12 @@ pub struct TrainArgs {
     /// recordings with a protocol, log-posteriors for recordings without one.
     #[arg(long)]
     evidence: Option<Accumulation>,
+    /// What a movement that ends before either criterion holds gets: `nothing` (the paper's: no
+    /// command) or `leading-class` (a command to the class its evidence leads with, once it has
+    /// lasted 0.1 s). Default: nothing for recordings with a protocol, leading-class for
+    /// recordings without one.
+    #[arg(long)]
+    at_movement_end: Option<AtEnd>,
     /// Cross-validated accuracy the chosen thresholds must reach. Default: 0.95 for recordings
     /// with a protocol, 0.9 for recordings without one.
     #[arg(long)]
@@ -126,7 +132,10 @@ fn train_options(args: &TrainArgs, defaults: &Defaults) -> TrainOptions {
     let mut options = TrainOptions::new(ReducerParams::new(kind));
     options.reducer_choice = choice;
     options.features = args.features;
-    options.rule.grid = Grid::of(args.evidence.unwrap_or(defaults.evidence));
+    options.rule.grid = Grid {
+        at_end: args.at_movement_end.unwrap_or(defaults.at_end),
+        ..Grid::of(args.evidence.unwrap_or(defaults.evidence))
+    };
     options.rule.confidence = args.confidence.unwrap_or(defaults.confidence);
     options.rule.folds = args.fit.folds;
     options.rule.split = args.fit.split;
@@ -326,7 +335,9 @@ mod tests {
     #[test]
     fn recordings_without_a_protocol_take_the_continuous_defaults_and_flags_override_each() {
         let continuous = options_of("", &Defaults::CONTINUOUS);
-        assert_eq!(continuous.rule.grid, Grid::of(Accumulation::LogPosteriors));
+        let grid = Grid::of(Accumulation::LogPosteriors);
+        assert_eq!(continuous.rule.grid.at_end, AtEnd::LeadingClass);
+        assert_eq!(continuous.rule.grid.ratios, grid.ratios);
         assert_eq!(continuous.rule.confidence, 0.9);
         assert_eq!(continuous.rule.max_decision_s, Some(0.2));
         assert_eq!(mixtures(&continuous), (4, 5, 1e-2));
@@ -340,14 +351,18 @@ mod tests {
 
         let given = options_of(
             "--evidence posteriors --confidence 0.8 --max-decision-ms none --max-components 2 \
-             --gmm-starts 3 --reg-covar 1e-4",
+             --gmm-starts 3 --reg-covar 1e-4 --at-movement-end nothing",
             &Defaults::CONTINUOUS,
         );
         assert_eq!(given.rule.grid, Grid::of(Accumulation::Posteriors));
         assert_eq!(given.rule.confidence, 0.8);
         assert_eq!(given.rule.max_decision_s, None);
         assert_eq!(mixtures(&given), (2, 3, 1e-4));
-        let budget = options_of("--max-decision-ms 250", &Defaults::PAPER);
+        let budget = options_of(
+            "--max-decision-ms 250 --at-movement-end leading-class",
+            &Defaults::PAPER,
+        );
         assert_eq!(budget.rule.max_decision_s, Some(0.25));
+        assert_eq!(budget.rule.grid.at_end, AtEnd::LeadingClass);
     }
 }

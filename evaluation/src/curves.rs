@@ -60,11 +60,32 @@ impl EvidenceCurve {
         (t < self.len()).then(|| (t, self.prediction[t]))
     }
 
-    /// The decision under a model's rule; `None` for a rule whose sum criterion is not the sample
-    /// count, which a curve does not hold (check with [`reads`](Self::reads) first).
-    pub fn decide(&self, rule: &DecisionRule) -> Option<(usize, usize)> {
+    /// [`Self::decision`] and, for a movement of at least `at_end` samples (when given) that ends
+    /// undecided, its last sample and the class leading there
+    /// ([`AtEnd::LeadingClass`](reachcast_motion::evidence::AtEnd::LeadingClass)).
+    pub fn decision_or_at_end(
+        &self,
+        ratio_threshold: f64,
+        sum_threshold: f64,
+        at_end: Option<usize>,
+    ) -> Option<(usize, usize)> {
+        self.decision(ratio_threshold, sum_threshold).or_else(|| {
+            let last = self.len().checked_sub(1)?;
+            (self.len() >= at_end?).then(|| (last, self.prediction[last]))
+        })
+    }
+
+    /// The decision under a model's rule at `rate_hz`; `None` for a rule whose sum criterion is not
+    /// the sample count, which a curve does not hold (check with [`reads`](Self::reads) first).
+    pub fn decide(&self, rule: &DecisionRule, rate_hz: f64) -> Option<(usize, usize)> {
         Self::reads(rule)
-            .then(|| self.decision(rule.ratio_threshold, rule.sum_threshold))
+            .then(|| {
+                self.decision_or_at_end(
+                    rule.ratio_threshold,
+                    rule.sum_threshold,
+                    rule.at_end.min_samples(rate_hz),
+                )
+            })
             .flatten()
     }
 
@@ -84,6 +105,7 @@ impl EvidenceCurve {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use reachcast_motion::evidence::AtEnd;
 
     #[test]
     fn the_decision_read_off_the_curve_is_the_rules_applied_sample_by_sample() {
@@ -115,5 +137,28 @@ mod tests {
         }
         assert_eq!(sut.prediction_at(0.1), 0);
         assert_eq!(sut.prediction_at(1.0), sut.prediction[59]);
+
+        // Undecided within its 60 samples: nothing, or at its end the class leading there when
+        // it lasted long enough.
+        assert_eq!(sut.decision(0.99, 100.0), None);
+        assert_eq!(sut.decision_or_at_end(0.99, 100.0, None), None);
+        assert_eq!(sut.decision_or_at_end(0.99, 100.0, Some(61)), None);
+        assert_eq!(
+            sut.decision_or_at_end(0.99, 100.0, Some(60)),
+            Some((59, sut.prediction[59]))
+        );
+        // A decided movement is decided as before.
+        assert_eq!(
+            sut.decision_or_at_end(0.1, 100.0, Some(1)),
+            sut.decision(0.1, 100.0)
+        );
+        let at_end = DecisionRule {
+            at_end: AtEnd::LeadingClass,
+            ..DecisionRule::new(0.99, 100.0)
+        };
+        // 0.1 s is 6 samples at 60 Hz, 61 at 610 Hz.
+        assert_eq!(sut.decide(&at_end, 60.0), Some((59, sut.prediction[59])));
+        assert_eq!(sut.decide(&at_end, 610.0), None);
+        assert_eq!(sut.decide(&DecisionRule::new(0.99, 100.0), 60.0), None);
     }
 }

@@ -1,7 +1,7 @@
 //! The (th_r, th_s) grid: accuracy and time to decision of every pair under cross-validation, and the
 //! paper's selection rule.
 
-use reachcast_motion::evidence::{Accumulation, DecisionRule, RuleError};
+use reachcast_motion::evidence::{Accumulation, AtEnd, DecisionRule, RuleError};
 
 use crate::Subject;
 use crate::curves::EvidenceCurve;
@@ -16,6 +16,8 @@ pub struct Grid {
     pub ratios: Vec<f64>,
     /// Sum thresholds th_s, in samples.
     pub sums: Vec<f64>,
+    /// What every rule tried does with a movement that ends undecided.
+    pub at_end: AtEnd,
 }
 
 impl Grid {
@@ -38,12 +40,16 @@ impl Grid {
             accumulation,
             ratios,
             sums: (1..=30).map(|i| i as f64 * 5.0).collect(),
+            at_end: AtEnd::Nothing,
         }
     }
 
     /// The rule of one cell.
     pub fn rule(&self, ratio_threshold: f64, sum_threshold: f64) -> DecisionRule {
-        DecisionRule::of(self.accumulation, ratio_threshold, sum_threshold)
+        DecisionRule {
+            at_end: self.at_end,
+            ..DecisionRule::of(self.accumulation, ratio_threshold, sum_threshold)
+        }
     }
 }
 
@@ -86,21 +92,15 @@ pub struct CellStats {
     pub undecided: f64,
 }
 
-/// Scores one threshold pair over cross-validated movements.
-pub fn cell(
-    scored: &[Scored],
-    folds: usize,
-    ratio_threshold: f64,
-    sum_threshold: f64,
-    rate_hz: f64,
-) -> CellStats {
+/// Scores one rule of the grid (its threshold pair) over cross-validated movements.
+pub fn cell(scored: &[Scored], folds: usize, rule: &DecisionRule, rate_hz: f64) -> CellStats {
     let mut correct = vec![0usize; folds];
     let mut count = vec![0usize; folds];
     let (mut times, mut shares) = (Vec::with_capacity(scored.len()), 0.0);
     let mut undecided = 0;
     for s in scored {
         count[s.fold] += 1;
-        let t = match s.curve.decision(ratio_threshold, sum_threshold) {
+        let t = match s.curve.decide(rule, rate_hz) {
             Some((t, class)) => {
                 correct[s.fold] += usize::from(class == s.class);
                 t
@@ -121,8 +121,8 @@ pub fn cell(
     let (time_s, time_std_s) = mean_std(&times);
     let n = scored.len().max(1) as f64;
     CellStats {
-        ratio_threshold,
-        sum_threshold,
+        ratio_threshold: rule.ratio_threshold,
+        sum_threshold: rule.sum_threshold,
         accuracy,
         accuracy_std,
         time_s,
@@ -158,7 +158,7 @@ pub fn evaluate(grid: &Grid, scored: &[Scored], folds: usize, rate_hz: f64) -> V
         .map(|&r| {
             grid.sums
                 .iter()
-                .map(|&s| cell(scored, folds, r, s, rate_hz))
+                .map(|&s| cell(scored, folds, &grid.rule(r, s), rate_hz))
                 .collect()
         })
         .collect()
@@ -515,16 +515,27 @@ mod tests {
                 curve: curve(vec![1, 1, 0, 0], vec![0.1, 0.5, 0.7, 0.8]),
             },
         ];
-        let early = cell(&scored, 2, 0.55, 100.0, 100.0);
+        let early = cell(&scored, 2, &DecisionRule::new(0.55, 100.0), 100.0);
         // Movement 1 decides at t = 1 (0.6 > 0.55, class 0); movement 2 at t = 2 (0.7, class 0).
         assert_eq!(early.accuracy, 1.0);
         assert!((early.time_s - 0.015).abs() < 1e-12);
         assert!((early.share_of_movement - (1.0 / 4.0 + 2.0 / 4.0) / 2.0).abs() < 1e-12);
-        let hasty = cell(&scored, 2, 0.05, 100.0, 100.0);
+        let hasty = cell(&scored, 2, &DecisionRule::new(0.05, 100.0), 100.0);
         assert_eq!(hasty.accuracy, 0.0);
-        let never = cell(&scored, 2, 0.99, 100.0, 100.0);
+        let never = cell(&scored, 2, &DecisionRule::new(0.99, 100.0), 100.0);
         assert_eq!((never.accuracy, never.undecided), (0.0, 1.0));
-        let by_count = cell(&scored, 2, 0.99, 2.0, 100.0);
+        // Decided at their ends instead, both on class 0, 4 samples (40 ms) in: a tenth of a
+        // second is 4 samples at 40 Hz.
+        let at_end = DecisionRule {
+            at_end: AtEnd::LeadingClass,
+            ..DecisionRule::new(0.99, 100.0)
+        };
+        let ended = cell(&scored, 2, &at_end, 40.0);
+        assert_eq!((ended.accuracy, ended.undecided), (1.0, 0.0));
+        assert!((ended.time_s - 3.0 / 40.0).abs() < 1e-12);
+        let too_short = cell(&scored, 2, &at_end, 100.0);
+        assert_eq!((too_short.accuracy, too_short.undecided), (0.0, 1.0));
+        let by_count = cell(&scored, 2, &DecisionRule::new(0.99, 2.0), 100.0);
         assert_eq!(by_count.accuracy, 1.0); // both decided at t = 2, class 0
 
         let cells = vec![vec![hasty, by_count], vec![early, never]];

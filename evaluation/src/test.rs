@@ -161,7 +161,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
             }
             movements += 1;
             tally[class].0 += 1;
-            match curve.decide(&model.rule) {
+            match curve.decide(&model.rule, rate) {
                 Some((t, decided)) => {
                     delays.push(t as f64 / rate * 1e3);
                     if decided == class {

@@ -1,7 +1,8 @@
 //! The decision stage: evidence accumulation, rule T and the FSM, driven by predictions.
 
 use crate::evidence::{DecisionRule, EvidenceAccumulator};
-use crate::fsm::{Fsm, FsmState, FsmStep};
+use crate::fsm::Intention;
+use crate::fsm::{Fsm, FsmParams, FsmState, FsmStep};
 use crate::model::Model;
 use crate::predictor::FramePrediction;
 
@@ -25,15 +26,29 @@ pub struct DecisionFsm {
     fsm: Fsm,
     evidence: EvidenceAccumulator,
     rule: DecisionRule,
+    /// The evidence a movement ending undecided needs to be decided by [`DecisionRule::at_end`];
+    /// `None`: it is not.
+    at_end_samples: Option<usize>,
 }
 
 impl DecisionFsm {
     /// The decision stage of a (validated) model, at Home.
     pub fn new(model: &Model) -> Self {
+        Self::of(
+            model.fsm,
+            model.rule,
+            model.classes.len(),
+            model.sample_rate_hz,
+        )
+    }
+
+    /// The decision stage of an FSM and a rule over `classes` classes at `rate_hz`, at Home.
+    fn of(fsm: FsmParams, rule: DecisionRule, classes: usize, rate_hz: f64) -> Self {
         Self {
-            fsm: Fsm::new(model.fsm),
-            evidence: model.rule.accumulator(model.classes.len()),
-            rule: model.rule,
+            fsm: Fsm::new(fsm),
+            evidence: rule.accumulator(classes),
+            rule,
+            at_end_samples: rule.at_end.min_samples(rate_hz),
         }
     }
 
@@ -54,7 +69,10 @@ impl DecisionFsm {
                 &prediction.posteriors[..prediction.classes],
                 prediction.log_likelihood_total,
             );
-            decision = self.rule.decide(&self.evidence);
+            decision = self
+                .rule
+                .decide(&self.evidence)
+                .or_else(|| self.at_end(prediction.intention));
         }
         DecisionStep {
             fsm: self.fsm.step(prediction.intention, decision),
@@ -64,9 +82,76 @@ impl DecisionFsm {
         }
     }
 
+    /// The leading class, when this intention ends the accumulation undecided and the rule decides
+    /// such a movement on the evidence it has.
+    fn at_end(&self, intention: Intention) -> Option<usize> {
+        let min = self.at_end_samples?;
+        (self.fsm.ends_accumulation(intention) && self.evidence.samples() >= min)
+            .then(|| self.evidence.prediction())
+    }
+
     /// Back to Home with no evidence: what a gap in the predictions or a predictor restart calls for.
     pub fn reset(&mut self) {
         self.fsm.reset();
         self.evidence.reset();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evidence::AtEnd;
+    use crate::fsm::{Action, FsmMode};
+    use crate::gmm::MAX_CLASSES;
+
+    /// A frame's prediction: this intention, class 1 a little more likely than class 0.
+    fn frame(intention: Intention) -> FramePrediction {
+        let mut posteriors = [0.0; MAX_CLASSES];
+        posteriors[..2].copy_from_slice(&[0.4, 0.6]);
+        FramePrediction {
+            p_motion: 0.0,
+            intention,
+            intention_feature: 0.0,
+            classes: 2,
+            posteriors,
+            log_likelihood_total: 0.0,
+        }
+    }
+
+    /// The commands of a continuous-task stage (X = 3, Y = 60, 100 Hz) whose thresholds never
+    /// hold, over `motion` MOTION frames and then rest.
+    fn commands(at_end: AtEnd, motion: usize) -> Vec<(usize, Action)> {
+        let fsm = FsmParams {
+            mode: FsmMode::EveryMovement,
+            ..FsmParams::new(3, 60)
+        };
+        let rule = DecisionRule {
+            at_end,
+            ..DecisionRule::new(0.99, 1000.0)
+        };
+        let mut sut = DecisionFsm::of(fsm, rule, 2, 100.0);
+        let frames = (0..motion)
+            .map(|_| Intention::Motion)
+            .chain([Intention::Rest; 20]);
+        frames
+            .enumerate()
+            .filter_map(|(i, intention)| sut.step(&frame(intention)).fsm.action.map(|a| (i, a)))
+            .collect()
+    }
+
+    #[test]
+    fn a_movement_ending_undecided_gets_its_leading_class_only_when_the_rule_says_so() {
+        // 7 MOTION frames and 3 of REST are 10 samples, a tenth of a second: decided in the step
+        // that would have ended the accumulation (the third REST frame, X = 3), on class 1.
+        let decided = vec![(9, Action::GoTo { target: 1 })];
+        assert_eq!(commands(AtEnd::LeadingClass, 7), decided);
+        // The paper's: no decision, no command.
+        assert_eq!(commands(AtEnd::Nothing, 7), vec![]);
+        // 6 MOTION frames leave 9 samples: a blip, not a movement.
+        assert_eq!(commands(AtEnd::LeadingClass, 6), vec![]);
+        // MOTION for Y = 60 frames without a decision: decided as b(1) would give up.
+        let long = commands(AtEnd::LeadingClass, 80);
+        assert_eq!(long, vec![(59, Action::GoTo { target: 1 })]);
+        assert_eq!(commands(AtEnd::Nothing, 80), vec![]);
     }
 }

@@ -241,6 +241,64 @@ pub enum RuleError {
     SumThreshold(f64),
 }
 
+/// The least a movement must last for [`AtEnd::LeadingClass`] to decide it, s: shorter MOTION runs
+/// are the detector's blips more often than reaches.
+pub const AT_END_MIN_S: f64 = 0.1;
+
+/// What rule T does with a movement that ends before either criterion holds.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum AtEnd {
+    /// Nothing: no decision, so no command (the paper's).
+    #[default]
+    Nothing,
+    /// The class the evidence leads with as the movement ends, once it has lasted
+    /// [`AT_END_MIN_S`]. On a continuous task a short reach that neither criterion decides is still
+    /// a reach: on the real two-Myo files every movement the live stages missed was one whose
+    /// MOTION run ended (after 200-250 ms) before th_s samples and below th_r.
+    LeadingClass,
+}
+
+impl AtEnd {
+    /// Both, the paper's first.
+    pub const ALL: [AtEnd; 2] = [AtEnd::Nothing, AtEnd::LeadingClass];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            AtEnd::Nothing => "nothing",
+            AtEnd::LeadingClass => "leading-class",
+        }
+    }
+
+    /// The fewest samples of evidence a movement ending undecided needs at `rate_hz` to be
+    /// decided; `None` when it never is.
+    pub fn min_samples(self, rate_hz: f64) -> Option<usize> {
+        match self {
+            AtEnd::Nothing => None,
+            AtEnd::LeadingClass => Some(((AT_END_MIN_S * rate_hz).ceil() as usize).max(1)),
+        }
+    }
+}
+
+/// A name that is none of [`AtEnd::ALL`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown decision at a movement's end '{0}'; expected nothing or leading-class")]
+pub struct UnknownAtEnd(pub String);
+
+impl core::str::FromStr for AtEnd {
+    type Err = UnknownAtEnd;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| UnknownAtEnd(s.to_string()))
+    }
+}
+
 /// Rule T with its thresholds.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DecisionRule {
@@ -254,6 +312,9 @@ pub struct DecisionRule {
     /// What the evidence adds up, and so what `C_r` is.
     #[serde(default)]
     pub accumulation: Accumulation,
+    /// What a movement that ends undecided gets; model files without it, the paper's nothing.
+    #[serde(default)]
+    pub at_end: AtEnd,
 }
 
 impl DecisionRule {
@@ -269,6 +330,7 @@ impl DecisionRule {
             sum_threshold,
             sum_criterion: SumCriterion::SampleCount,
             accumulation,
+            at_end: AtEnd::Nothing,
         }
     }
 
@@ -338,6 +400,26 @@ mod tests {
         let mut norm = [0.0; 3];
         sut.normalised(&mut norm);
         assert!((norm[1] - 0.6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_movement_ending_undecided_is_decided_after_a_tenth_of_a_second_or_never() {
+        assert_eq!(AtEnd::Nothing.min_samples(100.0), None);
+        assert_eq!(AtEnd::LeadingClass.min_samples(100.0), Some(10));
+        assert_eq!(AtEnd::LeadingClass.min_samples(50.0), Some(5));
+        assert_eq!(AtEnd::LeadingClass.min_samples(1.0), Some(1));
+        for at_end in AtEnd::ALL {
+            assert_eq!(at_end.name().parse(), Ok(at_end));
+        }
+        let err = "soonest".parse::<AtEnd>().unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("expected nothing or leading-class")
+        );
+        // Files without the field have the paper's.
+        let old: DecisionRule =
+            serde_json::from_str(r#"{"ratio_threshold": 0.9, "sum_threshold": 40}"#).unwrap();
+        assert_eq!(old.at_end, AtEnd::Nothing);
     }
 
     #[test]

@@ -223,6 +223,23 @@ impl Fsm {
             }
     }
 
+    /// Whether a step with this intention and no decision leaves Evidence Accumulation: its
+    /// REST × X (a(0), to Home) or MOTION × Y (b(1), to On Target) — the movement ends undecided.
+    /// [`Self::step`] counts the same way.
+    pub fn ends_accumulation(&self, intention: Intention) -> bool {
+        let (rest, undecided) = if self.starts_accumulation(intention) {
+            (0, 0)
+        } else if self.state == FsmState::EvidenceAccumulation {
+            (self.rest_run, self.undecided_motion)
+        } else {
+            return false;
+        };
+        match intention {
+            Intention::Rest => rest + 1 >= self.params.x,
+            Intention::Motion => undecided + 1 >= self.params.y,
+        }
+    }
+
     fn enter(&mut self, state: FsmState) {
         self.state = state;
         self.rest_run = 0;
@@ -458,6 +475,26 @@ mod tests {
                     Some(Action::GoHome) => prop_assert_eq!((step.from, step.to), (OnTarget, BackMovement)),
                     None => prop_assert!(step.to != SendCommand),
                 }
+            }
+        }
+
+        #[test]
+        fn an_accumulation_is_said_to_end_exactly_when_a_step_without_decision_leaves_it(
+            inputs in prop::collection::vec((any::<bool>(), prop::option::of(0usize..8)), 0..400),
+            x in 1usize..6,
+            y in 1usize..12,
+            every_movement in any::<bool>(),
+        ) {
+            let mode = if every_movement { FsmMode::EveryMovement } else { FsmMode::OutAndBack };
+            let mut sut = Fsm::new(FsmParams { mode, ..FsmParams::new(x, y) });
+            for (motion, decision) in inputs {
+                let intention = if motion { M } else { R };
+                let mut undecided = sut.clone();
+                let step = undecided.step(intention, None);
+                let left = sut.accumulates(intention)
+                    && matches!(step.to, Home | OnTarget);
+                prop_assert_eq!(sut.ends_accumulation(intention), left, "{:?} on {:?}", sut, intention);
+                sut.step(intention, decision);
             }
         }
     }

@@ -26,9 +26,10 @@ pub const MODEL_FORMAT: &str = "reachcast-model";
 /// The version this build writes. Version 2 added the intention detector and the FSM mode; a
 /// build that reads only version 1 would run such a model as the paper's HMM and out-and-back FSM,
 /// so it must refuse it. Version 3 added the feature set, which an older build would feed only
-/// the frame's channels, and version 4 the rule's accumulation, whose margin in nats an older build
-/// would read as a ratio.
-pub const MODEL_VERSION: u32 = 4;
+/// the frame's channels, version 4 the rule's accumulation, whose margin in nats an older build
+/// would read as a ratio, and version 5 the rule's decision at a movement's end, which an older
+/// build would not make.
+pub const MODEL_VERSION: u32 = 5;
 
 /// The oldest version this build reads: version 1 files have the paper's detector and FSM, and
 /// files before version 3 the paper's features.
