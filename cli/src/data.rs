@@ -137,9 +137,9 @@ impl DataArgs {
 /// get the paper's settings, and `evaluate`, which compares with the paper, always does. `train`
 /// gives recordings without one — continuous tasks such as the two-Myo files and the rosbags —
 /// [`Defaults::CONTINUOUS`]: on the real two-Myo files the paper's settings choose a rule of
-/// 71.0 % in 130 ms on blocked folds, these 87.6 % in 128 ms, and on the later part of each file
-/// they command 42 of 46 movements, 91.8 % of them right, the first right one 293 ms after the
-/// onset (README, "Training and evaluation").
+/// 71.0 % in 130 ms on blocked folds, these 87.6 % in 128 ms; trained on the first 65 % of each
+/// file they command 44 of the later part's 46 movements, 85.2 % of their commands right, the
+/// first right one 278 ms after the onset (README, "Training and evaluation").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Defaults {
     /// What the evidence adds up.

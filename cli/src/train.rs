@@ -41,7 +41,7 @@ pub struct TrainArgs {
     evidence: Option<Accumulation>,
     /// What a movement that ends before either criterion holds gets: `nothing` (the paper's: no
     /// command) or `leading-class` (a command to the class its evidence leads with, once it has
-    /// lasted 0.1 s). Default: nothing for recordings with a protocol, leading-class for
+    /// held 0.1 s of MOTION). Default: nothing for recordings with a protocol, leading-class for
     /// recordings without one.
     #[arg(long)]
     at_movement_end: Option<AtEnd>,
@@ -190,8 +190,12 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
                 format!("{:.0} nats", cell.ratio_threshold),
             ),
         };
+        let at_end = match trained.model.rule.at_end {
+            AtEnd::Nothing => "",
+            AtEnd::LeadingClass => ", the leading class at an undecided end",
+        };
         println!(
-            "{}: {} movements of {} classes; {} reducer{inputs}{evidence}, {} folds: th_r = {th_r}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
+            "{}: {} movements of {} classes; {} reducer{inputs}{evidence}{at_end}, {} folds: th_r = {th_r}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",
             subject.name,
             trained.movements,
             subject.classes.len(),
@@ -210,7 +214,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             path.display(),
             started.elapsed().as_secs_f64()
         );
-        if *defaults == Defaults::CONTINUOUS {
+        if !subject.has_protocol() {
             println!(
                 "  recordings without a protocol: {} unless given",
                 defaults.describe()

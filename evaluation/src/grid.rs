@@ -524,8 +524,8 @@ mod tests {
         assert_eq!(hasty.accuracy, 0.0);
         let never = cell(&scored, 2, &DecisionRule::new(0.99, 100.0), 100.0);
         assert_eq!((never.accuracy, never.undecided), (0.0, 1.0));
-        // Decided at their ends instead, both on class 0, 4 samples (40 ms) in: a tenth of a
-        // second is 4 samples at 40 Hz.
+        // Decided at their ends instead, both on class 0 at their last sample (t = 3): each is 4
+        // samples long, and a tenth of a second is 4 samples at 40 Hz (10 at 100 Hz).
         let at_end = DecisionRule {
             at_end: AtEnd::LeadingClass,
             ..DecisionRule::new(0.99, 100.0)
@@ -533,6 +533,7 @@ mod tests {
         let ended = cell(&scored, 2, &at_end, 40.0);
         assert_eq!((ended.accuracy, ended.undecided), (1.0, 0.0));
         assert!((ended.time_s - 3.0 / 40.0).abs() < 1e-12);
+        assert!((ended.share_of_movement - 3.0 / 4.0).abs() < 1e-12);
         let too_short = cell(&scored, 2, &at_end, 100.0);
         assert_eq!((too_short.accuracy, too_short.undecided), (0.0, 1.0));
         let by_count = cell(&scored, 2, &DecisionRule::new(0.99, 2.0), 100.0);

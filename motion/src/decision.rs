@@ -1,8 +1,7 @@
 //! The decision stage: evidence accumulation, rule T and the FSM, driven by predictions.
 
 use crate::evidence::{DecisionRule, EvidenceAccumulator};
-use crate::fsm::Intention;
-use crate::fsm::{Fsm, FsmParams, FsmState, FsmStep};
+use crate::fsm::{Fsm, FsmParams, FsmState, FsmStep, Intention};
 use crate::model::Model;
 use crate::predictor::FramePrediction;
 
@@ -26,8 +25,8 @@ pub struct DecisionFsm {
     fsm: Fsm,
     evidence: EvidenceAccumulator,
     rule: DecisionRule,
-    /// The evidence a movement ending undecided needs to be decided by [`DecisionRule::at_end`];
-    /// `None`: it is not.
+    /// The MOTION samples a movement ending undecided needs to be decided by
+    /// [`DecisionRule::at_end`]; `None`: it is not.
     at_end_samples: Option<usize>,
 }
 
@@ -82,12 +81,12 @@ impl DecisionFsm {
         }
     }
 
-    /// The leading class, when this intention ends the accumulation undecided and the rule decides
-    /// such a movement on the evidence it has.
+    /// The leading class, when this intention ends the accumulation undecided after enough MOTION
+    /// and the rule decides such a movement on the evidence it has (the REST samples that end it
+    /// included: the posture on arrival).
     fn at_end(&self, intention: Intention) -> Option<usize> {
         let min = self.at_end_samples?;
-        (self.fsm.ends_accumulation(intention) && self.evidence.samples() >= min)
-            .then(|| self.evidence.prediction())
+        (self.fsm.ends_accumulation(intention)? >= min).then(|| self.evidence.prediction())
     }
 
     /// Back to Home with no evidence: what a gap in the predictions or a predictor restart calls for.
@@ -118,40 +117,57 @@ mod tests {
         }
     }
 
-    /// The commands of a continuous-task stage (X = 3, Y = 60, 100 Hz) whose thresholds never
-    /// hold, over `motion` MOTION frames and then rest.
-    fn commands(at_end: AtEnd, motion: usize) -> Vec<(usize, Action)> {
+    /// The commands of a continuous-task stage (X = 3, Y = 60, 100 Hz) under `rule` with
+    /// `at_end`, over `frames` (`true`: MOTION) and then rest.
+    fn commands(rule: DecisionRule, at_end: AtEnd, frames: &[bool]) -> Vec<(usize, Action)> {
         let fsm = FsmParams {
             mode: FsmMode::EveryMovement,
             ..FsmParams::new(3, 60)
         };
-        let rule = DecisionRule {
-            at_end,
-            ..DecisionRule::new(0.99, 1000.0)
-        };
+        let rule = DecisionRule { at_end, ..rule };
         let mut sut = DecisionFsm::of(fsm, rule, 2, 100.0);
-        let frames = (0..motion)
-            .map(|_| Intention::Motion)
-            .chain([Intention::Rest; 20]);
+        let intention = |&motion: &bool| {
+            if motion {
+                Intention::Motion
+            } else {
+                Intention::Rest
+            }
+        };
+        let frames = frames.iter().chain(&[false; 20]).map(intention);
         frames
             .enumerate()
             .filter_map(|(i, intention)| sut.step(&frame(intention)).fsm.action.map(|a| (i, a)))
             .collect()
     }
 
+    /// `n` MOTION frames.
+    fn motion(n: usize) -> Vec<bool> {
+        vec![true; n]
+    }
+
     #[test]
     fn a_movement_ending_undecided_gets_its_leading_class_only_when_the_rule_says_so() {
-        // 7 MOTION frames and 3 of REST are 10 samples, a tenth of a second: decided in the step
-        // that would have ended the accumulation (the third REST frame, X = 3), on class 1.
-        let decided = vec![(9, Action::GoTo { target: 1 })];
-        assert_eq!(commands(AtEnd::LeadingClass, 7), decided);
+        let never = DecisionRule::new(0.99, 1000.0);
+        // 10 MOTION frames, a tenth of a second: decided in the step that would have ended the
+        // accumulation (the third REST frame, X = 3), on class 1.
+        let decided = vec![(12, Action::GoTo { target: 1 })];
+        assert_eq!(commands(never, AtEnd::LeadingClass, &motion(10)), decided);
         // The paper's: no decision, no command.
-        assert_eq!(commands(AtEnd::Nothing, 7), vec![]);
-        // 6 MOTION frames leave 9 samples: a blip, not a movement.
-        assert_eq!(commands(AtEnd::LeadingClass, 6), vec![]);
+        assert_eq!(commands(never, AtEnd::Nothing, &motion(10)), vec![]);
+        // 9 MOTION frames are a blip, not a movement, whatever the REST after them.
+        assert_eq!(commands(never, AtEnd::LeadingClass, &motion(9)), vec![]);
+        // A pause shorter than X inside the movement does not end it, and its MOTION counts.
+        let paused = [motion(5), vec![false; 2], motion(5)].concat();
+        let decided = vec![(14, Action::GoTo { target: 1 })];
+        assert_eq!(commands(never, AtEnd::LeadingClass, &paused), decided);
         // MOTION for Y = 60 frames without a decision: decided as b(1) would give up.
-        let long = commands(AtEnd::LeadingClass, 80);
+        let long = commands(never, AtEnd::LeadingClass, &motion(80));
         assert_eq!(long, vec![(59, Action::GoTo { target: 1 })]);
-        assert_eq!(commands(AtEnd::Nothing, 80), vec![]);
+        assert_eq!(commands(never, AtEnd::Nothing, &motion(80)), vec![]);
+        // A rule that holds decides as it always did: C_s = 6 > 5 on the sixth sample.
+        let soon = DecisionRule::new(0.99, 5.0);
+        let decided = vec![(5, Action::GoTo { target: 1 })];
+        assert_eq!(commands(soon, AtEnd::LeadingClass, &motion(10)), decided);
+        assert_eq!(commands(soon, AtEnd::Nothing, &motion(10)), decided);
     }
 }

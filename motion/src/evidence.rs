@@ -241,8 +241,8 @@ pub enum RuleError {
     SumThreshold(f64),
 }
 
-/// The least a movement must last for [`AtEnd::LeadingClass`] to decide it, s: shorter MOTION runs
-/// are the detector's blips more often than reaches.
+/// The least MOTION a movement must hold for [`AtEnd::LeadingClass`] to decide it, s: shorter
+/// MOTION runs are the detector's blips more often than reaches.
 pub const AT_END_MIN_S: f64 = 0.1;
 
 /// What rule T does with a movement that ends before either criterion holds.
@@ -254,8 +254,10 @@ pub enum AtEnd {
     /// Nothing: no decision, so no command (the paper's).
     #[default]
     Nothing,
-    /// The class the evidence leads with as the movement ends, once it has lasted
-    /// [`AT_END_MIN_S`]. On a continuous task a short reach that neither criterion decides is still
+    /// The class the evidence leads with as the movement ends, once it has held [`AT_END_MIN_S`]
+    /// of MOTION: live in the step that would end the accumulation (its evidence has the REST
+    /// samples that end it, the posture on arrival), offline on the segmented movement's last
+    /// sample. On a continuous task a short reach that neither criterion decides is still
     /// a reach: on the real two-Myo files every movement the live stages missed was one whose
     /// MOTION run ended (after 200-250 ms) before th_s samples and below th_r.
     LeadingClass,
@@ -273,8 +275,8 @@ impl AtEnd {
         }
     }
 
-    /// The fewest samples of evidence a movement ending undecided needs at `rate_hz` to be
-    /// decided; `None` when it never is.
+    /// The fewest MOTION samples a movement ending undecided needs at `rate_hz` to be decided;
+    /// `None` when it never is.
     pub fn min_samples(self, rate_hz: f64) -> Option<usize> {
         match self {
             AtEnd::Nothing => None,

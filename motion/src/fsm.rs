@@ -223,20 +223,21 @@ impl Fsm {
             }
     }
 
-    /// Whether a step with this intention and no decision leaves Evidence Accumulation: its
-    /// REST × X (a(0), to Home) or MOTION × Y (b(1), to On Target) — the movement ends undecided.
-    /// [`Self::step`] counts the same way.
-    pub fn ends_accumulation(&self, intention: Intention) -> bool {
+    /// When a step with this intention and no decision leaves Evidence Accumulation — its REST × X
+    /// (a(0), to Home) or MOTION × Y (b(1), to On Target): the movement ends undecided — the
+    /// MOTION samples the accumulation held, this step's included; `None` while it goes on, and
+    /// outside it. [`Self::step`] counts the same way.
+    pub fn ends_accumulation(&self, intention: Intention) -> Option<usize> {
         let (rest, undecided) = if self.starts_accumulation(intention) {
             (0, 0)
         } else if self.state == FsmState::EvidenceAccumulation {
             (self.rest_run, self.undecided_motion)
         } else {
-            return false;
+            return None;
         };
         match intention {
-            Intention::Rest => rest + 1 >= self.params.x,
-            Intention::Motion => undecided + 1 >= self.params.y,
+            Intention::Rest => (rest + 1 >= self.params.x).then_some(undecided),
+            Intention::Motion => (undecided + 1 >= self.params.y).then_some(undecided + 1),
         }
     }
 
@@ -493,7 +494,7 @@ mod tests {
                 let step = undecided.step(intention, None);
                 let left = sut.accumulates(intention)
                     && matches!(step.to, Home | OnTarget);
-                prop_assert_eq!(sut.ends_accumulation(intention), left, "{:?} on {:?}", sut, intention);
+                prop_assert_eq!(sut.ends_accumulation(intention).is_some(), left, "{:?} on {:?}", sut, intention);
                 sut.step(intention, decision);
             }
         }

@@ -292,8 +292,16 @@ impl Board {
     /// Follows the FSM's accumulation with the predictions it stepped on.
     fn accumulate(&mut self, step: &DecisionStep, prediction: Option<FramePrediction>) {
         // As `Fsm::accumulates`: the FSM starts its evidence over on the step that leaves Home
-        // with motion, and adds to it in EvidenceAccumulation; other steps repeat the last count.
-        let starts = step.fsm.from == FsmState::Home && step.fsm.to != FsmState::Home;
+        // with motion, or On Target on a continuous task, and adds to it in EvidenceAccumulation;
+        // other steps repeat the last count.
+        let starts = match step.fsm.from {
+            FsmState::Home => step.fsm.to != FsmState::Home,
+            FsmState::OnTarget => matches!(
+                step.fsm.to,
+                FsmState::EvidenceAccumulation | FsmState::SendCommand
+            ),
+            _ => false,
+        };
         if !(starts || step.fsm.from == FsmState::EvidenceAccumulation) {
             return;
         }
@@ -509,7 +517,7 @@ mod tests {
     }
 
     #[test]
-    fn each_accumulation_starts_over_even_after_one_of_a_single_sample() {
+    fn each_accumulation_starts_over_even_after_one_of_a_single_sample_or_from_on_target() {
         use FsmState::*;
         let start = Instant::now();
         let mut sut = Board::new(
@@ -527,6 +535,13 @@ mod tests {
         sut.prediction(&prediction(4, [0.1, 0.1, 0.1, 0.7]), start);
         sut.status(&status(4, Home, EvidenceAccumulation, 1, None), start);
         assert!((sut.evidence[3] - 0.7).abs() < 1e-12, "{:?}", sut.evidence);
+        assert!(sut.evidence_whole);
+        // A continuous task's next movement starts from On Target, and starts over too.
+        sut.status(&status(5, EvidenceAccumulation, SendCommand, 1, go), start);
+        sut.status(&status(6, SendCommand, OnTarget, 1, None), start);
+        sut.prediction(&prediction(7, [0.1, 0.7, 0.1, 0.1]), start);
+        sut.status(&status(7, OnTarget, EvidenceAccumulation, 1, None), start);
+        assert!((sut.evidence[1] - 0.7).abs() < 1e-12, "{:?}", sut.evidence);
         assert!(sut.evidence_whole);
         // A prediction of another model's classes is not taken.
         let other = Prediction::new(
