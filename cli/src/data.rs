@@ -198,12 +198,9 @@ impl Defaults {
     /// In words, for `train`'s output.
     pub fn describe(&self) -> String {
         format!(
-            "{} evidence, {} at an undecided movement's end, {:.0} % {}, up to {} components of {} starts, reg_covar {:e}",
+            "{} evidence, {}, {:.0} % {}, up to {} components of {} starts, reg_covar {:e}",
             self.evidence.name(),
-            match self.at_end {
-                AtEnd::Nothing => "no decision",
-                AtEnd::LeadingClass => "the leading class",
-            },
+            at_end_words(self.at_end),
             100.0 * self.confidence,
             self.max_decision_ms
                 .map_or("with no time limit".into(), |ms| format!(
@@ -213,6 +210,14 @@ impl Defaults {
             self.gmm_starts,
             self.reg_covar
         )
+    }
+}
+
+/// What a movement that ends undecided gets, in words, for `train`'s output.
+pub fn at_end_words(at_end: AtEnd) -> &'static str {
+    match at_end {
+        AtEnd::Nothing => "no decision at an undecided movement's end",
+        AtEnd::LeadingClass => "the leading class at an undecided movement's end",
     }
 }
 

@@ -15,7 +15,7 @@ use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::data::{DataArgs, Defaults, FitArgs};
+use crate::data::{DataArgs, Defaults, FitArgs, at_end_words};
 
 /// Options of `reachcast train`.
 #[derive(Debug, Args)]
@@ -191,8 +191,8 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             ),
         };
         let at_end = match trained.model.rule.at_end {
-            AtEnd::Nothing => "",
-            AtEnd::LeadingClass => ", the leading class at an undecided end",
+            AtEnd::Nothing => String::new(),
+            at_end => format!(", {}", at_end_words(at_end)),
         };
         println!(
             "{}: {} movements of {} classes; {} reducer{inputs}{evidence}{at_end}, {} folds: th_r = {th_r}, th_s = {:.0} → {:.1} ± {:.1} % in {:.0} ± {:.0} ms ({:.0} % of the movement), {}; X = {}, Y = {}, {} FSM; {} ({:.1} s)",

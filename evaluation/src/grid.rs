@@ -98,9 +98,15 @@ pub fn cell(scored: &[Scored], folds: usize, rule: &DecisionRule, rate_hz: f64) 
     let mut count = vec![0usize; folds];
     let (mut times, mut shares) = (Vec::with_capacity(scored.len()), 0.0);
     let mut undecided = 0;
+    // The grid's rules all count samples, so every curve reads them; the least a movement needs
+    // for a decision at its end is the same for all.
+    let at_end = rule.at_end.min_samples(rate_hz);
     for s in scored {
         count[s.fold] += 1;
-        let t = match s.curve.decide(rule, rate_hz) {
+        let decision = s
+            .curve
+            .decision_or_at_end(rule.ratio_threshold, rule.sum_threshold, at_end);
+        let t = match decision {
             Some((t, class)) => {
                 correct[s.fold] += usize::from(class == s.class);
                 t

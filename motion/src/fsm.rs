@@ -226,7 +226,7 @@ impl Fsm {
     /// When a step with this intention and no decision leaves Evidence Accumulation — its REST × X
     /// (a(0), to Home) or MOTION × Y (b(1), to On Target): the movement ends undecided — the
     /// MOTION samples the accumulation held, this step's included; `None` while it goes on, and
-    /// outside it. [`Self::step`] counts the same way.
+    /// outside it. [`Self::step`] leaves by this test, so the two cannot disagree.
     pub fn ends_accumulation(&self, intention: Intention) -> Option<usize> {
         let (rest, undecided) = if self.starts_accumulation(intention) {
             (0, 0)
@@ -253,6 +253,7 @@ impl Fsm {
     /// decided class (ignored outside evidence accumulation).
     pub fn step(&mut self, intention: Intention, decision: Option<usize>) -> FsmStep {
         let from = self.state;
+        let undecided_end = self.ends_accumulation(intention);
         if self.starts_accumulation(intention) {
             self.enter(FsmState::EvidenceAccumulation);
         }
@@ -277,10 +278,12 @@ impl Fsm {
                 if let Some(target) = decision {
                     self.enter(FsmState::SendCommand);
                     action = Some(Action::GoTo { target });
-                } else if self.rest_run >= x {
-                    self.enter(FsmState::Home);
-                } else if self.undecided_motion >= self.params.y {
-                    self.enter(FsmState::OnTarget);
+                } else if undecided_end.is_some() {
+                    // a(0) on REST × X, b(1) on MOTION × Y.
+                    self.enter(match intention {
+                        Intention::Rest => FsmState::Home,
+                        Intention::Motion => FsmState::OnTarget,
+                    });
                 }
             }
             FsmState::SendCommand => self.enter(FsmState::OnTarget),
