@@ -2,6 +2,7 @@
 
 use clap::Args;
 use reachcast_evaluation::test::{PERCENTS, live, segmented};
+use reachcast_motion::evidence::Accumulation;
 use reachcast_motion::model::Model;
 
 use crate::data::DataArgs;
@@ -14,7 +15,9 @@ pub struct TestModelArgs {
     model: std::path::PathBuf,
     #[command(flatten)]
     data: DataArgs,
-    /// Print one JSON object (`segmented` and `live` blocks) instead of a summary.
+    /// Print one JSON object (`segmented` and `live` blocks, and `training`: how the model was
+    /// trained and what cross-validation expected, or null for a model that does not say) instead
+    /// of a summary.
     #[arg(long)]
     json: bool,
 }
@@ -28,7 +31,7 @@ pub fn run(args: &TestModelArgs) -> Result<(), Box<dyn std::error::Error>> {
     if args.json {
         println!(
             "{}",
-            serde_json::json!({ "segmented": segmented, "live": live })
+            serde_json::json!({ "segmented": segmented, "live": live, "training": model.training })
         );
         return Ok(());
     }
@@ -45,6 +48,31 @@ pub fn run(args: &TestModelArgs) -> Result<(), Box<dyn std::error::Error>> {
             .collect::<Vec<_>>()
             .join(" / ")
     );
+    let hindsight = &segmented.hindsight;
+    let th_r = match model.rule.accumulation {
+        Accumulation::Posteriors => format!("{:.2}", hindsight.cell.ratio_threshold),
+        Accumulation::LogPosteriors => format!("{:.0} nats", hindsight.cell.ratio_threshold),
+    };
+    println!(
+        "  in hindsight, the same selection on these movements: th_r = {th_r}, th_s = {:.0} → {:.1} % in {:.0} ms, {}",
+        hindsight.cell.sum_threshold,
+        100.0 * hindsight.cell.accuracy,
+        1e3 * hindsight.cell.time_s,
+        hindsight.describe()
+    );
+    if let Some(training) = &model.training {
+        let expected = &training.expected;
+        println!(
+            "  cross-validated in training ({} folds of {} movements): {:.1} ± {:.1} % in {:.0} ms; here {:+.1} points, {:+.0} ms",
+            training.split,
+            training.movements,
+            100.0 * expected.accuracy,
+            100.0 * expected.accuracy_std,
+            expected.decision_ms,
+            100.0 * (segmented.accuracy - expected.accuracy),
+            segmented.mean_decision_ms - expected.decision_ms
+        );
+    }
     println!(
         "live: {} commands, {:.1} % correct, {:.0} ± {:.0} ms after onset ({} movements' first command right, {:.0} ms after onset, median {:.0} ms); {} outside movements, {} movements without a command; HMM agrees with the segmentation on {:.1} % of frames; {:.1} % of {} FSM transitions wrong",
         live.decisions,

@@ -229,22 +229,65 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
         "{stdout}"
     );
     let model = models.join("s2.model.json");
-    assert!(reachcast_motion::model::Model::load(&model).is_ok());
+    // The model says how it was trained: the paper's mixtures and no budget for protocol
+    // recordings, the folds and confidence given, and what the folds gave the rule it carries.
+    let training = reachcast_motion::model::Model::load(&model)
+        .unwrap()
+        .training
+        .expect("train records how it trained");
+    assert_eq!(
+        (training.movements, training.folds, training.split.as_str()),
+        (32, 3, "stratified")
+    );
+    assert_eq!((training.confidence, training.max_decision_ms), (0.9, None));
+    assert_eq!(
+        training.direction,
+        reachcast_motion::gmm::DirectionParams::default()
+    );
+    let line = stdout.lines().find(|l| l.starts_with("s2: ")).unwrap();
+    let expected = format!(
+        "→ {:.1} ± {:.1} % in {:.0} ± {:.0} ms",
+        100.0 * training.expected.accuracy,
+        100.0 * training.expected.accuracy_std,
+        training.expected.decision_ms,
+        training.expected.decision_std_ms
+    );
+    assert!(line.contains(&expected), "{line} should hold {expected}");
+    assert_eq!(
+        training.expected.reached_confidence,
+        line.contains("the fastest at ≥ 90 %"),
+        "{line}"
+    );
+    let test_model = |json: &[&str]| {
+        let args = [
+            "test-model",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            data,
+        ];
+        let on = ["--subject", "s2", "--sessions", "2"];
+        reachcast_ok(&[&args[..], &on, json].concat())
+    };
+    let run = test_model(&[]);
+    let said = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        said.contains("  in hindsight, the same selection on these movements: th_r = "),
+        "{said}"
+    );
+    assert!(
+        said.contains(&format!(
+            "  cross-validated in training (stratified folds of 32 movements): {:.1} ± ",
+            100.0 * training.expected.accuracy
+        )),
+        "{said}"
+    );
 
-    let run = reachcast_ok(&[
-        "test-model",
-        "--model",
-        model.to_str().unwrap(),
-        "--data",
-        data,
-        "--subject",
-        "s2",
-        "--sessions",
-        "2",
-        "--json",
-    ]);
+    let run = test_model(&["--json"]);
     let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     assert_eq!(report["segmented"]["movements"], 16);
+    assert_eq!(report["training"]["split"], "stratified");
+    assert_eq!(report["segmented"]["hindsight"]["confidence"], 0.9);
     for key in [
         "accuracy",
         "mean_decision_ms",
@@ -354,6 +397,67 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
     ]);
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("no recordings found"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn recordings_without_a_protocol_train_with_the_continuous_defaults_that_the_model_records() {
+    let dir = scratch("continuous");
+    let sim = dir.join("sim");
+    let args = "simulate --subjects 1 --classes 4 --sessions 4 --repetitions 2 --seed 5 --out";
+    let mut args: Vec<&str> = args.split(' ').collect();
+    args.push(sim.to_str().unwrap());
+    reachcast_ok(&args);
+    // The same frames as recordings of one direction each with no trials, as the two-Myo files
+    // are: every movement a recording holds has its class.
+    let data = dir.join("continuous");
+    std::fs::create_dir_all(&data).unwrap();
+    for (i, mut session) in reachcast_datasets::open(&sim)
+        .unwrap()
+        .sessions
+        .into_iter()
+        .enumerate()
+    {
+        session.trials.clear();
+        session.movement_class = Some(i % 4);
+        let name = format!("s1-session{}.session.csv", session.session);
+        reachcast_datasets::format::write_session(&session, data.join(name)).unwrap();
+    }
+    let model = dir.join("continuous.model.json");
+    let run = reachcast_ok(&[
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "--reducer",
+        "none",
+        "--folds",
+        "3",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        stdout.contains("none reducer, log-posteriors evidence, the leading class at an undecided movement's end, blocked folds")
+            && stdout.contains("  recordings without a protocol: log-posteriors evidence"),
+        "{stdout}"
+    );
+    let model = reachcast_motion::model::Model::load(&model).unwrap();
+    use reachcast_motion::evidence::{Accumulation, AtEnd};
+    assert_eq!(
+        (model.rule.accumulation, model.rule.at_end),
+        (Accumulation::LogPosteriors, AtEnd::LeadingClass)
+    );
+    let training = model.training.unwrap();
+    assert_eq!((training.folds, training.split.as_str()), (3, "blocked"));
+    assert_eq!(
+        (training.confidence, training.max_decision_ms),
+        (0.9, Some(200.0))
+    );
+    let d = &training.direction;
+    assert_eq!(
+        (d.max_components, d.gmm.restarts, d.gmm.reg_covar),
+        (4, 5, 1e-2)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

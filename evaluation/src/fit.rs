@@ -359,6 +359,7 @@ impl TrainingValidParams {
             direction,
             rule: self.rule,
             fsm: self.fsm,
+            training: None,
         };
         model.validate()?;
         Ok(model)

@@ -11,7 +11,7 @@ use reachcast_motion::predictor::{DirectionClassifier, FramePrediction};
 use reachcast_motion::segmentation::runs;
 
 use crate::curves::EvidenceCurve;
-use crate::grid::mean_std;
+use crate::grid::{Grid, RuleParams, Scored, Selection, evaluate, mean_std, select};
 use crate::inputs::SubjectInputs;
 use crate::movements::overlap;
 use crate::{EvalError, Subject};
@@ -45,6 +45,12 @@ pub struct SegmentedReport {
     pub accuracy_at_pct: BTreeMap<String, f64>,
     /// Per true class.
     pub per_class: BTreeMap<String, ClassScore>,
+    /// The rule the model's selection takes with these movements as its one fold: the grid of the
+    /// model's evidence and decision at a movement's end, and the confidence and budget of its
+    /// training record (the paper's 95 % and none for a model without one). Beside `accuracy` it
+    /// tells a rule that did not carry over from recordings on which no rule of the grid does
+    /// better.
+    pub hindsight: Selection,
 }
 
 /// Online: the recordings run, frame by frame, through the predictor and the decision FSM.
@@ -148,6 +154,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
     let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
     let mut tally = vec![(0usize, 0usize); model.classes.len()];
     let mut at_pct = [0usize; PERCENTS.len()];
+    let mut scored = Vec::new();
     let (mut movements, mut correct, mut undecided, mut delays) = (0, 0, 0, Vec::new());
     for subject in subjects {
         let map = class_map(model, subject)?;
@@ -174,12 +181,26 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
             for (n, p) in at_pct.iter_mut().zip(PERCENTS) {
                 *n += usize::from(curve.prediction_at(f64::from(p) / 100.0) == class);
             }
+            scored.push(Scored {
+                fold: 0,
+                class,
+                curve,
+            });
         }
     }
     if movements == 0 {
         return Err(EvalError::NoLabelledMovement);
     }
     let (mean, std) = mean_std(&delays);
+    let (confidence, max_decision_s) = model.training.as_ref().map_or_else(
+        || (RuleParams::default().confidence, None),
+        |t| (t.confidence, t.max_decision_ms.map(|ms| ms / 1e3)),
+    );
+    let grid = Grid {
+        at_end: model.rule.at_end,
+        ..Grid::of(model.rule.accumulation)
+    };
+    let cells = evaluate(&grid, &scored, 1, model.sample_rate_hz);
     Ok(SegmentedReport {
         movements,
         accuracy: correct as f64 / movements as f64,
@@ -192,6 +213,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
             .map(|(p, n)| (p.to_string(), n as f64 / movements as f64))
             .collect(),
         per_class: scores(model, &tally),
+        hindsight: select(&cells, confidence, max_decision_s),
     })
 }
 

@@ -9,6 +9,7 @@ use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::{IntentionDetector, IntentionFilterError, IntentionModel, Model};
 use reachcast_motion::predictor::DirectionClassifier;
 use reachcast_motion::reduce::{ReduceError, ReducerKind, ReducerParams, ReducerValidParams};
+use reachcast_motion::training::{Expected, Training};
 
 use crate::curves::EvidenceCurve;
 use crate::fit::{
@@ -430,12 +431,29 @@ impl TrainValidOptions {
         params.intention_order = intention_order;
         params.intention_detector = self.intention_detector;
         params.features = self.features;
-        let model = fit_labelled(
+        let mut model = fit_labelled(
             &subject.sessions,
             &subject.frame_labels(),
             subject.classes.clone(),
             &params,
         )?;
+        let selection = &chosen.selection;
+        model.training = Some(Training {
+            movements: subject.movements.len(),
+            direction: params.direction,
+            confidence: selection.confidence,
+            max_decision_ms: selection.max_decision_s.map(|s| s * 1e3),
+            folds: self.rule.folds(),
+            split: split.name().into(),
+            expected: Expected {
+                accuracy: selection.cell.accuracy,
+                accuracy_std: selection.cell.accuracy_std,
+                decision_ms: selection.cell.time_s * 1e3,
+                decision_std_ms: selection.cell.time_std_s * 1e3,
+                reached_confidence: selection.met(),
+            },
+        });
+        model.validate().map_err(TrainingError::from)?;
         Ok(Trained {
             model,
             chosen: Validation::of(split, chosen.selection, &scored),

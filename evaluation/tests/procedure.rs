@@ -145,6 +145,20 @@ fn trained_thresholds_hold_on_held_out_sessions() {
         model.rule.sum_threshold,
         trained.chosen.selection.cell.sum_threshold
     );
+    // The model records how it was trained and what its folds gave the rule it carries.
+    let record = model.training.as_ref().expect("training records itself");
+    let cell = trained.chosen.selection.cell;
+    assert_eq!(
+        (record.movements, record.folds, record.split.as_str()),
+        (trained.movements, 5, "stratified")
+    );
+    assert_eq!((record.confidence, record.max_decision_ms), (0.95, None));
+    assert_eq!(record.direction, options.direction);
+    assert_eq!(
+        (record.expected.accuracy, record.expected.decision_ms),
+        (cell.accuracy, cell.time_s * 1e3)
+    );
+    assert!(record.expected.reached_confidence);
     let timing = FsmTimingParams::default().check().unwrap();
     assert_eq!(model.fsm, timing.fit(&subject));
     // X: a tenth of a ~2 s rest; Y: about one (segmented) movement.
@@ -164,6 +178,27 @@ fn trained_thresholds_hold_on_held_out_sessions() {
     // cross-validation: that onset leads the movement by ~0.14 s of rest, whose posteriors follow the
     // session's posture, and the selected thresholds can fire there (see the README).
     assert!(offline.accuracy >= 0.6, "{offline:?}");
+    // In hindsight, the same selection on the held-out movements: a cell of the model's grid,
+    // scored as the report scores the model's own rule, under the record's confidence.
+    let hindsight = offline.hindsight;
+    assert_eq!(
+        (hindsight.confidence, hindsight.max_decision_s),
+        (0.95, None)
+    );
+    let mut chosen_here = model.clone();
+    chosen_here.rule.ratio_threshold = hindsight.cell.ratio_threshold;
+    chosen_here.rule.sum_threshold = hindsight.cell.sum_threshold;
+    let rescored = segmented(&chosen_here, &test).unwrap();
+    assert_eq!(rescored.accuracy, hindsight.cell.accuracy);
+    assert_eq!(rescored.hindsight, hindsight);
+    // The model's own rule is one of the grid's cells: the fastest at the confidence is no
+    // slower than it when it reaches it, and the most accurate of all no less accurate when not.
+    if offline.accuracy >= hindsight.confidence && offline.undecided == 0 {
+        assert!(hindsight.met(), "{hindsight:?}");
+        assert!(1e3 * hindsight.cell.time_s <= offline.mean_decision_ms + 1e-9);
+    } else if !hindsight.met() {
+        assert!(hindsight.cell.accuracy >= offline.accuracy, "{hindsight:?}");
+    }
     let online = live(model, &test).unwrap();
     assert!(online.accuracy >= 0.9, "{online:?}");
     assert!(

@@ -7,8 +7,8 @@
 //! turns a frame into P(MOTION) and normalised class posteriors ρ̃, and [`decision`] accumulates
 //! evidence ([`evidence`]) and drives the robot state machine ([`fsm`]); [`online`] puts both
 //! behind the semantics of a stream (gaps, resets, timeouts), the one way every caller runs them.
-//! [`model`] is the file that carries every fitted part from training to the processes;
-//! `reachcast-evaluation` fits one from labelled frames.
+//! [`model`] is the file that carries every fitted part from training to the processes, and
+//! [`training`] how they were fitted; `reachcast-evaluation` fits one from labelled frames.
 
 pub mod channels;
 pub mod cusum;
@@ -28,6 +28,7 @@ pub mod online;
 pub mod predictor;
 pub mod reduce;
 pub mod segmentation;
+pub mod training;
 
 pub use channels::{
     Armband, CHANNEL_NAMES, CHANNELS, CHANNELS_PER_ARMBAND, EMG_CHANNELS, Frame, IMU_CHANNELS,

@@ -19,6 +19,7 @@ use crate::hmm::{Hmm, HmmError};
 use crate::inputs::FeatureSet;
 use crate::limits::{MAX_LEVEL, MAX_SAMPLE_RATE_HZ, within};
 use crate::reduce::{ReduceError, Reducer};
+use crate::training::{Training, TrainingError};
 
 /// The value of the `format` field.
 pub const MODEL_FORMAT: &str = "reachcast-model";
@@ -219,6 +220,9 @@ pub struct Model {
     pub rule: DecisionRule,
     /// X and Y.
     pub fsm: FsmParams,
+    /// How it was trained; `None` in files written before that was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<Training>,
 }
 
 /// Why a model could not be read, written or used.
@@ -359,6 +363,9 @@ pub enum Misfit {
     /// The FSM counts are out of range.
     #[error("fsm: {0}")]
     Fsm(#[from] FsmParamsError),
+    /// The training record holds what no training writes.
+    #[error("training.{0}")]
+    Training(#[from] TrainingError),
 }
 
 /// A model used on frames of another rate than it was trained at: its filter band, its HMM and its
@@ -433,6 +440,9 @@ impl Model {
         self.intention.fits(self.sample_rate_hz)?;
         self.rule.validate()?;
         self.fsm.validate()?;
+        if let Some(training) = &self.training {
+            training.validate()?;
+        }
         Ok(())
     }
 
@@ -548,6 +558,7 @@ mod tests {
             direction,
             rule: DecisionRule::new(0.9, 40.0),
             fsm: FsmParams::new(10, 60),
+            training: None,
         }
     }
 
@@ -568,6 +579,31 @@ mod tests {
     #[test]
     fn a_model_reads_back_as_written() {
         assert_eq!(Model::from_json(&model().to_json()).unwrap(), model());
+    }
+
+    #[test]
+    fn the_training_record_reads_back_is_optional_and_is_checked_by_field() {
+        let record: Training = serde_json::from_value(serde_json::json!({
+            "movements": 86, "direction": DirectionParams::default(), "confidence": 0.9,
+            "max_decision_ms": 200.0, "folds": 5, "split": "blocked",
+            "expected": { "accuracy": 0.9, "accuracy_std": 0.07, "decision_ms": 159.0,
+                          "decision_std_ms": 103.0, "reached_confidence": true }
+        }))
+        .unwrap();
+        let trained = Model {
+            training: Some(record),
+            ..model()
+        };
+        assert_eq!(Model::from_json(&trained.to_json()).unwrap(), trained);
+        // Written without one: no field, and read back as none.
+        assert!(!model().to_json().contains("\"training\""));
+        assert_eq!(Model::from_json(&model().to_json()).unwrap().training, None);
+        let mut value: serde_json::Value = serde_json::from_str(&trained.to_json()).unwrap();
+        value["training"]["folds"] = 1.into();
+        let err = Model::from_json(&value.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("training.folds: 1 folds"), "{err}");
     }
 
     #[test]
