@@ -221,6 +221,15 @@ pub fn at_end_words(at_end: AtEnd) -> &'static str {
     }
 }
 
+/// A ratio threshold th_r in words: a bound on 1 − α₂/α₁ for summed posteriors, a margin in nats
+/// for summed log posteriors.
+pub fn th_r_words(accumulation: Accumulation, th_r: f64) -> String {
+    match accumulation {
+        Accumulation::Posteriors => format!("{th_r:.2}"),
+        Accumulation::LogPosteriors => format!("{th_r:.0} nats"),
+    }
+}
+
 /// A time budget on the command line: milliseconds, or `none`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Budget(pub Option<f64>);

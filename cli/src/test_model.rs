@@ -2,10 +2,9 @@
 
 use clap::Args;
 use reachcast_evaluation::test::{PERCENTS, live, segmented};
-use reachcast_motion::evidence::Accumulation;
 use reachcast_motion::model::Model;
 
-use crate::data::DataArgs;
+use crate::data::{DataArgs, th_r_words};
 
 /// Options of `reachcast test-model`.
 #[derive(Debug, Args)]
@@ -49,28 +48,31 @@ pub fn run(args: &TestModelArgs) -> Result<(), Box<dyn std::error::Error>> {
             .join(" / ")
     );
     let hindsight = &segmented.hindsight;
-    let th_r = match model.rule.accumulation {
-        Accumulation::Posteriors => format!("{:.2}", hindsight.cell.ratio_threshold),
-        Accumulation::LogPosteriors => format!("{:.0} nats", hindsight.cell.ratio_threshold),
-    };
     println!(
-        "  in hindsight, the same selection on these movements: th_r = {th_r}, th_s = {:.0} → {:.1} % in {:.0} ms, {}",
+        "  in hindsight, {} on these movements: th_r = {}, th_s = {:.0} → {:.1} % in {:.0} ms, {}",
+        if model.training.is_some() {
+            "the same selection"
+        } else {
+            "the paper's selection (the model records no training)"
+        },
+        th_r_words(model.rule.accumulation, hindsight.cell.ratio_threshold),
         hindsight.cell.sum_threshold,
         100.0 * hindsight.cell.accuracy,
         1e3 * hindsight.cell.time_s,
         hindsight.describe()
     );
     if let Some(training) = &model.training {
-        let expected = &training.expected;
+        let (expected, here) = (&training.expected, &segmented.rule);
         println!(
-            "  cross-validated in training ({} folds of {} movements): {:.1} ± {:.1} % in {:.0} ms; here {:+.1} points, {:+.0} ms",
+            "  cross-validated in training ({} {} folds, {} movements): {:.1} ± {:.1} % in {:.0} ms; here {:+.1} points, {:+.0} ms",
+            training.folds,
             training.split,
             training.movements,
             100.0 * expected.accuracy,
             100.0 * expected.accuracy_std,
             expected.decision_ms,
-            100.0 * (segmented.accuracy - expected.accuracy),
-            segmented.mean_decision_ms - expected.decision_ms
+            100.0 * (here.accuracy - expected.accuracy),
+            1e3 * here.time_s - expected.decision_ms
         );
     }
     println!(

@@ -15,7 +15,7 @@ use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::IntentionDetector;
 use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
-use crate::data::{DataArgs, Defaults, FitArgs, at_end_words};
+use crate::data::{DataArgs, Defaults, FitArgs, at_end_words, th_r_words};
 
 /// Options of `reachcast train`.
 #[derive(Debug, Args)]
@@ -183,13 +183,12 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             FeatureSet::Paper => String::new(),
             features => format!(" on {} inputs", features.name()),
         };
-        let (evidence, th_r) = match trained.model.rule.accumulation {
-            Accumulation::Posteriors => (String::new(), format!("{:.2}", cell.ratio_threshold)),
-            accumulation => (
-                format!(", {} evidence", accumulation.name()),
-                format!("{:.0} nats", cell.ratio_threshold),
-            ),
+        let accumulation = trained.model.rule.accumulation;
+        let evidence = match accumulation {
+            Accumulation::Posteriors => String::new(),
+            accumulation => format!(", {} evidence", accumulation.name()),
         };
+        let th_r = th_r_words(accumulation, cell.ratio_threshold);
         let at_end = match trained.model.rule.at_end {
             AtEnd::Nothing => String::new(),
             at_end => format!(", {}", at_end_words(at_end)),

@@ -277,7 +277,7 @@ fn train_writes_a_model_per_subject_that_test_model_scores_and_evaluate_reports(
     );
     assert!(
         said.contains(&format!(
-            "  cross-validated in training (stratified folds of 32 movements): {:.1} ± ",
+            "  cross-validated in training (3 stratified folds, 32 movements): {:.1} ± ",
             100.0 * training.expected.accuracy
         )),
         "{said}"

@@ -11,7 +11,9 @@ use reachcast_motion::predictor::{DirectionClassifier, FramePrediction};
 use reachcast_motion::segmentation::runs;
 
 use crate::curves::EvidenceCurve;
-use crate::grid::{Grid, RuleParams, Scored, Selection, evaluate, mean_std, select};
+use crate::grid::{
+    CellStats, Grid, RuleParams, Scored, Selection, cell, evaluate, mean_std, select,
+};
 use crate::inputs::SubjectInputs;
 use crate::movements::overlap;
 use crate::{EvalError, Subject};
@@ -45,11 +47,14 @@ pub struct SegmentedReport {
     pub accuracy_at_pct: BTreeMap<String, f64>,
     /// Per true class.
     pub per_class: BTreeMap<String, ClassScore>,
-    /// The rule the model's selection takes with these movements as its one fold: the grid of the
-    /// model's evidence and decision at a movement's end, and the confidence and budget of its
-    /// training record (the paper's 95 % and none for a model without one). Beside `accuracy` it
-    /// tells a rule that did not carry over from recordings on which no rule of the grid does
-    /// better.
+    /// The model's rule scored as the grid scores a cell (a movement left undecided counts with
+    /// its whole duration), as `hindsight` and the training record's figures are.
+    pub rule: CellStats,
+    /// The rule the model's selection takes with these movements as its one fold: the grid
+    /// `train` searches for the model's evidence and decision at a movement's end, and the
+    /// confidence and budget of its training record (the paper's 95 % and none for a model without
+    /// one). Beside `rule` it tells a rule that did not carry over from recordings on which no
+    /// rule of the grid does better.
     pub hindsight: Selection,
 }
 
@@ -193,7 +198,10 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
     }
     let (mean, std) = mean_std(&delays);
     let (confidence, max_decision_s) = model.training.as_ref().map_or_else(
-        || (RuleParams::default().confidence, None),
+        || {
+            let paper = RuleParams::default();
+            (paper.confidence, paper.max_decision_s)
+        },
         |t| (t.confidence, t.max_decision_ms.map(|ms| ms / 1e3)),
     );
     let grid = Grid {
@@ -213,6 +221,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
             .map(|(p, n)| (p.to_string(), n as f64 / movements as f64))
             .collect(),
         per_class: scores(model, &tally),
+        rule: cell(&scored, 1, &model.rule, model.sample_rate_hz),
         hindsight: select(&cells, confidence, max_decision_s),
     })
 }

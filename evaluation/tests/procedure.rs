@@ -190,14 +190,20 @@ fn trained_thresholds_hold_on_held_out_sessions() {
     chosen_here.rule.sum_threshold = hindsight.cell.sum_threshold;
     let rescored = segmented(&chosen_here, &test).unwrap();
     assert_eq!(rescored.accuracy, hindsight.cell.accuracy);
+    assert_eq!(rescored.rule, hindsight.cell);
     assert_eq!(rescored.hindsight, hindsight);
-    // The model's own rule is one of the grid's cells: the fastest at the confidence is no
-    // slower than it when it reaches it, and the most accurate of all no less accurate when not.
-    if offline.accuracy >= hindsight.confidence && offline.undecided == 0 {
-        assert!(hindsight.met(), "{hindsight:?}");
-        assert!(1e3 * hindsight.cell.time_s <= offline.mean_decision_ms + 1e-9);
-    } else if !hindsight.met() {
-        assert!(hindsight.cell.accuracy >= offline.accuracy, "{hindsight:?}");
+    // The model's own rule is one of the grid's cells, scored as they are: without a budget the
+    // selection reaches the confidence or is the most accurate of all, and when the model's rule
+    // reaches it too the selection is no slower.
+    let own = offline.rule;
+    assert_eq!(own.accuracy, offline.accuracy);
+    assert!(
+        hindsight.cell.accuracy >= own.accuracy.min(hindsight.confidence),
+        "{hindsight:?} against {own:?}"
+    );
+    assert_eq!(hindsight.met(), hindsight.cell.accuracy >= 0.95);
+    if own.accuracy >= hindsight.confidence {
+        assert!(hindsight.met() && hindsight.cell.time_s <= own.time_s);
     }
     let online = live(model, &test).unwrap();
     assert!(online.accuracy >= 0.9, "{online:?}");

@@ -19,7 +19,7 @@ use crate::hmm::{Hmm, HmmError};
 use crate::inputs::FeatureSet;
 use crate::limits::{MAX_LEVEL, MAX_SAMPLE_RATE_HZ, within};
 use crate::reduce::{ReduceError, Reducer};
-use crate::training::{Training, TrainingError};
+use crate::training::{Training, TrainingRecordError};
 
 /// The value of the `format` field.
 pub const MODEL_FORMAT: &str = "reachcast-model";
@@ -220,7 +220,8 @@ pub struct Model {
     pub rule: DecisionRule,
     /// X and Y.
     pub fsm: FsmParams,
-    /// How it was trained; `None` in files written before that was recorded.
+    /// How it was trained; `None` in files written before that was recorded, and in models whose
+    /// rule was set rather than chosen by cross-validation (the demo's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub training: Option<Training>,
 }
@@ -365,7 +366,7 @@ pub enum Misfit {
     Fsm(#[from] FsmParamsError),
     /// The training record holds what no training writes.
     #[error("training.{0}")]
-    Training(#[from] TrainingError),
+    Training(#[from] TrainingRecordError),
 }
 
 /// A model used on frames of another rate than it was trained at: its filter band, its HMM and its
@@ -603,7 +604,10 @@ mod tests {
         let err = Model::from_json(&value.to_string())
             .unwrap_err()
             .to_string();
-        assert!(err.contains("training.folds: 1 folds"), "{err}");
+        assert!(
+            err.contains("training.folds: cross-validation needs at least 2 folds, not 1"),
+            "{err}"
+        );
     }
 
     #[test]

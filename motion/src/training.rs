@@ -14,8 +14,11 @@ use crate::gmm::{DirectionParams, GmmError};
 /// The longest name of a fold split a model may carry.
 const MAX_SPLIT_NAME: usize = 16;
 
-/// How a model was trained. Filled in by `reachcast-evaluation`'s training procedure.
+/// How a model was trained. Filled in by `reachcast-evaluation`'s training procedure; a model
+/// whose rule was set by hand (the demo's) has none. Unknown fields are refused: a misspelt
+/// `max_decision_ms` would otherwise read as no budget.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Training {
     /// Labelled movements the model's parts were fitted on.
     pub movements: usize,
@@ -34,24 +37,27 @@ pub struct Training {
     pub expected: Expected,
 }
 
-/// The cross-validated figures of a model's rule.
+/// The cross-validated figures of a model's rule, as the grid scores a cell.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Expected {
     /// Mean over folds of the share of movements decided correctly.
     pub accuracy: f64,
     /// Its standard deviation over folds.
     pub accuracy_std: f64,
-    /// Mean time from a movement's onset to the decision, ms.
+    /// Mean time from a movement's onset to the decision, ms; a movement left undecided counts
+    /// with its whole duration.
     pub decision_ms: f64,
     /// Its standard deviation over movements, ms.
     pub decision_std_ms: f64,
-    /// Whether the rule reached the confidence; if not, it is the most accurate within the budget.
+    /// Whether the rule reached the confidence; if not, it is the most accurate within the budget
+    /// or, when no rule decides within it, the fastest.
     pub reached_confidence: bool,
 }
 
 /// A training record that no training could have written, by field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum TrainingError {
+pub enum TrainingRecordError {
     /// No movement.
     #[error("movements: a model is fitted on at least one movement")]
     NoMovement,
@@ -65,7 +71,7 @@ pub enum TrainingError {
     #[error("max_decision_ms: {0:?} is not a positive time")]
     Budget(f64),
     /// Fewer than two folds.
-    #[error("folds: {0} folds, cross-validation needs at least 2")]
+    #[error("folds: cross-validation needs at least 2 folds, not {0}")]
     Folds(usize),
     /// The split is not a name.
     #[error(
@@ -86,51 +92,47 @@ pub enum TrainingError {
 
 impl Training {
     /// Checks every field against what training writes.
-    pub fn validate(&self) -> Result<(), TrainingError> {
+    pub fn validate(&self) -> Result<(), TrainingRecordError> {
         if self.movements == 0 {
-            return Err(TrainingError::NoMovement);
+            return Err(TrainingRecordError::NoMovement);
         }
         self.direction.check()?;
         if !(self.confidence > 0.0 && self.confidence <= 1.0) {
-            return Err(TrainingError::Confidence(self.confidence));
+            return Err(TrainingRecordError::Confidence(self.confidence));
         }
         if let Some(ms) = self
             .max_decision_ms
             .filter(|ms| !(ms.is_finite() && *ms > 0.0))
         {
-            return Err(TrainingError::Budget(ms));
+            return Err(TrainingRecordError::Budget(ms));
         }
         if self.folds < 2 {
-            return Err(TrainingError::Folds(self.folds));
+            return Err(TrainingRecordError::Folds(self.folds));
         }
         let name = &self.split;
         if name.is_empty()
             || name.len() > MAX_SPLIT_NAME
             || !name.bytes().all(|b| b.is_ascii_lowercase())
         {
-            return Err(TrainingError::Split(name.clone()));
+            return Err(TrainingRecordError::Split(name.clone()));
         }
         self.expected.validate()
     }
 }
 
 impl Expected {
-    fn validate(&self) -> Result<(), TrainingError> {
-        let share = "a share in [0, 1]";
-        let time = "a finite time ≥ 0";
-        for (field, value, range) in [
+    fn validate(&self) -> Result<(), TrainingRecordError> {
+        type Fits = fn(f64) -> bool;
+        let share: (&str, Fits) = ("a share in [0, 1]", |v| (0.0..=1.0).contains(&v));
+        let time: (&str, Fits) = ("a finite time ≥ 0", |v| v.is_finite() && v >= 0.0);
+        for (field, value, (range, fits)) in [
             ("accuracy", self.accuracy, share),
             ("accuracy_std", self.accuracy_std, share),
             ("decision_ms", self.decision_ms, time),
             ("decision_std_ms", self.decision_std_ms, time),
         ] {
-            let fits = if range == share {
-                (0.0..=1.0).contains(&value)
-            } else {
-                value.is_finite() && value >= 0.0
-            };
-            if !fits {
-                return Err(TrainingError::Expected {
+            if !fits(value) {
+                return Err(TrainingRecordError::Expected {
                     field,
                     value,
                     range,
@@ -176,7 +178,7 @@ mod tests {
     #[test]
     fn each_field_out_of_range_is_named() {
         type Edit = fn(&mut Training);
-        let cases: [(Edit, &str); 10] = [
+        let cases: [(Edit, &str); 14] = [
             (|t| t.movements = 0, "movements: "),
             (|t| t.direction.min_components = 0, "direction: "),
             (|t| t.direction.gmm.reg_covar = -1.0, "direction: "),
@@ -185,9 +187,25 @@ mod tests {
                 |t| t.max_decision_ms = Some(f64::NAN),
                 "max_decision_ms: NaN ",
             ),
-            (|t| t.folds = 1, "folds: 1 "),
+            (|t| t.max_decision_ms = Some(0.0), "max_decision_ms: 0.0 "),
+            (
+                |t| t.folds = 1,
+                "folds: cross-validation needs at least 2 folds, not 1",
+            ),
             (|t| t.split = "Blocked\n".into(), "split: \"Blocked\\n\" "),
             (|t| t.split = String::new(), "split: \"\" "),
+            (
+                |t| t.split = "leave-one-out".into(),
+                "split: \"leave-one-out\" ",
+            ),
+            (
+                |t| t.split = "a".repeat(17),
+                "split: \"aaaaaaaaaaaaaaaaa\" ",
+            ),
+            (
+                |t| t.expected.accuracy_std = f64::NAN,
+                "expected.accuracy_std: NaN ",
+            ),
             (|t| t.expected.accuracy = 1.5, "expected.accuracy: 1.5 "),
             (
                 |t| t.expected.decision_ms = -1.0,
