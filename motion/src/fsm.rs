@@ -167,6 +167,23 @@ pub struct FsmStep {
     pub action: Option<Action>,
 }
 
+impl FsmStep {
+    /// Whether this step began an Evidence Accumulation, read from its states alone (for those who
+    /// see the steps, not the FSM): it left Home, or left On Target for Evidence Accumulation or,
+    /// on a first sample that decides, straight for Send Command. Only the step that starts an
+    /// accumulation does either.
+    pub fn started_accumulation(&self) -> bool {
+        match self.from {
+            FsmState::Home => self.to != FsmState::Home,
+            FsmState::OnTarget => matches!(
+                self.to,
+                FsmState::EvidenceAccumulation | FsmState::SendCommand
+            ),
+            _ => false,
+        }
+    }
+}
+
 /// The state machine.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Fsm {

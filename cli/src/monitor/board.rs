@@ -291,17 +291,9 @@ impl Board {
 
     /// Follows the FSM's accumulation with the predictions it stepped on.
     fn accumulate(&mut self, step: &DecisionStep, prediction: Option<FramePrediction>) {
-        // As `Fsm::accumulates`: the FSM starts its evidence over on the step that leaves Home
-        // with motion, or On Target on a continuous task, and adds to it in EvidenceAccumulation;
-        // other steps repeat the last count.
-        let starts = match step.fsm.from {
-            FsmState::Home => step.fsm.to != FsmState::Home,
-            FsmState::OnTarget => matches!(
-                step.fsm.to,
-                FsmState::EvidenceAccumulation | FsmState::SendCommand
-            ),
-            _ => false,
-        };
+        // As `Fsm::accumulates`: the FSM starts its evidence over on the step that starts an
+        // accumulation, and adds to it in EvidenceAccumulation; other steps repeat the last count.
+        let starts = step.fsm.started_accumulation();
         if !(starts || step.fsm.from == FsmState::EvidenceAccumulation) {
             return;
         }
