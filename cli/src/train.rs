@@ -28,9 +28,10 @@ pub struct TrainArgs {
     /// for recordings without a protocol (the two-Myo files), the paper's fda otherwise.
     #[arg(long, value_parser = parse_reducer)]
     reducer: Option<Reducer>,
-    /// What the reducer reads per frame: `paper` (the frame's 28 channels) or
+    /// What the reducer reads per frame: `paper` (the frame's 28 channels),
     /// `rotation-since-onset` (also each armband's rotation since the intention turned to MOTION,
-    /// integrated from its gyro: 46 inputs).
+    /// integrated from its gyro: 46 inputs) or `time-since-onset` (also the seconds since then:
+    /// 29 inputs).
     #[arg(long, default_value = "paper")]
     features: FeatureSet,
     /// What the evidence adds up per sample: `posteriors` (the paper's; th_r bounds

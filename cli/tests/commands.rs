@@ -152,7 +152,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
                 "--out",
                 "/tmp/never.json",
             ],
-            "unknown feature set 'orientation'; expected paper or rotation-since-onset",
+            "unknown feature set 'orientation'; expected paper, rotation-since-onset or time-since-onset",
         ),
         (
             &[
@@ -462,8 +462,7 @@ fn recordings_without_a_protocol_train_with_the_continuous_defaults_that_the_mod
 }
 
 #[test]
-fn train_on_the_rotation_since_onset_and_log_posteriors_writes_a_model_that_records_both_and_runs()
-{
+fn train_on_derived_features_writes_a_model_that_records_them_and_runs() {
     let dir = scratch("rotation");
     let data = dir.join("data");
     let data = data.to_str().unwrap();
@@ -501,6 +500,24 @@ fn train_on_the_rotation_since_onset_and_log_posteriors_writes_a_model_that_reco
     let tested = run("test-model --json --data", &[data, "--model", model]);
     let report: serde_json::Value = serde_json::from_slice(&tested.stdout).unwrap();
     assert_eq!(report["segmented"]["movements"], 24);
+    assert!(
+        report["live"]["decisions"].as_u64().unwrap() > 0,
+        "{report}"
+    );
+
+    let train = "train --features time-since-onset --folds 3 --data";
+    let trained = run(train, &[data, "--out", model]);
+    let stdout = String::from_utf8_lossy(&trained.stdout);
+    assert!(
+        stdout.contains("fda reducer on time-since-onset inputs, stratified folds"),
+        "{stdout}"
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    assert_eq!(file["features"], "time-since-onset");
+    assert_eq!(file["reducer"]["inputs"], 29);
+    let tested = run("test-model --json --data", &[data, "--model", model]);
+    let report: serde_json::Value = serde_json::from_slice(&tested.stdout).unwrap();
     assert!(
         report["live"]["decisions"].as_u64().unwrap() > 0,
         "{report}"

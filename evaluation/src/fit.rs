@@ -631,30 +631,42 @@ mod tests {
     }
 
     #[test]
-    fn a_model_on_the_rotation_since_onset_is_fitted_on_what_the_predictor_computes_live() {
+    fn a_model_on_derived_features_is_fitted_on_what_the_predictor_computes_live() {
         use reachcast_motion::predictor::{DirectionClassifier, Predictor};
         let sessions = simulated(4, 3);
-        let mut params = demo();
-        params.features = FeatureSet::RotationSinceOnset;
-        let model = fit_on_sessions(&sessions, &params).unwrap();
-        assert_eq!(model.features, FeatureSet::RotationSinceOnset);
-        assert_eq!(model.reducer.inputs(), 46);
-        assert_eq!(Model::from_json(&model.to_json()).unwrap(), model);
+        // Each derived set's first derived input, and its value at rest.
+        for (features, at_rest) in [
+            (FeatureSet::RotationSinceOnset, 1.0),
+            (FeatureSet::TimeSinceOnset, 0.0),
+        ] {
+            let mut params = demo();
+            params.features = features;
+            let model = fit_on_sessions(&sessions, &params).unwrap();
+            assert_eq!(model.features, features);
+            assert_eq!(model.reducer.inputs(), features.width());
+            assert_eq!(Model::from_json(&model.to_json()).unwrap(), model);
 
-        let frames = &sessions[1].frames;
-        let rows = input_rows(&model.intention, model.features, 100.0, frames);
-        let classifier = DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
-        let mut predictor = Predictor::new(&model);
-        let mut offline = [0.0; reachcast_motion::MAX_CLASSES];
-        let mut turned = 0;
-        for (frame, row) in frames.iter().zip(rows.chunks_exact(46)) {
-            let live = predictor.step(frame).unwrap();
-            classifier.posteriors(row, &mut offline);
-            assert_eq!(live.posteriors, offline);
-            turned += usize::from(row[28] < 0.999);
+            let frames = &sessions[1].frames;
+            let rows = input_rows(&model.intention, model.features, 100.0, frames);
+            let classifier =
+                DirectionClassifier::new(model.reducer.clone(), model.direction.clone());
+            let mut predictor = Predictor::new(&model);
+            let mut offline = [0.0; reachcast_motion::MAX_CLASSES];
+            let mut moving = 0;
+            for (frame, row) in frames.iter().zip(rows.chunks_exact(features.width())) {
+                let live = predictor.step(frame).unwrap();
+                classifier.posteriors(row, &mut offline);
+                assert_eq!(live.posteriors, offline, "{}", features.name());
+                moving += usize::from((row[28] - at_rest).abs() > 1e-3);
+            }
+            // The derived input leaves its rest value while the arm moves.
+            assert!(
+                moving > frames.len() / 20,
+                "{}: {moving} of {}",
+                features.name(),
+                frames.len()
+            );
         }
-        // The rotation is not the identity throughout: the arm turns while it moves.
-        assert!(turned > frames.len() / 20, "{turned} of {}", frames.len());
     }
 
     #[test]

@@ -46,6 +46,7 @@ fn main() {
         let variants = [
             (FeatureSet::Paper, Accumulation::Posteriors),
             (FeatureSet::RotationSinceOnset, Accumulation::Posteriors),
+            (FeatureSet::TimeSinceOnset, Accumulation::Posteriors),
             (FeatureSet::Paper, Accumulation::LogPosteriors),
         ];
         for (features, accumulation) in variants {

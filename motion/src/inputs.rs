@@ -1,11 +1,13 @@
 //! What the direction classifier reads per frame: the frame's 28 channels, and, for a
 //! [`FeatureSet`] beyond the paper's, features the predictor derives from the stream.
 //!
-//! The one derived set, [`FeatureSet::RotationSinceOnset`], is each armband's rotation since the
-//! movement began, integrated from the angular velocity that frames already carry: where the arm
-//! has turned so far says where it is going, which the instantaneous channels only say late. It
-//! remembers nothing from before the onset (it is the identity while the intention is REST), so it
-//! cannot learn the posture at rest, which on recordings of one direction each would name the
+//! [`FeatureSet::RotationSinceOnset`] is each armband's rotation since the movement began,
+//! integrated from the angular velocity that frames already carry: where the arm has turned so far
+//! says where it is going, which the instantaneous channels only say late.
+//! [`FeatureSet::TimeSinceOnset`] is how long the movement has lasted: in a task of phases, what
+//! the arm does 2 s into a repetition says more than what it does at all. Neither remembers
+//! anything from before the onset (they are the identity and 0 while the intention is REST), so
+//! neither can learn the posture at rest, which on recordings of one direction each would name the
 //! recording rather than the direction.
 //!
 //! Training computes the inputs with the same [`InputStage`] behind the same causal intention
@@ -20,6 +22,11 @@ use crate::{Armband, CHANNELS, Frame, features::gyro_speed};
 
 /// Entries of one armband's rotation matrix among the inputs.
 const ROTATION_ENTRIES: usize = 9;
+
+/// The shortest REST that ends a movement for [`FeatureSet::TimeSinceOnset`], seconds: shorter
+/// pauses, such as a hold at a grasp, belong to the movement, as the repetition segmentation of
+/// task recordings bridges them.
+pub const BRIDGED_PAUSE_S: f64 = 1.5;
 
 /// The widest input of any [`FeatureSet`]: what the per-frame stack buffers hold.
 pub const MAX_INPUTS: usize = CHANNELS + ROTATION_ENTRIES * Armband::ALL.len();
@@ -36,17 +43,28 @@ pub enum FeatureSet {
     /// The paper's, then each armband's rotation since the intention turned to MOTION, as the 9
     /// entries of its matrix row by row (upper arm, then forearm): 46 inputs.
     RotationSinceOnset,
+    /// The paper's, then the seconds since the intention turned to MOTION, counted on through
+    /// REST shorter than [`BRIDGED_PAUSE_S`] and 0 after a longer one: 29 inputs. The mixtures
+    /// then model what a class's arm does when, so a phase of a task that is the same for every
+    /// target (the reach to a common start) and one that is not (the carry after the grasp) stop
+    /// pooling into one density.
+    TimeSinceOnset,
 }
 
 impl FeatureSet {
-    /// Both, the paper's first.
-    pub const ALL: [FeatureSet; 2] = [FeatureSet::Paper, FeatureSet::RotationSinceOnset];
+    /// Every set, the paper's first.
+    pub const ALL: [FeatureSet; 3] = [
+        FeatureSet::Paper,
+        FeatureSet::RotationSinceOnset,
+        FeatureSet::TimeSinceOnset,
+    ];
 
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
             FeatureSet::Paper => "paper",
             FeatureSet::RotationSinceOnset => "rotation-since-onset",
+            FeatureSet::TimeSinceOnset => "time-since-onset",
         }
     }
 
@@ -55,13 +73,14 @@ impl FeatureSet {
         match self {
             FeatureSet::Paper => CHANNELS,
             FeatureSet::RotationSinceOnset => MAX_INPUTS,
+            FeatureSet::TimeSinceOnset => CHANNELS + 1,
         }
     }
 }
 
 /// A feature set name that is none of [`FeatureSet::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown feature set '{0}'; expected paper or rotation-since-onset")]
+#[error("unknown feature set '{0}'; expected paper, rotation-since-onset or time-since-onset")]
 pub struct UnknownFeatureSet(pub String);
 
 impl core::str::FromStr for FeatureSet {
@@ -82,6 +101,11 @@ pub struct InputStage {
     dt: f64,
     /// Each armband's rotation since the onset, body frame at the onset to body frame now.
     rotation: [UnitQuaternion<f64>; 2],
+    /// Frames since the onset, 0 after a REST of `bridged_frames`.
+    since_onset: u32,
+    /// Frames of the REST so far, 0 in MOTION.
+    rest_frames: u32,
+    bridged_frames: u32,
 }
 
 impl InputStage {
@@ -91,19 +115,52 @@ impl InputStage {
             set,
             dt: 1.0 / sample_rate_hz,
             rotation: [UnitQuaternion::identity(); 2],
+            since_onset: 0,
+            rest_frames: 0,
+            bridged_frames: (BRIDGED_PAUSE_S * sample_rate_hz).round() as u32,
         }
     }
 
     /// One frame and the intention the predictor read from it: its inputs into
     /// `inputs[..set.width()]`. While REST the rotation is the identity; from the first MOTION frame
     /// on it integrates `R ← R·exp([ω dt]×)` with the frame's body-frame angular velocity, the
-    /// exact exponential of a constant rate over the frame. Does not allocate.
+    /// exact exponential of a constant rate over the frame. The time since the onset counts the
+    /// frames from the first MOTION one. Does not allocate.
     #[inline]
     pub fn step(&mut self, frame: &Frame, intention: Intention, inputs: &mut [f64]) {
         inputs[..CHANNELS].copy_from_slice(frame);
-        if self.set == FeatureSet::Paper {
-            return;
+        match self.set {
+            FeatureSet::Paper => {}
+            FeatureSet::RotationSinceOnset => self.rotate(frame, intention, inputs),
+            FeatureSet::TimeSinceOnset => {
+                self.count(intention);
+                inputs[CHANNELS] = f64::from(self.since_onset) * self.dt;
+            }
         }
+    }
+
+    /// Advances the frames since the onset: on in MOTION and in a pause, 0 once a REST has lasted
+    /// `bridged_frames` or before any MOTION.
+    fn count(&mut self, intention: Intention) {
+        match intention {
+            Intention::Motion => {
+                self.rest_frames = 0;
+                self.since_onset = self.since_onset.saturating_add(1);
+            }
+            Intention::Rest => {
+                self.rest_frames = self.rest_frames.saturating_add(1);
+                self.since_onset =
+                    if self.since_onset == 0 || self.rest_frames >= self.bridged_frames {
+                        0
+                    } else {
+                        self.since_onset.saturating_add(1)
+                    };
+            }
+        }
+    }
+
+    /// Each armband's rotation since the onset into `inputs[CHANNELS..MAX_INPUTS]`.
+    fn rotate(&mut self, frame: &Frame, intention: Intention, inputs: &mut [f64]) {
         for band in Armband::ALL {
             let rotation = &mut self.rotation[band.index()];
             *rotation = match intention {
@@ -132,6 +189,8 @@ impl InputStage {
     /// Forgets the stream: back to rest.
     pub fn reset(&mut self) {
         self.rotation = [UnitQuaternion::identity(); 2];
+        self.since_onset = 0;
+        self.rest_frames = 0;
     }
 }
 
@@ -217,6 +276,56 @@ mod tests {
         }
     }
 
+    /// The seconds since the onset after each of `intentions`, at 100 Hz.
+    fn times_since_onset(intentions: &[(Intention, usize)]) -> Vec<f64> {
+        let mut sut = InputStage::new(FeatureSet::TimeSinceOnset, 100.0);
+        let frame: Frame = core::array::from_fn(|c| c as f64);
+        let mut inputs = [f64::NAN; MAX_INPUTS];
+        let mut times = Vec::new();
+        for &(intention, frames) in intentions {
+            for _ in 0..frames {
+                sut.step(&frame, intention, &mut inputs);
+                assert_eq!(&inputs[..CHANNELS], &frame[..]);
+                assert!(inputs[CHANNELS + 1].is_nan(), "writes past its width");
+            }
+            times.push(inputs[CHANNELS]);
+        }
+        times
+    }
+
+    #[test]
+    fn time_since_onset_counts_through_a_short_pause_and_restarts_after_a_long_one() {
+        use Intention::{Motion, Rest};
+        let times = times_since_onset(&[
+            (Rest, 30),    // before any movement
+            (Motion, 150), // 1.5 s in
+            (Rest, 149),   // a hold at a grasp, one frame short of the bridged pause
+            (Motion, 1),   // the carry: the same movement, 3 s in
+            (Rest, 150),   // a rest as long as the bridged pause
+            (Motion, 1),   // the next movement
+        ]);
+        let expected = [0.0, 1.5, 2.99, 3.0, 0.0, 0.01];
+        for (got, want) in times.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-12, "{times:?} against {expected:?}");
+        }
+        assert_eq!(FeatureSet::TimeSinceOnset.width(), 29);
+    }
+
+    #[test]
+    fn reset_forgets_the_movement_in_progress() {
+        let mut sut = InputStage::new(FeatureSet::TimeSinceOnset, 100.0);
+        let frame = [0.0; CHANNELS];
+        let mut inputs = [0.0; MAX_INPUTS];
+        for _ in 0..10 {
+            sut.step(&frame, Intention::Motion, &mut inputs);
+        }
+        sut.reset();
+        sut.step(&frame, Intention::Rest, &mut inputs);
+        assert_eq!(inputs[CHANNELS], 0.0);
+        sut.step(&frame, Intention::Motion, &mut inputs);
+        assert!((inputs[CHANNELS] - 0.01).abs() < 1e-15);
+    }
+
     #[test]
     fn the_papers_set_is_the_frame_and_names_parse_back() {
         let mut sut = InputStage::new(FeatureSet::Paper, 100.0);
@@ -228,7 +337,7 @@ mod tests {
             assert_eq!(set.name().parse::<FeatureSet>(), Ok(set));
         }
         let err = "orientation".parse::<FeatureSet>().unwrap_err();
-        assert!(err.to_string().contains("rotation-since-onset"), "{err}");
+        assert!(err.to_string().contains("time-since-onset"), "{err}");
         assert_eq!(FeatureSet::RotationSinceOnset.width(), 46);
     }
 }
