@@ -463,10 +463,10 @@ fn recordings_without_a_protocol_train_with_the_continuous_defaults_that_the_mod
 
 #[test]
 fn train_on_derived_features_writes_a_model_that_records_them_and_runs() {
-    let dir = scratch("rotation");
+    let dir = scratch("derived");
     let data = dir.join("data");
     let data = data.to_str().unwrap();
-    let model = dir.join("rotation.model.json");
+    let model = dir.join("derived.model.json");
     let model = model.to_str().unwrap();
     // The options, then the paths, which may hold spaces.
     let run = |options: &str, paths: &[&str]| {

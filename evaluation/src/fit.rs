@@ -634,7 +634,7 @@ mod tests {
     fn a_model_on_derived_features_is_fitted_on_what_the_predictor_computes_live() {
         use reachcast_motion::predictor::{DirectionClassifier, Predictor};
         let sessions = simulated(4, 3);
-        // Each derived set's first derived input, and its value at rest.
+        // Each derived set's first derived input, and its value before any movement.
         for (features, at_rest) in [
             (FeatureSet::RotationSinceOnset, 1.0),
             (FeatureSet::TimeSinceOnset, 0.0),
@@ -657,7 +657,7 @@ mod tests {
                 let live = predictor.step(frame).unwrap();
                 classifier.posteriors(row, &mut offline);
                 assert_eq!(live.posteriors, offline, "{}", features.name());
-                moving += usize::from((row[28] - at_rest).abs() > 1e-3);
+                moving += usize::from((row[CHANNELS] - at_rest).abs() > 1e-3);
             }
             // The derived input leaves its rest value while the arm moves.
             assert!(

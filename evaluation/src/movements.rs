@@ -4,6 +4,7 @@ use std::ops::Range;
 
 use reachcast_datasets::{RecordingFormat, Session, check_class_lists};
 use reachcast_motion::features::validate_frame;
+use reachcast_motion::inputs::BRIDGED_PAUSE_S;
 use reachcast_motion::segmentation::{RestReference, Segmentation, SegmentationParams, runs};
 
 use crate::EvalError;
@@ -65,7 +66,7 @@ fn rest_cut(movements: &[Range<usize>], at: usize) -> usize {
 /// the grasp or placement (up to 3 s).
 pub fn repetition_segmentation() -> SegmentationParams {
     SegmentationParams {
-        merge_gap_s: 1.5,
+        merge_gap_s: BRIDGED_PAUSE_S,
         hold_emg_ratio: 5.0,
         ..SegmentationParams::default()
     }

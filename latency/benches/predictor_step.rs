@@ -3,7 +3,8 @@
 //! `cargo bench -p reachcast-latency --bench predictor_step`
 //!
 //! For 4 and 8 classes, the paper's method and each option beyond it (the rotation since the onset
-//! that the prediction stage integrates per frame; evidence summed from log posteriors), trains a model (FDA + per-class GMMs) on
+//! that the prediction stage integrates per frame; the time since the onset it counts; evidence
+//! summed from log posteriors), trains a model (FDA + per-class GMMs) on
 //! a simulated subject, then times
 //! every step of the online stages over repeated passes of a held-out session, as the processes run
 //! them: the prediction stage (stream check, frame validation, causal filter, HMM step, Fisher

@@ -4,11 +4,13 @@
 //! [`FeatureSet::RotationSinceOnset`] is each armband's rotation since the movement began,
 //! integrated from the angular velocity that frames already carry: where the arm has turned so far
 //! says where it is going, which the instantaneous channels only say late.
-//! [`FeatureSet::TimeSinceOnset`] is how long the movement has lasted: in a task of phases, what
-//! the arm does 2 s into a repetition says more than what it does at all. Neither remembers
-//! anything from before the onset (they are the identity and 0 while the intention is REST), so
-//! neither can learn the posture at rest, which on recordings of one direction each would name the
-//! recording rather than the direction.
+//! The rotation remembers nothing from before the onset (it is the identity while the intention is
+//! REST), so it cannot learn the posture at rest, which on recordings of one direction each would
+//! name the recording rather than the direction. [`FeatureSet::TimeSinceOnset`] is how long the
+//! movement has lasted, pauses shorter than [`BRIDGED_PAUSE_S`] included: in a task of phases, what
+//! the arm does 2 s into a repetition says more than what it does at all. It carries no posture,
+//! but on a stream that never rests that long (a continuous task) it counts on without bound, past
+//! any movement that training saw.
 //!
 //! Training computes the inputs with the same [`InputStage`] behind the same causal intention
 //! filter as the predictor ([`input_rows`]), so the classifier is fitted on what it will see live.
@@ -24,8 +26,8 @@ use crate::{Armband, CHANNELS, Frame, features::gyro_speed};
 const ROTATION_ENTRIES: usize = 9;
 
 /// The shortest REST that ends a movement for [`FeatureSet::TimeSinceOnset`], seconds: shorter
-/// pauses, such as a hold at a grasp, belong to the movement, as the repetition segmentation of
-/// task recordings bridges them.
+/// pauses, such as most holds at a grasp, belong to the movement, as the repetition segmentation of
+/// task recordings bridges them (which also bridges longer holds, by their sEMG).
 pub const BRIDGED_PAUSE_S: f64 = 1.5;
 
 /// The widest input of any [`FeatureSet`]: what the per-frame stack buffers hold.
@@ -44,7 +46,7 @@ pub enum FeatureSet {
     /// entries of its matrix row by row (upper arm, then forearm): 46 inputs.
     RotationSinceOnset,
     /// The paper's, then the seconds since the intention turned to MOTION, counted on through
-    /// REST shorter than [`BRIDGED_PAUSE_S`] and 0 after a longer one: 29 inputs. The mixtures
+    /// REST shorter than [`BRIDGED_PAUSE_S`] and 0 once a REST has lasted that long: 29 inputs. The mixtures
     /// then model what a class's arm does when, so a phase of a task that is the same for every
     /// target (the reach to a common start) and one that is not (the carry after the grasp) stop
     /// pooling into one density.
@@ -105,6 +107,7 @@ pub struct InputStage {
     since_onset: u32,
     /// Frames of the REST so far, 0 in MOTION.
     rest_frames: u32,
+    /// [`BRIDGED_PAUSE_S`] in frames.
     bridged_frames: u32,
 }
 

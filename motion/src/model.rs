@@ -29,7 +29,8 @@ pub const MODEL_FORMAT: &str = "reachcast-model";
 /// so it must refuse it. Version 3 added the feature set, which an older build would feed only
 /// the frame's channels, version 4 the rule's accumulation, whose margin in nats an older build
 /// would read as a ratio, and version 5 the rule's decision at a movement's end, which an older
-/// build would not make.
+/// build would not make. A new name in an existing field, such as a feature set, needs no new
+/// version: an older build refuses the name it does not know instead of misreading it.
 pub const MODEL_VERSION: u32 = 5;
 
 /// The oldest version this build reads: version 1 files have the paper's detector and FSM, and

@@ -12,7 +12,8 @@
 //! | `fda` | all | [`FisherProjection`] to `C = L − 1` dimensions |
 //! | `fda-imu` | 12 IMU and derived | [`FisherProjection`] to `C = L − 1` dimensions |
 //!
-//! The derived features are inertial (rotations integrated from the gyro), so they join the IMU.
+//! The derived features are inertial (rotations integrated from the gyro, the time since the
+//! onset the gyro gave), so they join the IMU.
 
 mod fisher;
 mod nmf;
