@@ -3,14 +3,15 @@
 //!
 //! [`FeatureSet::RotationSinceOnset`] is each armband's rotation since the movement began,
 //! integrated from the angular velocity that frames already carry: where the arm has turned so far
-//! says where it is going, which the instantaneous channels only say late.
-//! The rotation remembers nothing from before the onset (it is the identity while the intention is
-//! REST), so it cannot learn the posture at rest, which on recordings of one direction each would
-//! name the recording rather than the direction. [`FeatureSet::TimeSinceOnset`] is how long the
-//! movement has lasted, pauses shorter than [`BRIDGED_PAUSE_S`] included: in a task of phases, what
-//! the arm does 2 s into a repetition says more than what it does at all. It carries no posture,
-//! but on a stream that never rests that long (a continuous task) it counts on without bound, past
-//! any movement that training saw.
+//! says where it is going, which the instantaneous channels only say late. It remembers nothing
+//! from before the onset (it is the identity while the intention is REST), so it cannot learn the
+//! posture at rest, which on recordings of one direction each would name the recording rather than
+//! the direction.
+//!
+//! [`FeatureSet::TimeSinceOnset`] is how long the movement has lasted, pauses shorter than
+//! [`BRIDGED_PAUSE_S`] included: in a task of phases, what the arm does 2 s into a repetition says
+//! more than what it does at all. It carries no posture, but on a stream that never rests that long
+//! (a continuous task) it counts on without bound, past any movement that training saw.
 //!
 //! Training computes the inputs with the same [`InputStage`] behind the same causal intention
 //! filter as the predictor ([`input_rows`]), so the classifier is fitted on what it will see live.
@@ -46,10 +47,10 @@ pub enum FeatureSet {
     /// entries of its matrix row by row (upper arm, then forearm): 46 inputs.
     RotationSinceOnset,
     /// The paper's, then the seconds since the intention turned to MOTION, counted on through
-    /// REST shorter than [`BRIDGED_PAUSE_S`] and 0 once a REST has lasted that long: 29 inputs. The mixtures
-    /// then model what a class's arm does when, so a phase of a task that is the same for every
-    /// target (the reach to a common start) and one that is not (the carry after the grasp) stop
-    /// pooling into one density.
+    /// REST shorter than [`BRIDGED_PAUSE_S`] and 0 once a REST has lasted that long: 29 inputs.
+    /// The mixtures then model what a class's arm does when, so a phase of a task that is the same
+    /// for every target (the reach to a common start) and one that is not (the carry after the
+    /// grasp) stop pooling into one density.
     TimeSinceOnset,
 }
 
@@ -125,10 +126,8 @@ impl InputStage {
     }
 
     /// One frame and the intention the predictor read from it: its inputs into
-    /// `inputs[..set.width()]`. While REST the rotation is the identity; from the first MOTION frame
-    /// on it integrates `R ← R·exp([ω dt]×)` with the frame's body-frame angular velocity, the
-    /// exact exponential of a constant rate over the frame. The time since the onset counts the
-    /// frames from the first MOTION one. Does not allocate.
+    /// `inputs[..set.width()]`, the frame's channels and then the set's derived features. Does not
+    /// allocate.
     #[inline]
     pub fn step(&mut self, frame: &Frame, intention: Intention, inputs: &mut [f64]) {
         inputs[..CHANNELS].copy_from_slice(frame);
@@ -142,8 +141,8 @@ impl InputStage {
         }
     }
 
-    /// Advances the frames since the onset: on in MOTION and in a pause, 0 once a REST has lasted
-    /// `bridged_frames` or before any MOTION.
+    /// Advances the frames since the onset, counted from the first MOTION frame: on in MOTION and
+    /// in a pause, 0 once a REST has lasted `bridged_frames` or before any MOTION.
     fn count(&mut self, intention: Intention) {
         match intention {
             Intention::Motion => {
@@ -162,7 +161,10 @@ impl InputStage {
         }
     }
 
-    /// Each armband's rotation since the onset into `inputs[CHANNELS..MAX_INPUTS]`.
+    /// Each armband's rotation since the onset into `inputs[CHANNELS..MAX_INPUTS]`. While REST it
+    /// is the identity; from the first MOTION frame on it integrates `R ← R·exp([ω dt]×)` with the
+    /// frame's body-frame angular velocity, the exact exponential of a constant rate over the
+    /// frame.
     fn rotate(&mut self, frame: &Frame, intention: Intention, inputs: &mut [f64]) {
         for band in Armband::ALL {
             let rotation = &mut self.rotation[band.index()];

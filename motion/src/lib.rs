@@ -4,9 +4,10 @@
 //! causally filtered gyro speed; [`inputs`] gives what the classifier reads per frame (the 28
 //! channels, and for the feature sets beyond the paper's the rotation or the time since the
 //! onset); [`reduce`] projects them to a few features; [`gmm`] models each direction's features.
-//! Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and normalised class posteriors ρ̃, and [`decision`] accumulates
-//! evidence ([`evidence`]) and drives the robot state machine ([`fsm`]); [`online`] puts both
-//! behind the semantics of a stream (gaps, resets, timeouts), the one way every caller runs them.
+//! Online, per 10 ms frame, [`predictor`] turns a frame into P(MOTION) and normalised class
+//! posteriors ρ̃, and [`decision`] accumulates evidence ([`evidence`]) and drives the robot state
+//! machine ([`fsm`]); [`online`] puts both behind the semantics of a stream (gaps, resets,
+//! timeouts), the one way every caller runs them.
 //! [`model`] is the file that carries every fitted part from training to the processes, and
 //! [`training`] how they were fitted; `reachcast-evaluation` fits one from labelled frames.
 
