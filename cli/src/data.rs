@@ -4,6 +4,7 @@ use clap::Args;
 use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::grid::Lookback;
 use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
 use reachcast_motion::evidence::{Accumulation, AtEnd};
 use reachcast_motion::gmm::{DirectionParams, GmmParams};
@@ -137,9 +138,9 @@ impl DataArgs {
 /// get the paper's settings, and `evaluate`, which compares with the paper, always does. `train`
 /// gives recordings without one — continuous tasks such as the two-Myo files and the rosbags —
 /// [`Defaults::CONTINUOUS`]: on the real two-Myo files the paper's settings choose a rule of
-/// 71.0 % in 130 ms on blocked folds, these 87.6 % in 128 ms; trained on the first 65 % of each
-/// file they command 44 of the later part's 46 movements, 85.2 % of their commands right, the
-/// first right one 278 ms after the onset (README, "Training and evaluation").
+/// 71.0 % in 130 ms on blocked folds, these 90.3 % in 222 ms; trained on the first 65 % of each
+/// file they command 45 of the later part's 46 movements, 87.0 % of their commands right, the
+/// first right one 208 ms after the onset (README, "Training and evaluation").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Defaults {
     /// What the evidence adds up.
@@ -156,6 +157,8 @@ pub struct Defaults {
     pub gmm_starts: u16,
     /// Added to every GMM covariance's diagonal.
     pub reg_covar: f64,
+    /// Where the live evidence starts.
+    pub lookback: Lookback,
 }
 
 impl Defaults {
@@ -168,22 +171,27 @@ impl Defaults {
         max_components: 3,
         gmm_starts: 1,
         reg_covar: 1e-6,
+        lookback: Lookback::Given(0.0),
     };
 
     /// For recordings without a protocol: summed log posteriors, whose margin does not saturate
     /// as the paper's ratio does on posteriors near 0 or 1; the leading class for a short
-    /// movement that ends undecided, which a continuous task has many of; a 200 ms budget, since
-    /// a continuous task's next movement does not wait; regularised mixtures of up to 4
-    /// components and five starts, which keep a class's 28-dimensional mixture from wrapping its
-    /// training frames; 90 %, which no rule on these files reaches at 95 %.
+    /// movement that ends undecided, which a continuous task has many of; a 250 ms budget, since
+    /// a continuous task's next movement does not wait; live evidence from as long before the
+    /// live onset as the detector's delay, so that the live rule counts from where its thresholds
+    /// were chosen to and decides within the budget's time of the movement's start, not the
+    /// budget after the detector's delay; regularised mixtures of up to 4 components and five
+    /// starts, which keep a class's 28-dimensional mixture from wrapping its training frames;
+    /// 90 %, which no rule on these files reaches at 95 %.
     pub const CONTINUOUS: Self = Self {
         evidence: Accumulation::LogPosteriors,
         at_end: AtEnd::LeadingClass,
         confidence: 0.9,
-        max_decision_ms: Some(200.0),
+        max_decision_ms: Some(250.0),
         max_components: 4,
         gmm_starts: 5,
         reg_covar: 1e-2,
+        lookback: Lookback::OnsetDelay,
     };
 
     /// The defaults `train` takes for `subject`'s recordings.
@@ -198,7 +206,7 @@ impl Defaults {
     /// In words, for `train`'s output.
     pub fn describe(&self) -> String {
         format!(
-            "{} evidence, {}, {:.0} % {}, up to {} components of {} starts, reg_covar {:e}",
+            "{} evidence, {}, {:.0} % {}, {}, up to {} components of {} starts, reg_covar {:e}",
             self.evidence.name(),
             at_end_words(self.at_end),
             100.0 * self.confidence,
@@ -206,6 +214,7 @@ impl Defaults {
                 .map_or("with no time limit".into(), |ms| format!(
                     "within {ms:.0} ms"
                 )),
+            lookback_words(self.lookback),
             self.max_components,
             self.gmm_starts,
             self.reg_covar
@@ -218,6 +227,15 @@ pub fn at_end_words(at_end: AtEnd) -> &'static str {
     match at_end {
         AtEnd::Nothing => "no decision at an undecided movement's end",
         AtEnd::LeadingClass => "the leading class at an undecided movement's end",
+    }
+}
+
+/// Where the live evidence starts, in words, for `train`'s output.
+pub fn lookback_words(lookback: Lookback) -> String {
+    match lookback {
+        Lookback::Given(0.0) => "live evidence from the onset".into(),
+        Lookback::Given(s) => format!("live evidence from {:.0} ms before the onset", 1e3 * s),
+        Lookback::OnsetDelay => "live evidence from the onset delay before the onset".into(),
     }
 }
 
@@ -274,7 +292,7 @@ pub struct FitArgs {
     pub split: Option<Split>,
     /// The mean time from onset to decision the chosen thresholds may take, in ms, or `none`.
     /// When no thresholds within it reach the confidence, the most accurate within it are
-    /// taken; when none decides within it, the fastest. Default: none; `train` takes 200 for
+    /// taken; when none decides within it, the fastest. Default: none; `train` takes 250 for
     /// recordings without a protocol.
     #[arg(long, value_parser = parse_budget)]
     pub max_decision_ms: Option<Budget>,

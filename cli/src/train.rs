@@ -6,7 +6,7 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use reachcast_evaluation::folds::Split;
-use reachcast_evaluation::grid::Grid;
+use reachcast_evaluation::grid::{Grid, Lookback};
 use reachcast_evaluation::train::{
     ALONG_PERCENTS, IntentionOrder, ReducerChoice, TrainOptions, Trained, Validation,
 };
@@ -67,6 +67,13 @@ pub struct TrainArgs {
     /// The evidence a CUSUM needs for a change, in nats (a likelihood ratio of e^h).
     #[arg(long, default_value_t = 4.0)]
     cusum_threshold: f64,
+    /// How long before the live onset a movement's live evidence starts, in ms (at most 64
+    /// samples), or `onset-delay`: the chosen intention detector's mean delay behind the
+    /// segmented onsets on held-out recordings, which is where the thresholds' evidence starts.
+    /// Default: 0 (the paper's) for recordings with a protocol, onset-delay for recordings
+    /// without one.
+    #[arg(long, value_parser = parse_lookback, allow_hyphen_values = true)]
+    lookback_ms: Option<Lookback>,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
@@ -100,6 +107,17 @@ fn parse_order(text: &str) -> Result<IntentionOrder, String> {
             .parse()
             .map(IntentionOrder::Given)
             .map_err(|_| format!("'{n}' is neither an order (1-8) nor auto")),
+    }
+}
+
+/// Reads `onset-delay` or a number of milliseconds (checked with the rest of the rule).
+fn parse_lookback(text: &str) -> Result<Lookback, String> {
+    match text.trim() {
+        "onset-delay" => Ok(Lookback::OnsetDelay),
+        ms => ms
+            .parse::<f64>()
+            .map(|ms| Lookback::Given(ms / 1e3))
+            .map_err(|_| format!("'{text}' is neither a number of ms nor onset-delay")),
     }
 }
 
@@ -141,6 +159,7 @@ fn train_options(args: &TrainArgs, defaults: &Defaults) -> TrainOptions {
     options.rule.folds = args.fit.folds;
     options.rule.split = args.fit.split;
     options.rule.max_decision_s = args.fit.max_decision_s(defaults);
+    options.rule.lookback = args.lookback_ms.unwrap_or(defaults.lookback);
     options.direction = args.fit.direction(defaults);
     options.intention_order = args.intention_order.unwrap_or(IntentionOrder::ByRecordings);
     options.intention_detector = match args.intention_detector {
@@ -259,6 +278,20 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             ALONG_PERCENTS.map(|p| p.to_string()).join("/"),
             100.0 * gap(&trained, |v| v.selection.cell.accuracy)
         );
+        let lookback = trained.model.rule.lookback;
+        if lookback > 0 || trained.onset_delay_ms.is_some() {
+            let why = match trained.onset_delay_ms {
+                Some(Some(ms)) => format!(
+                    ": the intention detector's mean onset delay behind the segmentation on held-out recordings, {ms:.0} ms"
+                ),
+                Some(None) => ": the intention detector saw no onset to take the delay of".into(),
+                None => String::new(),
+            };
+            println!(
+                "  lookback: live evidence starts {lookback} samples ({:.0} ms) before the live onset{why}",
+                1e3 * lookback as f64 / subject.sample_rate_hz()
+            );
+        }
         if !trained.intention.is_empty() {
             println!(
                 "  intention filter: order {} chosen on {} ({})",
@@ -343,22 +376,25 @@ mod tests {
         assert_eq!(continuous.rule.grid.at_end, AtEnd::LeadingClass);
         assert_eq!(continuous.rule.grid.ratios, grid.ratios);
         assert_eq!(continuous.rule.confidence, 0.9);
-        assert_eq!(continuous.rule.max_decision_s, Some(0.2));
+        assert_eq!(continuous.rule.max_decision_s, Some(0.25));
+        assert_eq!(continuous.rule.lookback, Lookback::OnsetDelay);
         assert_eq!(mixtures(&continuous), (4, 5, 1e-2));
 
         let paper = options_of("", &Defaults::PAPER);
         assert_eq!(paper.rule.grid, Grid::of(Accumulation::Posteriors));
         assert_eq!(paper.rule.confidence, 0.95);
         assert_eq!(paper.rule.max_decision_s, None);
+        assert_eq!(paper.rule.lookback, Lookback::Given(0.0));
         assert_eq!(mixtures(&paper), (3, 1, 1e-6));
         assert_eq!(paper.direction, TrainOptions::new(paper.reducer).direction);
 
         let given = options_of(
             "--evidence posteriors --confidence 0.8 --max-decision-ms none --max-components 2 \
-             --gmm-starts 3 --reg-covar 1e-4 --at-movement-end nothing",
+             --gmm-starts 3 --reg-covar 1e-4 --at-movement-end nothing --lookback-ms 0",
             &Defaults::CONTINUOUS,
         );
         assert_eq!(given.rule.grid, Grid::of(Accumulation::Posteriors));
+        assert_eq!(given.rule.lookback, Lookback::Given(0.0));
         assert_eq!(given.rule.confidence, 0.8);
         assert_eq!(given.rule.max_decision_s, None);
         assert_eq!(mixtures(&given), (2, 3, 1e-4));
@@ -368,5 +404,31 @@ mod tests {
         );
         assert_eq!(budget.rule.max_decision_s, Some(0.25));
         assert_eq!(budget.rule.grid.at_end, AtEnd::LeadingClass);
+        let lookback = |words| options_of(words, &Defaults::PAPER).rule.lookback;
+        assert_eq!(lookback("--lookback-ms 120"), Lookback::Given(0.12));
+        assert_eq!(lookback("--lookback-ms onset-delay"), Lookback::OnsetDelay);
+    }
+
+    #[test]
+    fn a_lookback_that_is_not_a_time_before_the_onset_is_refused() {
+        let words = ["train", "--data", "d", "--out", "m.json", "--lookback-ms"];
+        let Err(err) = Command::try_parse_from(words.into_iter().chain(["soon"])) else {
+            panic!("'soon' was read as a lookback");
+        };
+        assert!(
+            err.to_string()
+                .contains("'soon' is neither a number of ms nor onset-delay"),
+            "{err}"
+        );
+        for ms in ["-10", "NaN", "inf"] {
+            let err = options_of(&format!("--lookback-ms {ms}"), &Defaults::PAPER)
+                .check()
+                .unwrap_err();
+            assert!(
+                err.to_string()
+                    .contains("the lookback must be 0 or more milliseconds"),
+                "{ms}: {err}"
+            );
+        }
     }
 }

@@ -451,8 +451,27 @@ fn recordings_without_a_protocol_train_with_the_continuous_defaults_that_the_mod
     assert_eq!((training.folds, training.split.as_str()), (3, "blocked"));
     assert_eq!(
         (training.confidence, training.max_decision_ms),
-        (0.9, Some(200.0))
+        (0.9, Some(250.0))
     );
+    // The live evidence starts the detector's onset delay before the live onset, as printed.
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("  lookback: live evidence starts "))
+        .unwrap_or_else(|| panic!("no lookback line: {stdout}"));
+    let number = |after: &str| -> f64 {
+        let rest = &line[line.find(after).unwrap() + after.len()..];
+        let end = rest
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .unwrap();
+        rest[..end].parse().unwrap()
+    };
+    let samples = number("");
+    let delay_ms = number("on held-out recordings, ");
+    assert!(delay_ms > 50.0, "{line}");
+    // Within half a sample of the delay, printed to the millisecond.
+    let delay = delay_ms * model.sample_rate_hz / 1e3;
+    assert!((samples - delay).abs() <= 0.55, "{line}");
+    assert_eq!(model.rule.lookback as f64, samples);
     let d = &training.direction;
     assert_eq!(
         (d.max_components, d.gmm.restarts, d.gmm.reg_covar),

@@ -1,7 +1,7 @@
 //! The (th_r, th_s) grid: accuracy and time to decision of every pair under cross-validation, and the
 //! paper's selection rule.
 
-use reachcast_motion::evidence::{Accumulation, AtEnd, DecisionRule, RuleError};
+use reachcast_motion::evidence::{Accumulation, AtEnd, DecisionRule, MAX_LOOKBACK, RuleError};
 
 use crate::Subject;
 use crate::curves::EvidenceCurve;
@@ -359,6 +359,31 @@ pub fn select(cells: &[Vec<CellStats>], confidence: f64, max_decision_s: Option<
     }
 }
 
+/// Where a movement's live evidence starts: how long before the live onset
+/// ([`DecisionRule::lookback`], at most [`MAX_LOOKBACK`] samples). Offline the evidence starts at
+/// the segmented onset whatever the lookback.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Lookback {
+    /// This long, s (0: at the onset, the paper's).
+    Given(f64),
+    /// The chosen intention detector's mean delay behind the segmented onsets, on held-out
+    /// recordings. The thresholds are chosen on evidence from the segmented onset; live, the
+    /// rule then counts its samples from about where they were chosen to start.
+    OnsetDelay,
+}
+
+impl Lookback {
+    /// The lookback in samples at `rate_hz`, given the detector's mean onset delay (ms; `None`:
+    /// it saw no onset): rounded, at least 0 and at most [`MAX_LOOKBACK`].
+    pub fn samples(self, onset_delay_ms: Option<f64>, rate_hz: f64) -> usize {
+        let s = match self {
+            Lookback::Given(s) => s,
+            Lookback::OnsetDelay => onset_delay_ms.unwrap_or(0.0) / 1e3,
+        };
+        ((s * rate_hz).round().max(0.0) as usize).min(MAX_LOOKBACK)
+    }
+}
+
 /// How the stopping rule's thresholds are chosen: the cross-validated accuracy they must reach, the
 /// time they may take, the pairs tried, and the fold split they are scored on. Unchecked; see
 /// [`RuleParams::check`].
@@ -377,11 +402,13 @@ pub struct RuleParams {
     /// How movements are dealt into folds; `None`: as suits the recordings
     /// ([`Split::for_subject`]).
     pub split: Option<Split>,
+    /// Where the live evidence starts.
+    pub lookback: Lookback,
 }
 
 impl Default for RuleParams {
     /// The paper's procedure: 95 % confidence, no time limit, the default grid, 5 folds, the split
-    /// that suits the recordings.
+    /// that suits the recordings, the evidence from the live onset.
     fn default() -> Self {
         Self {
             confidence: 0.95,
@@ -390,6 +417,7 @@ impl Default for RuleParams {
             folds: 5,
             seed: 0,
             split: None,
+            lookback: Lookback::Given(0.0),
         }
     }
 }
@@ -412,6 +440,9 @@ pub enum RuleParamsError {
     /// Fewer than two folds leave nothing to train or nothing to test on.
     #[error("cross-validation needs at least 2 folds, not {0}")]
     Folds(usize),
+    /// A lookback that is not a time before the onset.
+    #[error("the lookback must be 0 or more milliseconds, not {} ms", 1e3 * .0)]
+    Lookback(f64),
 }
 
 impl RuleParams {
@@ -434,6 +465,11 @@ impl RuleParams {
         }
         if self.folds < 2 {
             return Err(RuleParamsError::Folds(self.folds));
+        }
+        if let Lookback::Given(s) = self.lookback
+            && !(s.is_finite() && s >= 0.0)
+        {
+            return Err(RuleParamsError::Lookback(s));
         }
         Ok(RuleValidParams(self.clone()))
     }
@@ -485,6 +521,11 @@ impl RuleValidParams {
         self.0.max_decision_s
     }
 
+    /// Where the live evidence starts.
+    pub fn lookback(&self) -> Lookback {
+        self.0.lookback
+    }
+
     /// Scores every pair of the grid on movements cross-validated over [`folds`](Self::folds)
     /// folds at `rate_hz`, and selects by the paper's rule within the budget ([`select`]).
     pub fn fit(&self, scored: &[Scored], rate_hz: f64) -> RuleSelection {
@@ -501,6 +542,24 @@ impl RuleValidParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lookback_is_the_given_time_or_the_onset_delay_in_samples_within_what_the_stage_holds() {
+        assert_eq!(Lookback::Given(0.0).samples(Some(144.0), 100.0), 0);
+        assert_eq!(Lookback::Given(0.144).samples(None, 100.0), 14);
+        assert_eq!(Lookback::Given(0.144).samples(None, 50.0), 7);
+        assert_eq!(Lookback::OnsetDelay.samples(Some(144.0), 100.0), 14);
+        assert_eq!(Lookback::OnsetDelay.samples(Some(156.0), 100.0), 16);
+        // No onset seen, or seen before the segmentation's: from the onset.
+        assert_eq!(Lookback::OnsetDelay.samples(None, 100.0), 0);
+        assert_eq!(Lookback::OnsetDelay.samples(Some(-30.0), 100.0), 0);
+        // The paper's order-4 filter on the simulator, 467 ms: within 0.64 s at 100 Hz, not at 200.
+        assert_eq!(Lookback::OnsetDelay.samples(Some(467.0), 100.0), 47);
+        assert_eq!(
+            Lookback::OnsetDelay.samples(Some(467.0), 200.0),
+            MAX_LOOKBACK
+        );
+    }
 
     fn curve(prediction: Vec<usize>, ratio: Vec<f64>) -> EvidenceCurve {
         EvidenceCurve { prediction, ratio }

@@ -4,6 +4,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use reachcast_motion::Frame;
 use reachcast_motion::cusum::CusumError;
+use reachcast_motion::evidence::DecisionRule;
 use reachcast_motion::gmm::{DirectionParams, DirectionValidParams, GmmError};
 use reachcast_motion::inputs::FeatureSet;
 use reachcast_motion::model::{IntentionDetector, IntentionFilterError, IntentionModel, Model};
@@ -17,7 +18,7 @@ use crate::fit::{
 };
 use crate::folds::Split;
 use crate::grid::{
-    CellStats, Ranking, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection,
+    CellStats, Lookback, Ranking, RuleParams, RuleParamsError, RuleValidParams, Scored, Selection,
     accuracy_at, best_of, front_area,
 };
 use crate::inputs::SubjectInputs;
@@ -305,6 +306,10 @@ pub struct Trained {
     /// When the intention filter's order was chosen: each order tried and how its detector did
     /// on held-out recordings; empty when the order was given.
     pub intention: Vec<(usize, IntentionScore)>,
+    /// When the lookback follows the onset delay ([`Lookback::OnsetDelay`]): the chosen
+    /// detector's mean delay behind the segmented onsets on held-out recordings, ms (`None`
+    /// inside: it saw no onset).
+    pub onset_delay_ms: Option<Option<f64>>,
     /// When the reducer was chosen: each kind tried, over the split the thresholds come from;
     /// empty when it was given.
     pub reducers: Vec<ReducerTrial>,
@@ -380,8 +385,30 @@ impl TrainValidOptions {
             }
         };
         let intention_order = given.unwrap_or_else(|| choose_order(&intention));
-        let split = self.rule.split_for(subject);
         let rate = subject.sample_rate_hz();
+        let onset_delay_ms = match self.rule.lookback() {
+            Lookback::Given(_) => None,
+            Lookback::OnsetDelay => Some(
+                match intention
+                    .iter()
+                    .find(|(order, _)| *order == intention_order)
+                {
+                    Some((_, score)) => score.onset_delay_ms,
+                    None => {
+                        let base = TrainingParams::demo(*self.reducer.params());
+                        cross_validate_intention(
+                            subject,
+                            &base,
+                            intention_order,
+                            self.intention_detector,
+                        )?
+                        .onset_delay_ms
+                    }
+                },
+            ),
+        };
+        let lookback = (self.rule.lookback()).samples(onset_delay_ms.flatten(), rate);
+        let split = self.rule.split_for(subject);
         let inputs = SubjectInputs::of(
             subject,
             self.features,
@@ -423,7 +450,10 @@ impl TrainValidOptions {
         );
         let mut params = TrainingParams::new(
             *options.reducer.params(),
-            chosen.rule,
+            DecisionRule {
+                lookback,
+                ..chosen.rule
+            },
             self.fsm_timing.fit(subject),
         );
         params.direction = *self.direction.params();
@@ -461,6 +491,7 @@ impl TrainValidOptions {
             other,
             movements: subject.movements.len(),
             intention,
+            onset_delay_ms,
             reducer_ranking: (!reducers.is_empty()).then_some(ranking),
             reducers,
         })

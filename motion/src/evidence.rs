@@ -239,6 +239,11 @@ pub enum RuleError {
         "sum_threshold = {0:?}: the sum threshold must be positive and finite (at most {MAX_LEVEL:e} samples)"
     )]
     SumThreshold(f64),
+    /// A lookback longer than the decision stage holds.
+    #[error(
+        "lookback = {0} samples: the evidence holds at most {MAX_LOOKBACK} samples from before the onset"
+    )]
+    Lookback(usize),
 }
 
 /// The least MOTION a movement must hold for [`AtEnd::LeadingClass`] to decide it, s: shorter
@@ -301,6 +306,11 @@ impl core::str::FromStr for AtEnd {
     }
 }
 
+/// The most samples from before the live onset a rule's evidence may start with: 0.64 s at
+/// 100 Hz, past any onset delay measured here (the slowest, the paper's order-4 filter on the
+/// simulator, 467 ms behind the segmented onset).
+pub const MAX_LOOKBACK: usize = 64;
+
 /// Rule T with its thresholds.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DecisionRule {
@@ -317,6 +327,13 @@ pub struct DecisionRule {
     /// What a movement that ends undecided gets; model files without it, the paper's nothing.
     #[serde(default)]
     pub at_end: AtEnd,
+    /// How many of the REST samples just before the live onset a movement's evidence starts
+    /// with, at most [`MAX_LOOKBACK`]; model files without it, the paper's 0 (the evidence starts
+    /// at the onset). The thresholds are chosen on evidence from the segmented onset, which the
+    /// live detector sees only later (on the real two-Myo files 134-156 ms later): looking back
+    /// by that delay gives the live rule the samples it was chosen on.
+    #[serde(default)]
+    pub lookback: usize,
 }
 
 impl DecisionRule {
@@ -333,6 +350,7 @@ impl DecisionRule {
             sum_criterion: SumCriterion::SampleCount,
             accumulation,
             at_end: AtEnd::Nothing,
+            lookback: 0,
         }
     }
 
@@ -359,6 +377,9 @@ impl DecisionRule {
         };
         if !(plausible && self.sum_threshold > 0.0) {
             return Err(RuleError::SumThreshold(self.sum_threshold));
+        }
+        if self.lookback > MAX_LOOKBACK {
+            return Err(RuleError::Lookback(self.lookback));
         }
         Ok(())
     }
@@ -519,6 +540,18 @@ mod tests {
                 Err(RuleError::SumThreshold(th_s))
             );
         }
+    }
+
+    #[test]
+    fn a_lookback_past_what_the_decision_stage_holds_is_refused() {
+        let rule = |lookback| DecisionRule {
+            lookback,
+            ..DecisionRule::new(0.5, 40.0)
+        };
+        assert_eq!(rule(MAX_LOOKBACK).validate(), Ok(()));
+        let err = rule(MAX_LOOKBACK + 1).validate().unwrap_err();
+        assert_eq!(err, RuleError::Lookback(65));
+        assert!(err.to_string().contains("at most 64 samples"), "{err}");
     }
 
     fn posterior_rows(classes: usize) -> impl Strategy<Value = Vec<Vec<f64>>> {

@@ -28,10 +28,11 @@ pub const MODEL_FORMAT: &str = "reachcast-model";
 /// build that reads only version 1 would run such a model as the paper's HMM and out-and-back FSM,
 /// so it must refuse it. Version 3 added the feature set, which an older build would feed only
 /// the frame's channels, version 4 the rule's accumulation, whose margin in nats an older build
-/// would read as a ratio, and version 5 the rule's decision at a movement's end, which an older
-/// build would not make. A new name in an existing field, such as a feature set, needs no new
-/// version: an older build refuses the name it does not know instead of misreading it.
-pub const MODEL_VERSION: u32 = 5;
+/// would read as a ratio, version 5 the rule's decision at a movement's end, which an older
+/// build would not make, and version 6 the rule's lookback, which an older build would ignore. A
+/// new name in an existing field, such as a feature set, needs no new version: an older build
+/// refuses the name it does not know instead of misreading it.
+pub const MODEL_VERSION: u32 = 6;
 
 /// The oldest version this build reads: version 1 files have the paper's detector and FSM, and
 /// files before version 3 the paper's features.
@@ -791,7 +792,7 @@ mod tests {
     #[test]
     fn absurd_magnitudes_are_refused_naming_the_field() {
         type Edit = fn(&mut serde_json::Value);
-        let cases: [(Edit, &str); 5] = [
+        let cases: [(Edit, &str); 6] = [
             (
                 |v| v["intention"]["mean_speed"] = 1e308.into(),
                 "intention.mean_speed: 1e308",
@@ -807,6 +808,10 @@ mod tests {
             (
                 |v| v["rule"]["sum_threshold"] = 1e308.into(),
                 "rule.sum_threshold = 1e308",
+            ),
+            (
+                |v| v["rule"]["lookback"] = 1000.into(),
+                "rule.lookback = 1000 samples",
             ),
             (
                 |v| v["direction"]["classes"][1]["means"][0][0] = 1e308.into(),

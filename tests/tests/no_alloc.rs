@@ -7,6 +7,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use reachcast_motion::evidence::MAX_LOOKBACK;
 use reachcast_motion::online::{OnlineChain, Stamp};
 use reachcast_motion::reduce::ReducerKind;
 use reachcast_tests::trained_on_simulation;
@@ -49,8 +50,11 @@ fn the_online_chain_does_not_allocate_per_frame() {
         allocations() > probe,
         "the counter sees this thread's allocations"
     );
-    for reducer in ReducerKind::ALL {
-        let (model, session) = trained_on_simulation(8, reducer, 2);
+    // Every reducer, and one with the longest lookback, whose ring the onsets drain.
+    let runs = ReducerKind::ALL.map(|reducer| (reducer, 0));
+    for (reducer, lookback) in runs.into_iter().chain([(ReducerKind::Fda, MAX_LOOKBACK)]) {
+        let (mut model, session) = trained_on_simulation(8, reducer, 2);
+        model.rule.lookback = lookback;
         let mut chain = OnlineChain::new(&model);
         let mut commands = 0;
         let before = allocations();
@@ -66,7 +70,7 @@ fn the_online_chain_does_not_allocate_per_frame() {
         assert_eq!(
             allocated,
             0,
-            "{reducer:?}: {allocated} allocations over {} frames",
+            "{reducer:?}, lookback {lookback}: {allocated} allocations over {} frames",
             session.frames.len()
         );
         assert!(
