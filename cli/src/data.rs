@@ -171,7 +171,7 @@ impl Defaults {
         max_components: 3,
         gmm_starts: 1,
         reg_covar: 1e-6,
-        lookback: Lookback::Given(0.0),
+        lookback: Lookback::AT_ONSET,
     };
 
     /// For recordings without a protocol: summed log posteriors, whose margin does not saturate
@@ -233,7 +233,7 @@ pub fn at_end_words(at_end: AtEnd) -> &'static str {
 /// Where the live evidence starts, in words, for `train`'s output.
 pub fn lookback_words(lookback: Lookback) -> String {
     match lookback {
-        Lookback::Given(0.0) => "live evidence from the onset".into(),
+        Lookback::AT_ONSET => "live evidence from the onset".into(),
         Lookback::Given(s) => format!("live evidence from {:.0} ms before the onset", 1e3 * s),
         Lookback::OnsetDelay => "live evidence from the onset delay before the onset".into(),
     }

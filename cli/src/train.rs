@@ -67,11 +67,11 @@ pub struct TrainArgs {
     /// The evidence a CUSUM needs for a change, in nats (a likelihood ratio of e^h).
     #[arg(long, default_value_t = 4.0)]
     cusum_threshold: f64,
-    /// How long before the live onset a movement's live evidence starts, in ms (at most 64
-    /// samples), or `onset-delay`: the chosen intention detector's mean delay behind the
-    /// segmented onsets on held-out recordings, which is where the thresholds' evidence starts.
-    /// Default: 0 (the paper's) for recordings with a protocol, onset-delay for recordings
-    /// without one.
+    /// How long before the live onset a movement's live evidence starts, in ms (longer than 64
+    /// samples is cut to 64), or `onset-delay`: the chosen intention detector's mean delay behind
+    /// the segmented onsets on held-out recordings, which is where the thresholds' evidence
+    /// starts. Default: 0 (the paper's) for recordings with a protocol, onset-delay for
+    /// recordings without one.
     #[arg(long, value_parser = parse_lookback, allow_hyphen_values = true)]
     lookback_ms: Option<Lookback>,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
@@ -110,7 +110,8 @@ fn parse_order(text: &str) -> Result<IntentionOrder, String> {
     }
 }
 
-/// Reads `onset-delay` or a number of milliseconds (checked with the rest of the rule).
+/// Reads `onset-delay` or a number of milliseconds (checked with the rest of the rule, which
+/// refuses a negative or non-finite one).
 fn parse_lookback(text: &str) -> Result<Lookback, String> {
     match text.trim() {
         "onset-delay" => Ok(Lookback::OnsetDelay),
@@ -279,12 +280,19 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             100.0 * gap(&trained, |v| v.selection.cell.accuracy)
         );
         let lookback = trained.model.rule.lookback;
-        if lookback > 0 || trained.onset_delay_ms.is_some() {
-            let why = match trained.onset_delay_ms {
-                Some(Some(ms)) => format!(
-                    ": the intention detector's mean onset delay behind the segmentation on held-out recordings, {ms:.0} ms"
-                ),
-                Some(None) => ": the intention detector saw no onset to take the delay of".into(),
+        if lookback > 0 || trained.lookback_from.is_some() {
+            let why = match trained.lookback_from {
+                Some(score) => match score.onset_delay_ms {
+                    Some(ms) => format!(
+                        ": the intention detector's mean onset delay behind the segmentation on {}, {ms:.0} ms",
+                        if score.held_out {
+                            "held-out recordings"
+                        } else {
+                            "its one recording, not held out"
+                        }
+                    ),
+                    None => ": the intention detector saw no onset to take the delay of".into(),
+                },
                 None => String::new(),
             };
             println!(

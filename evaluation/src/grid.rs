@@ -364,7 +364,8 @@ pub fn select(cells: &[Vec<CellStats>], confidence: f64, max_decision_s: Option<
 /// the segmented onset whatever the lookback.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Lookback {
-    /// This long, s (0: at the onset, the paper's).
+    /// This long, s (0: at the onset, the paper's); longer than [`MAX_LOOKBACK`] samples is cut
+    /// to that.
     Given(f64),
     /// The chosen intention detector's mean delay behind the segmented onsets, on held-out
     /// recordings. The thresholds are chosen on evidence from the segmented onset; live, the
@@ -373,6 +374,9 @@ pub enum Lookback {
 }
 
 impl Lookback {
+    /// The paper's: the evidence starts at the live onset.
+    pub const AT_ONSET: Self = Lookback::Given(0.0);
+
     /// The lookback in samples at `rate_hz`, given the detector's mean onset delay (ms; `None`:
     /// it saw no onset): rounded, at least 0 and at most [`MAX_LOOKBACK`].
     pub fn samples(self, onset_delay_ms: Option<f64>, rate_hz: f64) -> usize {
@@ -417,7 +421,7 @@ impl Default for RuleParams {
             folds: 5,
             seed: 0,
             split: None,
-            lookback: Lookback::Given(0.0),
+            lookback: Lookback::AT_ONSET,
         }
     }
 }

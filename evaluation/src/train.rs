@@ -306,10 +306,9 @@ pub struct Trained {
     /// When the intention filter's order was chosen: each order tried and how its detector did
     /// on held-out recordings; empty when the order was given.
     pub intention: Vec<(usize, IntentionScore)>,
-    /// When the lookback follows the onset delay ([`Lookback::OnsetDelay`]): the chosen
-    /// detector's mean delay behind the segmented onsets on held-out recordings, ms (`None`
-    /// inside: it saw no onset).
-    pub onset_delay_ms: Option<Option<f64>>,
+    /// When the lookback follows the onset delay ([`Lookback::OnsetDelay`]): how the chosen
+    /// order's detector did on held-out recordings, whose mean onset delay it is.
+    pub lookback_from: Option<IntentionScore>,
     /// When the reducer was chosen: each kind tried, over the split the thresholds come from;
     /// empty when it was given.
     pub reducers: Vec<ReducerTrial>,
@@ -366,48 +365,30 @@ impl TrainValidOptions {
             IntentionModel::design(order, INTENTION_BAND, subject.sample_rate_hz())
                 .map_err(|e| TrainingError::Params(TrainingParamsError::IntentionFilter(e)))?;
         }
+        let base = TrainingParams::demo(*self.reducer.params());
+        let score =
+            |order| cross_validate_intention(subject, &base, order, self.intention_detector);
         let intention = match given {
             Some(_) => Vec::new(),
-            None => {
-                let base = TrainingParams::demo(*self.reducer.params());
-                orders
-                    .iter()
-                    .map(|&order| {
-                        let score = cross_validate_intention(
-                            subject,
-                            &base,
-                            order,
-                            self.intention_detector,
-                        )?;
-                        Ok((order, score))
-                    })
-                    .collect::<Result<Vec<_>, EvalError>>()?
-            }
+            None => orders
+                .iter()
+                .map(|&order| Ok((order, score(order)?)))
+                .collect::<Result<Vec<_>, EvalError>>()?,
         };
         let intention_order = given.unwrap_or_else(|| choose_order(&intention));
         let rate = subject.sample_rate_hz();
-        let onset_delay_ms = match self.rule.lookback() {
+        let chosen_score = intention
+            .iter()
+            .find(|(order, _)| *order == intention_order);
+        let lookback_from = match self.rule.lookback() {
             Lookback::Given(_) => None,
-            Lookback::OnsetDelay => Some(
-                match intention
-                    .iter()
-                    .find(|(order, _)| *order == intention_order)
-                {
-                    Some((_, score)) => score.onset_delay_ms,
-                    None => {
-                        let base = TrainingParams::demo(*self.reducer.params());
-                        cross_validate_intention(
-                            subject,
-                            &base,
-                            intention_order,
-                            self.intention_detector,
-                        )?
-                        .onset_delay_ms
-                    }
-                },
-            ),
+            Lookback::OnsetDelay => Some(match chosen_score {
+                Some(&(_, chosen)) => chosen,
+                None => score(intention_order)?,
+            }),
         };
-        let lookback = (self.rule.lookback()).samples(onset_delay_ms.flatten(), rate);
+        let onset_delay_ms = lookback_from.and_then(|s| s.onset_delay_ms);
+        let lookback = self.rule.lookback().samples(onset_delay_ms, rate);
         let split = self.rule.split_for(subject);
         let inputs = SubjectInputs::of(
             subject,
@@ -491,7 +472,7 @@ impl TrainValidOptions {
             other,
             movements: subject.movements.len(),
             intention,
-            onset_delay_ms,
+            lookback_from,
             reducer_ranking: (!reducers.is_empty()).then_some(ranking),
             reducers,
         })

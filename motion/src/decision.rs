@@ -35,10 +35,12 @@ pub struct DecisionFsm {
     tail: RestTail,
 }
 
-/// The last REST samples' predictions, in a ring of the lookback's length: what a movement's
-/// evidence starts with. Fixed-size, as the accumulator is.
+/// The newest REST predictions outside an accumulation, in a ring of the lookback's length: what
+/// a movement's evidence starts with ([`DecisionRule::lookback`]). Fixed-size, as the accumulator
+/// is. [`DecisionFsm`] keeps one, and so does whoever follows its accumulation from the
+/// predictions (the monitor).
 #[derive(Debug, Clone, PartialEq)]
-struct RestTail {
+pub struct RestTail {
     capacity: usize,
     posteriors: [[f64; MAX_CLASSES]; MAX_LOOKBACK],
     log_totals: [f64; MAX_LOOKBACK],
@@ -47,10 +49,10 @@ struct RestTail {
 }
 
 impl RestTail {
-    /// An empty tail of `capacity` samples, at most [`MAX_LOOKBACK`] (as a validated rule's is).
-    fn new(capacity: usize) -> Self {
+    /// An empty tail of `lookback` samples, at most [`MAX_LOOKBACK`] (as a validated rule's is).
+    pub fn new(lookback: usize) -> Self {
         Self {
-            capacity: capacity.min(MAX_LOOKBACK),
+            capacity: lookback.min(MAX_LOOKBACK),
             posteriors: [[0.0; MAX_CLASSES]; MAX_LOOKBACK],
             log_totals: [0.0; MAX_LOOKBACK],
             next: 0,
@@ -58,25 +60,27 @@ impl RestTail {
         }
     }
 
+    /// Follows a prediction that no accumulation took: a REST one is held (the oldest forgotten
+    /// once full), a MOTION one ends the pause and forgets them all.
+    pub fn observe(&mut self, prediction: &FramePrediction) {
+        if prediction.intention == Intention::Motion {
+            self.clear();
+        } else if self.capacity > 0 {
+            self.posteriors[self.next] = prediction.posteriors;
+            self.log_totals[self.next] = prediction.log_likelihood_total;
+            self.next = (self.next + 1) % self.capacity;
+            self.len = (self.len + 1).min(self.capacity);
+        }
+    }
+
     /// Forgets the held samples.
-    fn clear(&mut self) {
+    pub fn clear(&mut self) {
         self.next = 0;
         self.len = 0;
     }
 
-    /// Holds one sample, forgetting the oldest once full.
-    fn push(&mut self, prediction: &FramePrediction) {
-        if self.capacity == 0 {
-            return;
-        }
-        self.posteriors[self.next] = prediction.posteriors;
-        self.log_totals[self.next] = prediction.log_likelihood_total;
-        self.next = (self.next + 1) % self.capacity;
-        self.len = (self.len + 1).min(self.capacity);
-    }
-
     /// Pushes the held samples, oldest first, into `evidence`, and forgets them.
-    fn drain_into(&mut self, evidence: &mut EvidenceAccumulator) {
+    pub fn drain_into(&mut self, evidence: &mut EvidenceAccumulator) {
         let classes = evidence.classes();
         for k in 0..self.len {
             let i = (self.next + self.capacity - self.len + k) % self.capacity;
@@ -130,10 +134,8 @@ impl DecisionFsm {
                 .rule
                 .decide(&self.evidence)
                 .or_else(|| self.at_end(prediction.intention));
-        } else if prediction.intention == Intention::Rest {
-            self.tail.push(prediction);
         } else {
-            self.tail.clear();
+            self.tail.observe(prediction);
         }
         DecisionStep {
             fsm: self.fsm.step(prediction.intention, decision),
@@ -162,7 +164,7 @@ impl DecisionFsm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::evidence::AtEnd;
+    use crate::evidence::{Accumulation, AtEnd};
     use crate::fsm::{Action, FsmMode};
     use crate::gmm::MAX_CLASSES;
 
@@ -218,11 +220,17 @@ mod tests {
     #[test]
     fn a_lookback_starts_the_evidence_on_the_rest_just_before_the_onset() {
         let never = DecisionRule::new(0.99, 1000.0);
+        let stage = |rule: DecisionRule, lookback, mode| {
+            let fsm = FsmParams {
+                mode,
+                ..FsmParams::new(3, 60)
+            };
+            DecisionFsm::of(fsm, DecisionRule { lookback, ..rule }, 2, 100.0)
+        };
         // A stage with a lookback of `lookback`, after `rest` REST samples leaning to class 0:
         // the onset's step, on a MOTION sample leaning to class 1.
         let onset = |rule: DecisionRule, lookback, rest| {
-            let rule = DecisionRule { lookback, ..rule };
-            let mut sut = DecisionFsm::of(FsmParams::new(3, 60), rule, 2, 100.0);
+            let mut sut = stage(rule, lookback, FsmMode::OutAndBack);
             for _ in 0..rest {
                 sut.step(&leaning(Intention::Rest, 0.9));
             }
@@ -244,12 +252,37 @@ mod tests {
             onset(DecisionRule::new(0.99, 5.0), 0, 10).0.fsm.action,
             None
         );
-        // A gap forgets them, and so does MOTION outside an accumulation: the way back home after
-        // a command, whose REST after it is the next movement's only lookback.
-        let (_, mut sut) = onset(DecisionRule::new(0.99, 5.0), 5, 10);
+
+        // The newest are kept: with summed log posteriors C_r is the margin of exactly those.
+        let logs = DecisionRule::of(Accumulation::LogPosteriors, 1e3, 1e3);
+        let mut sut = stage(logs, 3, FsmMode::OutAndBack);
+        let rest = [0.5, 0.6, 0.7, 0.8, 0.9];
+        for p0 in rest {
+            sut.step(&leaning(Intention::Rest, p0));
+        }
+        let step = sut.step(&leaning(Intention::Motion, 0.4));
+        let margin: f64 = [0.7, 0.8, 0.9, 0.4]
+            .iter()
+            .map(|p: &f64| p.ln() - (1.0 - p).ln())
+            .sum();
+        assert_eq!((step.samples, step.prediction), (4, 0));
+        assert!(
+            (step.ratio - margin).abs() < 1e-12,
+            "{} against {margin}",
+            step.ratio
+        );
+
+        // A gap forgets them.
+        let mut sut = stage(never, 5, FsmMode::OutAndBack);
+        for _ in 0..10 {
+            sut.step(&leaning(Intention::Rest, 0.9));
+        }
         sut.reset();
         sut.step(&leaning(Intention::Rest, 0.9));
         assert_eq!(sut.step(&leaning(Intention::Motion, 0.4)).samples, 2);
+
+        // So does MOTION outside an accumulation: the way back home after a command, whose REST
+        // after it is the next movement's only lookback (3 samples ending Back Movement).
         let (_, mut sut) = onset(DecisionRule::new(0.99, 5.0), 5, 10);
         let back = [
             (Intention::Rest, 4),
@@ -263,6 +296,23 @@ mod tests {
         }
         assert_eq!(sut.state(), FsmState::Home);
         assert_eq!(sut.step(&leaning(Intention::Motion, 0.4)).samples, 4);
+
+        // On a continuous task the pause on target is the next movement's lookback: the REST of
+        // Send Command's step and of arriving, the newest 4 of them.
+        let mut sut = stage(DecisionRule::new(0.99, 4.0), 4, FsmMode::EveryMovement);
+        for _ in 0..10 {
+            sut.step(&leaning(Intention::Rest, 0.9));
+        }
+        assert_eq!(
+            sut.step(&leaning(Intention::Motion, 0.4)).fsm.to,
+            FsmState::SendCommand
+        );
+        for _ in 0..5 {
+            sut.step(&leaning(Intention::Rest, 0.9));
+        }
+        assert_eq!(sut.state(), FsmState::OnTarget);
+        let step = sut.step(&leaning(Intention::Motion, 0.4));
+        assert_eq!((step.fsm.from, step.samples), (FsmState::OnTarget, 5));
     }
 
     #[test]

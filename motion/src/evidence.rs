@@ -330,7 +330,7 @@ pub struct DecisionRule {
     /// How many of the REST samples just before the live onset a movement's evidence starts
     /// with, at most [`MAX_LOOKBACK`]; model files without it, the paper's 0 (the evidence starts
     /// at the onset). The thresholds are chosen on evidence from the segmented onset, which the
-    /// live detector sees only later (on the real two-Myo files 134-156 ms later): looking back
+    /// live detector sees only later (on the real two-Myo files 134-164 ms later): looking back
     /// by that delay gives the live rule the samples it was chosen on.
     #[serde(default)]
     pub lookback: usize,

@@ -613,21 +613,21 @@ mod tests {
     }
 
     #[test]
-    fn a_version_2_file_reads_with_the_papers_features_and_accumulation() {
+    fn a_version_2_file_reads_with_the_papers_features_accumulation_and_lookback() {
         let older = edited(|v| {
             v["version"] = 2.into();
             let model = v.as_object_mut().unwrap();
             model.remove("features");
             model["reducer"].as_object_mut().unwrap().remove("inputs");
-            model["rule"]
-                .as_object_mut()
-                .unwrap()
-                .remove("accumulation");
+            let rule = model["rule"].as_object_mut().unwrap();
+            rule.remove("accumulation");
+            rule.remove("lookback");
         })
         .unwrap();
         assert_eq!(older.features, FeatureSet::Paper);
         assert_eq!(older.reducer.inputs(), CHANNELS);
         assert_eq!(older.rule.accumulation, Accumulation::Posteriors);
+        assert_eq!(older.rule.lookback, 0);
     }
 
     #[test]

@@ -57,6 +57,7 @@ fn the_online_chain_does_not_allocate_per_frame() {
         model.rule.lookback = lookback;
         let mut chain = OnlineChain::new(&model);
         let mut commands = 0;
+        let mut seeded = 0;
         let before = allocations();
         for (seq, frame) in session.frames.iter().enumerate() {
             let stamp = Stamp {
@@ -65,6 +66,8 @@ fn the_online_chain_does_not_allocate_per_frame() {
             };
             let step = chain.step(stamp, frame).expect("valid frames");
             commands += usize::from(step.decision.fsm.action.is_some());
+            let decision = &step.decision;
+            seeded += usize::from(decision.fsm.started_accumulation() && decision.samples > 1);
         }
         let allocated = allocations() - before;
         assert_eq!(
@@ -76,6 +79,11 @@ fn the_online_chain_does_not_allocate_per_frame() {
         assert!(
             commands > 0,
             "{reducer:?}: the session exercised the command path"
+        );
+        assert_eq!(
+            seeded > 0,
+            lookback > 0,
+            "{reducer:?}, lookback {lookback}: {seeded} onsets started on the REST before them"
         );
     }
 }

@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
-use reachcast_motion::decision::DecisionStep;
+use reachcast_motion::decision::{DecisionStep, RestTail};
 use reachcast_motion::evidence::{DecisionRule, EvidenceAccumulator, SumCriterion};
 use reachcast_motion::fsm::FsmState;
 use reachcast_motion::predictor::FramePrediction;
@@ -166,6 +166,8 @@ pub struct Board {
     /// model than the launch runs.
     pub other_model: u64,
     accumulator: EvidenceAccumulator,
+    /// The REST predictions the FSM's next accumulation will start with, as its own.
+    tail: RestTail,
     pending: VecDeque<(u64, u64, FramePrediction)>,
     stages: [Window; 4],
     /// The `t_sensor_ns` of the statuses of the last [`WINDOW`]: the frame rate as the sensor sent.
@@ -192,6 +194,7 @@ impl Board {
             undecodable: 0,
             other_model: 0,
             accumulator: rule.accumulator(n),
+            tail: RestTail::new(rule.lookback),
             pending: VecDeque::with_capacity(PENDING),
             stages: std::array::from_fn(|_| Window::new(now)),
             statuses: VecDeque::new(),
@@ -292,13 +295,20 @@ impl Board {
     /// Follows the FSM's accumulation with the predictions it stepped on.
     fn accumulate(&mut self, step: &DecisionStep, prediction: Option<FramePrediction>) {
         // As `Fsm::accumulates`: the FSM starts its evidence over on the step that starts an
-        // accumulation, and adds to it in EvidenceAccumulation; other steps repeat the last count.
+        // accumulation, on the REST just before it (the rule's lookback), and adds to it in
+        // EvidenceAccumulation; other steps repeat the last count. A prediction missed outside
+        // an accumulation leaves the next one's start unknown, and its count then disagrees.
         let starts = step.fsm.started_accumulation();
         if !(starts || step.fsm.from == FsmState::EvidenceAccumulation) {
+            match prediction {
+                Some(p) => self.tail.observe(&p),
+                None => self.tail.clear(),
+            }
             return;
         }
         if starts {
             self.accumulator.reset();
+            self.tail.drain_into(&mut self.accumulator);
             self.evidence_whole = true;
         }
         match prediction {
@@ -389,6 +399,10 @@ mod tests {
     }
 
     fn prediction(seq: u64, posteriors: [f64; 4]) -> Prediction {
+        prediction_of(seq, Intention::Motion, posteriors)
+    }
+
+    fn prediction_of(seq: u64, intention: Intention, posteriors: [f64; 4]) -> Prediction {
         let mut all = [0.0; MAX_CLASSES];
         all[..4].copy_from_slice(&posteriors);
         let mut p = Prediction::new(
@@ -397,7 +411,7 @@ mod tests {
             TEN_MS * seq + 100,
             &FramePrediction {
                 p_motion: 0.9,
-                intention: Intention::Motion,
+                intention,
                 intention_feature: 0.2,
                 classes: 4,
                 posteriors: all,
@@ -506,6 +520,51 @@ mod tests {
             "a window later, nothing is current"
         );
         assert!(sut.frames_per_second().is_none());
+    }
+
+    #[test]
+    fn an_accumulation_starts_on_the_rest_the_rules_lookback_holds_as_the_fsms_does() {
+        use FsmState::*;
+        let start = Instant::now();
+        let rule = DecisionRule {
+            lookback: 2,
+            ..DecisionRule::new(0.8, 40.0)
+        };
+        let mut sut = Board::new(reachcast_datasets::class_names(4), rule, start);
+        let rest = [
+            [0.1, 0.7, 0.1, 0.1],
+            [0.7, 0.1, 0.1, 0.1],
+            [0.7, 0.1, 0.1, 0.1],
+        ];
+        for (seq, posteriors) in (0..).zip(rest) {
+            sut.prediction(&prediction_of(seq, Intention::Rest, posteriors), start);
+            sut.status(&status(seq, Home, Home, 0, None), start);
+        }
+        // The newest two REST samples and the onset's.
+        sut.prediction(&prediction(3, [0.1, 0.1, 0.1, 0.7]), start);
+        sut.status(&status(3, Home, EvidenceAccumulation, 3, None), start);
+        assert!(sut.evidence_whole);
+        for (e, x) in sut.evidence.iter().zip([1.5, 0.3, 0.3, 0.9]) {
+            assert!((e - x / 3.0).abs() < 1e-12, "{:?}", sut.evidence);
+        }
+        // A REST prediction missed (6) among those the next onset looks back on: the FSM starts
+        // on 6 and 7, which the board cannot, so it says the evidence is partial rather than
+        // start on 5 and 7.
+        let steps = [
+            (4, EvidenceAccumulation, Home),
+            (5, Home, Home),
+            (7, Home, Home),
+        ];
+        for (seq, from, to) in steps {
+            sut.prediction(&prediction_of(seq, Intention::Rest, rest[0]), start);
+            sut.status(&status(seq, from, to, 4, None), start);
+            if seq == 5 {
+                sut.status(&status(6, Home, Home, 4, None), start);
+            }
+        }
+        sut.prediction(&prediction(8, [0.1, 0.1, 0.1, 0.7]), start);
+        sut.status(&status(8, Home, EvidenceAccumulation, 3, None), start);
+        assert!(!sut.evidence_whole);
     }
 
     #[test]
