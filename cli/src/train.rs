@@ -281,18 +281,17 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         );
         let lookback = trained.model.rule.lookback;
         if lookback > 0 || trained.lookback_from.is_some() {
-            let why = match trained.lookback_from {
-                Some(score) => match score.onset_delay_ms {
-                    Some(ms) => format!(
-                        ": the intention detector's mean onset delay behind the segmentation on {}, {ms:.0} ms",
-                        if score.held_out {
-                            "held-out recordings"
-                        } else {
-                            "its one recording, not held out"
-                        }
-                    ),
-                    None => ": the intention detector saw no onset to take the delay of".into(),
-                },
+            let why = match trained
+                .lookback_from
+                .map(|s| (s.onset_delay_ms, s.held_out))
+            {
+                Some((Some(ms), held_out)) => format!(
+                    ": the intention detector's mean onset delay behind the segmentation on {}, {ms:.0} ms",
+                    scored_on(held_out)
+                ),
+                Some((None, _)) => {
+                    ": the intention detector saw no onset to take the delay of".into()
+                }
                 None => String::new(),
             };
             println!(
@@ -304,11 +303,7 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             println!(
                 "  intention filter: order {} chosen on {} ({})",
                 trained.model.intention.order,
-                if trained.intention.iter().all(|(_, s)| s.held_out) {
-                    "held-out recordings"
-                } else {
-                    "its one recording, not held out"
-                },
+                scored_on(trained.intention.iter().all(|(_, s)| s.held_out)),
                 trained
                     .intention
                     .iter()
@@ -325,6 +320,15 @@ pub fn run(args: &TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// What the intention detector was scored on, in words.
+fn scored_on(held_out: bool) -> &'static str {
+    if held_out {
+        "held-out recordings"
+    } else {
+        "its one recording, not held out"
+    }
 }
 
 /// One split's accuracy along the movement and its selected rule, in one line.
