@@ -4,7 +4,7 @@ use clap::Args;
 use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
-use reachcast_evaluation::grid::Lookback;
+use reachcast_evaluation::grid::{CELL_ALONE, Lookback};
 use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
 use reachcast_motion::evidence::{Accumulation, AtEnd};
 use reachcast_motion::gmm::{DirectionParams, GmmParams};
@@ -139,8 +139,9 @@ impl DataArgs {
 /// gives recordings without one — continuous tasks such as the two-Myo files and the rosbags —
 /// [`Defaults::CONTINUOUS`]: on the real two-Myo files the paper's settings choose a rule of
 /// 71.0 % in 130 ms on blocked folds, these 90.3 % in 222 ms; trained on the first 65 % of each
-/// file they command 45 of the later part's 46 movements, 87.0 % of their commands right, the
-/// first right one 208 ms after the onset (README, "Training and evaluation").
+/// file they decide 91.3 % of the later part's 46 movements right offline in 231 ms and command
+/// 44 of them live, 87.0 % of their commands right, the first right one 239 ms after the onset
+/// (README, "Training and evaluation").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Defaults {
     /// What the evidence adds up.
@@ -159,6 +160,8 @@ pub struct Defaults {
     pub reg_covar: f64,
     /// Where the live evidence starts.
     pub lookback: Lookback,
+    /// The grid steps around a threshold pair whose mean accuracy it is chosen by.
+    pub plateau: usize,
 }
 
 impl Defaults {
@@ -172,6 +175,7 @@ impl Defaults {
         gmm_starts: 1,
         reg_covar: 1e-6,
         lookback: Lookback::AT_ONSET,
+        plateau: CELL_ALONE,
     };
 
     /// For recordings without a protocol: summed log posteriors, whose margin does not saturate
@@ -182,7 +186,9 @@ impl Defaults {
     /// were chosen to and decides within the budget's time of the movement's start, not the
     /// budget after the detector's delay; regularised mixtures of up to 4 components and five
     /// starts, which keep a class's 28-dimensional mixture from wrapping its training frames;
-    /// 90 %, which no rule on these files reaches at 95 %.
+    /// 90 %, which no rule on these files reaches at 95 %; thresholds chosen on the mean accuracy
+    /// of their neighbours within one grid step, which on the later parts of the real files
+    /// carries over where the best cell alone falls short by a movement.
     pub const CONTINUOUS: Self = Self {
         evidence: Accumulation::LogPosteriors,
         at_end: AtEnd::LeadingClass,
@@ -192,6 +198,7 @@ impl Defaults {
         gmm_starts: 5,
         reg_covar: 1e-2,
         lookback: Lookback::OnsetDelay,
+        plateau: 1,
     };
 
     /// The defaults `train` takes for `subject`'s recordings.
@@ -206,7 +213,7 @@ impl Defaults {
     /// In words, for `train`'s output.
     pub fn describe(&self) -> String {
         format!(
-            "{} evidence, {}, {:.0} % {}, {}, up to {} components of {} starts, reg_covar {:e}",
+            "{} evidence, {}, {:.0} % {}{}, {}, up to {} components of {} starts, reg_covar {:e}",
             self.evidence.name(),
             at_end_words(self.at_end),
             100.0 * self.confidence,
@@ -214,6 +221,7 @@ impl Defaults {
                 .map_or("with no time limit".into(), |ms| format!(
                     "within {ms:.0} ms"
                 )),
+            plateau_words(self.plateau),
             lookback_words(self.lookback),
             self.max_components,
             self.gmm_starts,
@@ -227,6 +235,15 @@ pub fn at_end_words(at_end: AtEnd) -> &'static str {
     match at_end {
         AtEnd::Nothing => "no decision at an undecided movement's end",
         AtEnd::LeadingClass => "the leading class at an undecided movement's end",
+    }
+}
+
+/// How a threshold pair's accuracy is read, in words, for `train`'s output.
+pub fn plateau_words(steps: usize) -> String {
+    match steps {
+        CELL_ALONE => String::new(),
+        1 => " on a plateau of 1 grid step".into(),
+        steps => format!(" on a plateau of {steps} grid steps"),
     }
 }
 

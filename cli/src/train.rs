@@ -74,6 +74,12 @@ pub struct TrainArgs {
     /// recordings without one.
     #[arg(long, value_parser = parse_lookback, allow_hyphen_values = true)]
     lookback_ms: Option<Lookback>,
+    /// Choose the thresholds by the mean accuracy of each pair and the pairs within this many
+    /// grid steps of it along both thresholds, so that a lone peak of the folds' luck loses to
+    /// a plateau that carries over to new movements; 0 reads each pair alone (the paper's).
+    /// Default: 0 for recordings with a protocol, 1 for recordings without one.
+    #[arg(long)]
+    plateau: Option<usize>,
     /// The model file; with several subjects, a folder that receives `<subject>.model.json` each.
     #[arg(long)]
     out: PathBuf,
@@ -161,6 +167,7 @@ fn train_options(args: &TrainArgs, defaults: &Defaults) -> TrainOptions {
     options.rule.split = args.fit.split;
     options.rule.max_decision_s = args.fit.max_decision_s(defaults);
     options.rule.lookback = args.lookback_ms.unwrap_or(defaults.lookback);
+    options.rule.plateau = args.plateau.unwrap_or(defaults.plateau);
     options.direction = args.fit.direction(defaults);
     options.intention_order = args.intention_order.unwrap_or(IntentionOrder::ByRecordings);
     options.intention_detector = match args.intention_detector {
@@ -390,6 +397,7 @@ mod tests {
         assert_eq!(continuous.rule.confidence, 0.9);
         assert_eq!(continuous.rule.max_decision_s, Some(0.25));
         assert_eq!(continuous.rule.lookback, Lookback::OnsetDelay);
+        assert_eq!(continuous.rule.plateau, 1);
         assert_eq!(mixtures(&continuous), (4, 5, 1e-2));
 
         let paper = options_of("", &Defaults::PAPER);
@@ -397,16 +405,19 @@ mod tests {
         assert_eq!(paper.rule.confidence, 0.95);
         assert_eq!(paper.rule.max_decision_s, None);
         assert_eq!(paper.rule.lookback, Lookback::Given(0.0));
+        assert_eq!(paper.rule.plateau, 0);
         assert_eq!(mixtures(&paper), (3, 1, 1e-6));
         assert_eq!(paper.direction, TrainOptions::new(paper.reducer).direction);
 
         let given = options_of(
             "--evidence posteriors --confidence 0.8 --max-decision-ms none --max-components 2 \
-             --gmm-starts 3 --reg-covar 1e-4 --at-movement-end nothing --lookback-ms 0",
+             --gmm-starts 3 --reg-covar 1e-4 --at-movement-end nothing --lookback-ms 0 \
+             --plateau 0",
             &Defaults::CONTINUOUS,
         );
         assert_eq!(given.rule.grid, Grid::of(Accumulation::Posteriors));
         assert_eq!(given.rule.lookback, Lookback::Given(0.0));
+        assert_eq!(given.rule.plateau, 0);
         assert_eq!(given.rule.confidence, 0.8);
         assert_eq!(given.rule.max_decision_s, None);
         assert_eq!(mixtures(&given), (2, 3, 1e-4));
@@ -416,6 +427,7 @@ mod tests {
         );
         assert_eq!(budget.rule.max_decision_s, Some(0.25));
         assert_eq!(budget.rule.grid.at_end, AtEnd::LeadingClass);
+        assert_eq!(options_of("--plateau 2", &Defaults::PAPER).rule.plateau, 2);
         let lookback = |words| options_of(words, &Defaults::PAPER).rule.lookback;
         assert_eq!(lookback("--lookback-ms 120"), Lookback::Given(0.12));
         assert_eq!(lookback("--lookback-ms onset-delay"), Lookback::OnsetDelay);

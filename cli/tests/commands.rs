@@ -450,8 +450,17 @@ fn recordings_without_a_protocol_train_with_the_continuous_defaults_that_the_mod
     let training = model.training.unwrap();
     assert_eq!((training.folds, training.split.as_str()), (3, "blocked"));
     assert_eq!(
-        (training.confidence, training.max_decision_ms),
-        (0.9, Some(250.0))
+        (
+            training.confidence,
+            training.max_decision_ms,
+            training.plateau
+        ),
+        (0.9, Some(250.0), 1)
+    );
+    // The choice says what it was held to: the mean of the chosen pair's neighbourhood.
+    assert!(
+        stdout.contains(", each cell by the mean accuracy of those within 1 grid step of it ("),
+        "{stdout}"
     );
     // The live evidence starts the detector's onset delay before the live onset, as printed.
     let line = stdout

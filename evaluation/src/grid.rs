@@ -174,20 +174,43 @@ pub fn evaluate(grid: &Grid, scored: &[Scored], folds: usize, rate_hz: f64) -> V
 /// each is more accurate than every faster one. Of cells with the same accuracy and time, the first
 /// in grid order stands for them.
 pub fn front(cells: &[Vec<CellStats>]) -> Vec<CellStats> {
-    let mut all: Vec<CellStats> = cells.iter().flatten().copied().collect();
-    // Fastest first; at equal time the most accurate first, so it is the one kept.
-    all.sort_by(|a, b| {
-        a.time_s
-            .total_cmp(&b.time_s)
-            .then(b.accuracy.total_cmp(&a.accuracy))
-    });
-    let mut front: Vec<CellStats> = Vec::new();
+    let front = front_by(cells.iter().flatten().map(|c| (c.accuracy, *c)));
+    front.into_iter().map(|(_, c)| c).collect()
+}
+
+/// The [`front`] of cells each scored by the accuracy beside it.
+fn front_by(cells: impl Iterator<Item = (f64, CellStats)>) -> Vec<(f64, CellStats)> {
+    let mut all: Vec<(f64, CellStats)> = cells.collect();
+    // Fastest first; at equal time the most accurate first, so it is the one kept (a stable sort
+    // keeps grid order among equals).
+    all.sort_by(|(a, ca), (b, cb)| ca.time_s.total_cmp(&cb.time_s).then(b.total_cmp(a)));
+    let mut front: Vec<(f64, CellStats)> = Vec::new();
     for c in all {
-        if front.last().is_none_or(|best| c.accuracy > best.accuracy) {
+        if front.last().is_none_or(|best| c.0 > best.0) {
             front.push(c);
         }
     }
     front
+}
+
+/// A plateau of no neighbours: each cell by its own accuracy, the paper's selection.
+pub const CELL_ALONE: usize = 0;
+
+/// Every cell with the mean accuracy of the cells within `steps` grid steps of it along both
+/// thresholds (`[ratio][sum]`, the neighbourhood cut at the grid's edge), in grid order: what
+/// [`select`] reads with a plateau. 0 steps is each cell's own accuracy.
+fn plateau(cells: &[Vec<CellStats>], steps: usize) -> impl Iterator<Item = (f64, CellStats)> + '_ {
+    let near = move |k: usize, of: usize| k.abs_diff(of) <= steps;
+    cells.iter().enumerate().flat_map(move |(i, row)| {
+        row.iter().enumerate().map(move |(j, cell)| {
+            let (sum, n) = (cells.iter().enumerate())
+                .filter(|(r, _)| near(*r, i))
+                .flat_map(|(_, row)| row.iter().enumerate().filter(|(s, _)| near(*s, j)))
+                .fold((0.0, 0), |(sum, n), (_, c)| (sum + c.accuracy, n + 1));
+            // The cell itself is always among them.
+            (sum / f64::from(n), *cell)
+        })
+    })
 }
 
 /// Why the selected cell was chosen.
@@ -229,12 +252,17 @@ impl Choice {
 /// The selected pair and why.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Selection {
-    /// The cell chosen.
+    /// The cell chosen, with its own figures.
     pub cell: CellStats,
     /// The accuracy asked for.
     pub confidence: f64,
     /// The mean time to decision allowed, s, if any.
     pub max_decision_s: Option<f64>,
+    /// The grid steps, along both thresholds, whose cells' mean accuracy the choice was made on
+    /// (0: each cell's own, the paper's).
+    pub plateau: usize,
+    /// That mean around the chosen cell: what was held to the confidence.
+    pub plateau_accuracy: f64,
     /// Why this cell.
     pub choice: Choice,
 }
@@ -247,7 +275,16 @@ impl Selection {
 
     /// What was chosen and why, in words.
     pub fn describe(&self) -> String {
-        self.choice.describe(self.confidence, self.max_decision_s)
+        let why = self.choice.describe(self.confidence, self.max_decision_s);
+        match self.plateau {
+            CELL_ALONE => why,
+            steps => format!(
+                "{why}, each cell by the mean accuracy of those within {steps} grid step{} of it \
+                 ({:.1} % here)",
+                if steps == 1 { "" } else { "s" },
+                100.0 * self.plateau_accuracy
+            ),
+        }
     }
 }
 
@@ -333,28 +370,41 @@ pub fn best_of(candidates: &[(&[Vec<CellStats>], Selection)]) -> Option<(usize, 
 /// The paper's rule with a budget: among the cells whose mean time to decision is within
 /// `max_decision_s` (all cells without a budget), the fastest whose mean accuracy reaches
 /// `confidence`; if none does, the most accurate of them (ties: the faster); if no cell is within
-/// the budget, the fastest of all. The cell chosen is always on the [`front`], so the choice never
-/// falls into a corner that another cell beats on accuracy and time. `cells` must not be empty, as
-/// the grid of a checked [`RuleParams`] is not.
-pub fn select(cells: &[Vec<CellStats>], confidence: f64, max_decision_s: Option<f64>) -> Selection {
-    let front = front(cells);
-    let within: Vec<&CellStats> = front
+/// the budget, the fastest of all. The cell chosen is always on the front of the accuracies read,
+/// so the choice never falls into a corner that another cell beats on accuracy and time. `cells`
+/// must not be empty, as the grid of a checked [`RuleParams`] is not.
+///
+/// With `plateau_steps` of one or more, a cell's accuracy is read as the mean of the
+/// cells within that many steps of it along both thresholds. Over a few dozen movements one
+/// movement moves a cell by a point or two, so the best cell of a grid is partly the best luck
+/// of its folds; its neighbours share its thresholds nearly, not its luck, and a cell on a
+/// plateau carries over to new movements where a lone peak need not.
+pub fn select(
+    cells: &[Vec<CellStats>],
+    confidence: f64,
+    max_decision_s: Option<f64>,
+    plateau_steps: usize,
+) -> Selection {
+    let front = front_by(plateau(cells, plateau_steps));
+    let within: Vec<&(f64, CellStats)> = front
         .iter()
-        .filter(|c| max_decision_s.is_none_or(|b| c.time_s <= b))
+        .filter(|(_, c)| max_decision_s.is_none_or(|b| c.time_s <= b))
         .collect();
-    let (cell, choice) = match (
-        within.iter().find(|c| c.accuracy >= confidence),
-        within.last(),
-    ) {
-        (Some(met), _) => (**met, Choice::Met),
-        (None, Some(best)) if max_decision_s.is_some() => (**best, Choice::MostAccurateInBudget),
-        (None, Some(best)) => (**best, Choice::MostAccurate),
-        (None, None) => (front[0], Choice::Fastest),
-    };
+    let ((plateau_accuracy, cell), choice) =
+        match (within.iter().find(|(a, _)| *a >= confidence), within.last()) {
+            (Some(met), _) => (**met, Choice::Met),
+            (None, Some(best)) if max_decision_s.is_some() => {
+                (**best, Choice::MostAccurateInBudget)
+            }
+            (None, Some(best)) => (**best, Choice::MostAccurate),
+            (None, None) => (front[0], Choice::Fastest),
+        };
     Selection {
         cell,
         confidence,
         max_decision_s,
+        plateau: plateau_steps,
+        plateau_accuracy,
         choice,
     }
 }
@@ -408,11 +458,13 @@ pub struct RuleParams {
     pub split: Option<Split>,
     /// Where the live evidence starts.
     pub lookback: Lookback,
+    /// The grid steps around a cell whose mean accuracy it is selected by ([`select`]).
+    pub plateau: usize,
 }
 
 impl Default for RuleParams {
     /// The paper's procedure: 95 % confidence, no time limit, the default grid, 5 folds, the split
-    /// that suits the recordings, the evidence from the live onset.
+    /// that suits the recordings, the evidence from the live onset, each cell by its own accuracy.
     fn default() -> Self {
         Self {
             confidence: 0.95,
@@ -422,6 +474,7 @@ impl Default for RuleParams {
             seed: 0,
             split: None,
             lookback: Lookback::AT_ONSET,
+            plateau: CELL_ALONE,
         }
     }
 }
@@ -531,10 +584,12 @@ impl RuleValidParams {
     }
 
     /// Scores every pair of the grid on movements cross-validated over [`folds`](Self::folds)
-    /// folds at `rate_hz`, and selects by the paper's rule within the budget ([`select`]).
+    /// folds at `rate_hz`, and selects by the paper's rule within the budget on the plateau
+    /// ([`select`]).
     pub fn fit(&self, scored: &[Scored], rate_hz: f64) -> RuleSelection {
         let cells = evaluate(&self.0.grid, scored, self.0.folds, rate_hz);
-        let selection = select(&cells, self.0.confidence, self.0.max_decision_s);
+        let (confidence, budget) = (self.0.confidence, self.0.max_decision_s);
+        let selection = select(&cells, confidence, budget, self.0.plateau);
         RuleSelection {
             rule: (self.0.grid).rule(selection.cell.ratio_threshold, selection.cell.sum_threshold),
             cells,
@@ -609,10 +664,10 @@ mod tests {
         assert_eq!(by_count.accuracy, 1.0); // both decided at t = 2, class 0
 
         let cells = vec![vec![hasty, by_count], vec![early, never]];
-        let chosen = select(&cells, 0.9, None);
+        let chosen = select(&cells, 0.9, None, CELL_ALONE);
         assert!(chosen.met());
         assert_eq!(chosen.cell, early);
-        let impossible = select(&[vec![hasty, never]], 0.9, None);
+        let impossible = select(&[vec![hasty, never]], 0.9, None, CELL_ALONE);
         assert!(!impossible.met());
     }
 
@@ -662,10 +717,10 @@ mod tests {
             at(0.96, 460.0),
         ]];
         // The paper's rule: the fastest at 95 %, whatever it takes.
-        let paper = select(&cells, 0.95, None);
+        let paper = select(&cells, 0.95, None, CELL_ALONE);
         assert_eq!((paper.cell, paper.choice), (at(0.96, 460.0), Choice::Met));
         // Within 250 ms nothing reaches 95 %: the most accurate within it, not the corner.
-        let budget = select(&cells, 0.95, Some(0.25));
+        let budget = select(&cells, 0.95, Some(0.25), CELL_ALONE);
         assert_eq!(
             (budget.cell, budget.choice),
             (at(0.8, 240.0), Choice::MostAccurateInBudget)
@@ -677,16 +732,16 @@ mod tests {
             budget.describe()
         );
         // Met within the budget: the fastest that meets it.
-        let met = select(&cells, 0.75, Some(0.25));
+        let met = select(&cells, 0.75, Some(0.25), CELL_ALONE);
         assert_eq!((met.cell, met.choice), (at(0.8, 240.0), Choice::Met));
         // Without a budget and out of reach: the most accurate of all.
-        let out_of_reach = select(&cells, 0.99, None);
+        let out_of_reach = select(&cells, 0.99, None, CELL_ALONE);
         assert_eq!(
             (out_of_reach.cell, out_of_reach.choice),
             (at(0.96, 460.0), Choice::MostAccurate)
         );
         // A budget below every cell: the fastest, said so.
-        let tight = select(&cells, 0.95, Some(0.05));
+        let tight = select(&cells, 0.95, Some(0.05), CELL_ALONE);
         assert_eq!(
             (tight.cell, tight.choice),
             (at(0.6, 100.0), Choice::Fastest)
@@ -696,6 +751,44 @@ mod tests {
             "{}",
             tight.describe()
         );
+    }
+
+    #[test]
+    fn on_a_plateau_a_lone_peak_loses_to_cells_whose_neighbours_hold_up() {
+        // `[ratio][sum]`: the time grows along th_s (100, 200, 300 ms, a millisecond a row); a
+        // fast peak of 92 % among 70 % and 88-89 %, and a slower column of 90-91 %.
+        let accuracy = [[0.70, 0.88, 0.90], [0.92, 0.89, 0.91], [0.70, 0.88, 0.90]];
+        let cells: Vec<Vec<CellStats>> = (0..3)
+            .map(|r| {
+                (0..3)
+                    .map(|s| at(accuracy[r][s], 100.0 * (s + 1) as f64 + r as f64))
+                    .collect()
+            })
+            .collect();
+        let alone = select(&cells, 0.89, None, CELL_ALONE);
+        assert_eq!((alone.cell, alone.choice), (cells[1][0], Choice::Met));
+        assert_eq!(alone.plateau_accuracy, 0.92);
+        // Within one step the peak's neighbourhood averages 82.8 %; the slow column's first
+        // row (0.88, 0.90, 0.89, 0.91) 89.5 %, the fastest mean at 89 %.
+        let plateau = select(&cells, 0.89, None, 1);
+        assert_eq!((plateau.cell, plateau.choice), (cells[0][2], Choice::Met));
+        assert!((plateau.plateau_accuracy - 0.895).abs() < 1e-12);
+        assert_eq!(plateau.cell.accuracy, 0.90, "the cell's own figures");
+        assert!(
+            plateau
+                .describe()
+                .ends_with("within 1 grid step of it (89.5 % here)"),
+            "{}",
+            plateau.describe()
+        );
+        // Wider than the grid: every cell reads as the grid's mean, and the fastest stands for
+        // them.
+        let everywhere = select(&cells, 0.89, None, usize::MAX);
+        assert_eq!(
+            (everywhere.cell, everywhere.choice),
+            (cells[0][0], Choice::MostAccurate)
+        );
+        assert!((everywhere.plateau_accuracy - 7.68 / 9.0).abs() < 1e-12);
     }
 
     #[test]
@@ -711,7 +804,7 @@ mod tests {
     fn the_best_grid_meets_the_confidence_soonest_else_runs_highest() {
         let candidate = |cells: Vec<CellStats>, budget| {
             let cells = vec![cells];
-            let selection = select(&cells, 0.9, budget);
+            let selection = select(&cells, 0.9, budget, CELL_ALONE);
             (cells, selection)
         };
         let rank = |grids: &[(Vec<Vec<CellStats>>, Selection)]| {

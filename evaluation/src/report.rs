@@ -9,8 +9,8 @@ use reachcast_motion::reduce::{ReducerKind, ReducerParams};
 
 use crate::folds::Split;
 use crate::grid::{
-    CellStats, Grid, Ranking, RuleParams, Scored, Selection, accuracy_at, best_of, evaluate, front,
-    mean_std, select,
+    CELL_ALONE, CellStats, Grid, Ranking, RuleParams, Scored, Selection, accuracy_at, best_of,
+    evaluate, front, mean_std, select,
 };
 use crate::inputs::SubjectInputs;
 use crate::train::{
@@ -331,7 +331,7 @@ pub fn class_set(
             subject: subject.name.clone(),
             selections: confidences
                 .iter()
-                .map(|&c| select(cells, c, max_decision_s))
+                .map(|&c| select(cells, c, max_decision_s, CELL_ALONE))
                 .collect(),
         })
         .collect();
@@ -347,7 +347,11 @@ pub fn class_set(
         .iter()
         .map(|scored| {
             let cells = evaluate(&grid, scored, folds, rate);
-            Validation::of(split.other(), select(&cells, top, max_decision_s), scored)
+            Validation::of(
+                split.other(),
+                select(&cells, top, max_decision_s, CELL_ALONE),
+                scored,
+            )
         })
         .collect();
     let splits = vec![
@@ -389,7 +393,7 @@ pub fn class_set(
             let ranked: Vec<(Vec<Vec<CellStats>>, Selection)> = (0..ReducerKind::ALL.len())
                 .map(|k| {
                     let cells = evaluate(&grid, scored_of(k, s), folds, rate);
-                    let selection = select(&cells, top, max_decision_s);
+                    let selection = select(&cells, top, max_decision_s, CELL_ALONE);
                     (cells, selection)
                 })
                 .collect();

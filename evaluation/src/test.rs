@@ -197,12 +197,18 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
         return Err(EvalError::NoLabelledMovement);
     }
     let (mean, std) = mean_std(&delays);
-    let (confidence, max_decision_s) = model.training.as_ref().map_or_else(
+    let (confidence, max_decision_s, plateau) = model.training.as_ref().map_or_else(
         || {
             let paper = RuleParams::default();
-            (paper.confidence, paper.max_decision_s)
+            (paper.confidence, paper.max_decision_s, paper.plateau)
         },
-        |t| (t.confidence, t.max_decision_ms.map(|ms| ms / 1e3)),
+        |t| {
+            (
+                t.confidence,
+                t.max_decision_ms.map(|ms| ms / 1e3),
+                t.plateau,
+            )
+        },
     );
     let grid = Grid {
         at_end: model.rule.at_end,
@@ -222,7 +228,7 @@ pub fn segmented(model: &Model, subjects: &[Subject]) -> Result<SegmentedReport,
             .collect(),
         per_class: scores(model, &tally),
         rule: cell(&scored, 1, &model.rule, model.sample_rate_hz),
-        hindsight: select(&cells, confidence, max_decision_s),
+        hindsight: select(&cells, confidence, max_decision_s, plateau),
     })
 }
 

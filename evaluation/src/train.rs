@@ -456,6 +456,7 @@ impl TrainValidOptions {
             max_decision_ms: selection.max_decision_s.map(|s| s * 1e3),
             folds: self.rule.folds(),
             split: split.name().into(),
+            plateau: selection.plateau,
             expected: Expected {
                 accuracy: selection.cell.accuracy,
                 accuracy_std: selection.cell.accuracy_std,

@@ -153,6 +153,7 @@ fn trained_thresholds_hold_on_held_out_sessions() {
         (trained.movements, 5, "stratified")
     );
     assert_eq!((record.confidence, record.max_decision_ms), (0.95, None));
+    assert_eq!(record.plateau, 0, "each cell alone, the paper's");
     assert_eq!(record.direction, options.direction);
     assert_eq!(
         (record.expected.accuracy, record.expected.decision_ms),
@@ -192,6 +193,16 @@ fn trained_thresholds_hold_on_held_out_sessions() {
     assert_eq!(rescored.accuracy, hindsight.cell.accuracy);
     assert_eq!(rescored.rule, hindsight.cell);
     assert_eq!(rescored.hindsight, hindsight);
+    // A model chosen on a plateau is looked back on with the same plateau.
+    let mut on_plateau = model.clone();
+    on_plateau.training.as_mut().unwrap().plateau = 2;
+    let looked_back = segmented(&on_plateau, &test).unwrap().hindsight;
+    assert_eq!(looked_back.plateau, 2);
+    assert!(
+        looked_back.describe().contains("within 2 grid steps of it"),
+        "{}",
+        looked_back.describe()
+    );
     // The model's own rule is one of the grid's cells, scored as they are: without a budget the
     // selection reaches the confidence or is the most accurate of all, and when the model's rule
     // reaches it too the selection is no slower.

@@ -33,6 +33,10 @@ pub struct Training {
     /// How movements were dealt into the folds (`blocked`: contiguous time blocks of each
     /// recording; `stratified`: shuffled within each class).
     pub split: String,
+    /// The grid steps around each threshold pair whose mean accuracy it was selected by (0: its
+    /// own, the paper's, and what a file written before this was recorded reads as).
+    #[serde(default)]
+    pub plateau: usize,
     /// What those folds gave the rule the model carries.
     pub expected: Expected,
 }
@@ -155,6 +159,7 @@ mod tests {
             max_decision_ms: Some(200.0),
             folds: 5,
             split: "blocked".into(),
+            plateau: 1,
             expected: Expected {
                 accuracy: 0.908,
                 accuracy_std: 0.075,
@@ -173,6 +178,21 @@ mod tests {
             ..training()
         };
         assert_eq!(unlimited.validate(), Ok(()));
+    }
+
+    #[test]
+    fn a_record_written_before_the_plateau_reads_as_each_cell_alone() {
+        let mut json = serde_json::to_value(training()).unwrap();
+        json.as_object_mut().unwrap().remove("plateau");
+        let older: Training = serde_json::from_value(json).unwrap();
+        assert_eq!(older.plateau, 0);
+        assert_eq!(
+            older,
+            Training {
+                plateau: 0,
+                ..training()
+            }
+        );
     }
 
     #[test]
