@@ -4,7 +4,7 @@ use clap::Args;
 use reachcast_datasets::{RecordingFormat, Session, open_with};
 use reachcast_evaluation::Subject;
 use reachcast_evaluation::folds::Split;
-use reachcast_evaluation::grid::{CELL_ALONE, Lookback};
+use reachcast_evaluation::grid::{CELL_ALONE, Lookback, grid_steps};
 use reachcast_evaluation::movements::{part_at_rest, segmentation_for};
 use reachcast_motion::evidence::{Accumulation, AtEnd};
 use reachcast_motion::gmm::{DirectionParams, GmmParams};
@@ -242,8 +242,7 @@ pub fn at_end_words(at_end: AtEnd) -> &'static str {
 pub fn plateau_words(steps: usize) -> String {
     match steps {
         CELL_ALONE => String::new(),
-        1 => " on a plateau of 1 grid step".into(),
-        steps => format!(" on a plateau of {steps} grid steps"),
+        steps => format!(" on a plateau of {}", grid_steps(steps)),
     }
 }
 

@@ -196,17 +196,29 @@ fn front_by(cells: impl Iterator<Item = (f64, CellStats)>) -> Vec<(f64, CellStat
 /// A plateau of no neighbours: each cell by its own accuracy, the paper's selection.
 pub const CELL_ALONE: usize = 0;
 
+/// A plateau's reach in words: "1 grid step", "2 grid steps".
+pub fn grid_steps(steps: usize) -> String {
+    match steps {
+        1 => "1 grid step".into(),
+        steps => format!("{steps} grid steps"),
+    }
+}
+
 /// Every cell with the mean accuracy of the cells within `steps` grid steps of it along both
 /// thresholds (`[ratio][sum]`, the neighbourhood cut at the grid's edge), in grid order: what
 /// [`select`] reads with a plateau. 0 steps is each cell's own accuracy.
 fn plateau(cells: &[Vec<CellStats>], steps: usize) -> impl Iterator<Item = (f64, CellStats)> + '_ {
-    let near = move |k: usize, of: usize| k.abs_diff(of) <= steps;
+    // The first index within `steps` of `k` and how many there are from it (to the grid's edge).
+    let near = move |k: usize| {
+        let first = k.saturating_sub(steps);
+        (first, (k - first).saturating_add(steps).saturating_add(1))
+    };
     cells.iter().enumerate().flat_map(move |(i, row)| {
         row.iter().enumerate().map(move |(j, cell)| {
-            let (sum, n) = (cells.iter().enumerate())
-                .filter(|(r, _)| near(*r, i))
-                .flat_map(|(_, row)| row.iter().enumerate().filter(|(s, _)| near(*s, j)))
-                .fold((0.0, 0), |(sum, n), (_, c)| (sum + c.accuracy, n + 1));
+            let ((r0, rn), (s0, sn)) = (near(i), near(j));
+            let (sum, n) = (cells.iter().skip(r0).take(rn))
+                .flat_map(|row| row.iter().skip(s0).take(sn))
+                .fold((0.0, 0), |(sum, n), c| (sum + c.accuracy, n + 1));
             // The cell itself is always among them.
             (sum / f64::from(n), *cell)
         })
@@ -268,7 +280,8 @@ pub struct Selection {
 }
 
 impl Selection {
-    /// Whether the chosen cell reaches the requested confidence.
+    /// Whether the chosen cell reaches the requested confidence: its own accuracy or, on a
+    /// plateau, the mean accuracy around it ([`plateau_accuracy`](Self::plateau_accuracy)).
     pub fn met(&self) -> bool {
         self.choice == Choice::Met
     }
@@ -279,28 +292,28 @@ impl Selection {
         match self.plateau {
             CELL_ALONE => why,
             steps => format!(
-                "{why}, each cell by the mean accuracy of those within {steps} grid step{} of it \
-                 ({:.1} % here)",
-                if steps == 1 { "" } else { "s" },
+                "{why}, each cell by the mean accuracy of those within {} of it ({:.1} % here)",
+                grid_steps(steps),
                 100.0 * self.plateau_accuracy
             ),
         }
     }
 }
 
-/// The mean over `[0, horizon_s]` of the best accuracy reached by then, on the [`front`] of
-/// `cells` (0 before its fastest cell): how high the front runs over the time a rule may take.
-pub fn front_area(cells: &[Vec<CellStats>], horizon_s: f64) -> f64 {
-    let front = front(cells);
+/// The mean over `[0, horizon_s]` of the best accuracy reached by then, on the front of `cells`
+/// with each cell's accuracy read on a plateau of `plateau_steps` ([`select`]; 0 before its
+/// fastest cell): how high the front runs over the time a rule may take.
+pub fn front_area(cells: &[Vec<CellStats>], horizon_s: f64, plateau_steps: usize) -> f64 {
+    let front = front_by(plateau(cells, plateau_steps));
     let area: f64 = front
         .iter()
         .enumerate()
-        .take_while(|(_, c)| c.time_s < horizon_s)
-        .map(|(i, c)| {
+        .take_while(|(_, (_, c))| c.time_s < horizon_s)
+        .map(|(i, (accuracy, c))| {
             let until = front
                 .get(i + 1)
-                .map_or(horizon_s, |n| n.time_s.min(horizon_s));
-            c.accuracy * (until - c.time_s)
+                .map_or(horizon_s, |(_, n)| n.time_s.min(horizon_s));
+            accuracy * (until - c.time_s)
         })
         .sum();
     area / horizon_s
@@ -333,9 +346,9 @@ impl Ranking {
 /// and by what; what choosing among reducers goes by. Of those whose selection reaches the
 /// confidence, the fastest (ties: the more accurate), as the paper's rule picks among cells. When
 /// none does, the one whose front runs highest up to the budget, or without one up to the slowest
-/// selection ([`front_area`]): the most accurate selections alone would prefer a slow grid to one
-/// nearly as accurate in a third of the time. Ties keep the earlier; `None` when `candidates` is
-/// empty.
+/// selection ([`front_area`], on each selection's plateau): the most accurate selections alone
+/// would prefer a slow grid to one nearly as accurate in a third of the time. Ties keep the
+/// earlier; `None` when `candidates` is empty.
 pub fn best_of(candidates: &[(&[Vec<CellStats>], Selection)]) -> Option<(usize, Ranking)> {
     let met = candidates
         .iter()
@@ -345,7 +358,7 @@ pub fn best_of(candidates: &[(&[Vec<CellStats>], Selection)]) -> Option<(usize, 
             a.cell
                 .time_s
                 .total_cmp(&b.cell.time_s)
-                .then(b.cell.accuracy.total_cmp(&a.cell.accuracy))
+                .then(b.plateau_accuracy.total_cmp(&a.plateau_accuracy))
         });
     if let Some((i, _)) = met {
         return Some((i, Ranking::Met));
@@ -360,7 +373,7 @@ pub fn best_of(candidates: &[(&[Vec<CellStats>], Selection)]) -> Option<(usize, 
     }
     let areas: Vec<f64> = candidates
         .iter()
-        .map(|(cells, _)| front_area(cells, horizon_s))
+        .map(|(cells, s)| front_area(cells, horizon_s, s.plateau))
         .collect();
     (0..areas.len())
         .reduce(|best, k| if areas[k] > areas[best] { k } else { best })
@@ -795,9 +808,13 @@ mod tests {
     fn the_front_area_is_the_mean_best_accuracy_up_to_the_horizon() {
         let cells = vec![vec![at(0.5, 100.0), at(0.8, 300.0), at(0.4, 350.0)]];
         // 0 until 100 ms, 0.5 until 300 ms, 0.8 until 400 ms.
-        assert!((front_area(&cells, 0.4) - (0.5 * 0.2 + 0.8 * 0.1) / 0.4).abs() < 1e-12);
-        assert!((front_area(&cells, 0.2) - 0.5 * 0.1 / 0.2).abs() < 1e-12);
-        assert_eq!(front_area(&cells, 0.05), 0.0);
+        let area = |horizon_s| front_area(&cells, horizon_s, CELL_ALONE);
+        assert!((area(0.4) - (0.5 * 0.2 + 0.8 * 0.1) / 0.4).abs() < 1e-12);
+        assert!((area(0.2) - 0.5 * 0.1 / 0.2).abs() < 1e-12);
+        assert_eq!(area(0.05), 0.0);
+        // On a plateau of one step the cells read 0.65, 0.567 and 0.6: the first holds the front.
+        let plateau = front_area(&cells, 0.4, 1);
+        assert!((plateau - 0.65 * 0.3 / 0.4).abs() < 1e-12, "{plateau}");
     }
 
     #[test]

@@ -415,7 +415,11 @@ impl TrainValidOptions {
                     validation: Validation::of(split, fitted.selection, scored),
                     front_area: match ranking {
                         Ranking::Met => None,
-                        Ranking::FrontUpTo(horizon_s) => Some(front_area(&fitted.cells, horizon_s)),
+                        Ranking::FrontUpTo(horizon_s) => Some(front_area(
+                            &fitted.cells,
+                            horizon_s,
+                            fitted.selection.plateau,
+                        )),
                     },
                 })
                 .collect()

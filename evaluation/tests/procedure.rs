@@ -5,6 +5,7 @@ use reachcast_datasets::record::{Prompt, ProtocolParams, Recorder, Schedule, Tim
 use reachcast_datasets::simulate::cued::{CuedSubject, Goal, Move};
 use reachcast_datasets::simulate::{FRAME_RATE_HZ, SimParams, simulate_subject};
 use reachcast_evaluation::folds::Split;
+use reachcast_evaluation::grid::Grid;
 use reachcast_evaluation::intention::{ORDERS, choose_order};
 use reachcast_evaluation::test::{live, segmented};
 use reachcast_evaluation::timing::FsmTimingParams;
@@ -193,15 +194,32 @@ fn trained_thresholds_hold_on_held_out_sessions() {
     assert_eq!(rescored.accuracy, hindsight.cell.accuracy);
     assert_eq!(rescored.rule, hindsight.cell);
     assert_eq!(rescored.hindsight, hindsight);
-    // A model chosen on a plateau is looked back on with the same plateau.
+    // A model chosen on a plateau is looked back on with the same plateau: its hindsight holds
+    // the mean accuracy of the cells around the pair it takes, each scored as the model's own
+    // rule is.
     let mut on_plateau = model.clone();
-    on_plateau.training.as_mut().unwrap().plateau = 2;
+    on_plateau.training.as_mut().unwrap().plateau = 1;
     let looked_back = segmented(&on_plateau, &test).unwrap().hindsight;
-    assert_eq!(looked_back.plateau, 2);
+    assert_eq!(looked_back.plateau, 1);
+    let grid = Grid::of(model.rule.accumulation);
+    let index = |values: &[f64], v: f64| values.iter().position(|&x| x == v).unwrap();
+    let (r, s) = (
+        index(&grid.ratios, looked_back.cell.ratio_threshold),
+        index(&grid.sums, looked_back.cell.sum_threshold),
+    );
+    let mut around = Vec::new();
+    for &ratio in &grid.ratios[r.saturating_sub(1)..(r + 2).min(grid.ratios.len())] {
+        for &sum in &grid.sums[s.saturating_sub(1)..(s + 2).min(grid.sums.len())] {
+            let mut neighbour = model.clone();
+            (neighbour.rule.ratio_threshold, neighbour.rule.sum_threshold) = (ratio, sum);
+            around.push(segmented(&neighbour, &test).unwrap().rule.accuracy);
+        }
+    }
+    let mean = around.iter().sum::<f64>() / around.len() as f64;
     assert!(
-        looked_back.describe().contains("within 2 grid steps of it"),
-        "{}",
-        looked_back.describe()
+        (looked_back.plateau_accuracy - mean).abs() < 1e-12,
+        "{looked_back:?}: the {} cells around it average {mean}",
+        around.len()
     );
     // The model's own rule is one of the grid's cells, scored as they are: without a budget the
     // selection reaches the confidence or is the most accurate of all, and when the model's rule

@@ -34,11 +34,18 @@ pub struct Training {
     /// recording; `stratified`: shuffled within each class).
     pub split: String,
     /// The grid steps around each threshold pair whose mean accuracy it was selected by (0: its
-    /// own, the paper's, and what a file written before this was recorded reads as).
-    #[serde(default)]
+    /// own, the paper's, and what a file written before this was recorded reads as). Written only
+    /// when it is not 0, so that a build that does not know it still reads a model chosen pair
+    /// by pair; it refuses one chosen on a plateau, naming the field.
+    #[serde(default, skip_serializing_if = "is_cell_alone")]
     pub plateau: usize,
     /// What those folds gave the rule the model carries.
     pub expected: Expected,
+}
+
+/// Whether a plateau is each pair alone.
+fn is_cell_alone(steps: &usize) -> bool {
+    *steps == 0
 }
 
 /// The cross-validated figures of a model's rule, as the grid scores a cell.
@@ -54,8 +61,9 @@ pub struct Expected {
     pub decision_ms: f64,
     /// Its standard deviation over movements, ms.
     pub decision_std_ms: f64,
-    /// Whether the rule reached the confidence; if not, it is the most accurate within the budget
-    /// or, when no rule decides within it, the fastest.
+    /// Whether the rule reached the confidence (on a plateau, the mean accuracy of its
+    /// neighbourhood did, which `accuracy` need not); if not, it is the most accurate within the
+    /// budget or, when no rule decides within it, the fastest.
     pub reached_confidence: bool,
 }
 
@@ -193,6 +201,9 @@ mod tests {
                 ..training()
             }
         );
+        // …and a record chosen pair by pair is written as before the plateau was recorded.
+        let alone = serde_json::to_value(&older).unwrap();
+        assert!(alone.get("plateau").is_none(), "{alone}");
     }
 
     #[test]

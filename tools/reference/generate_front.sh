@@ -2,7 +2,8 @@
 # Regenerates tools/reference/fixtures/front.json and front-log-posteriors.json: the scikit-learn
 # peer's grid, front and accuracy along the movement, with the evidence summed from posteriors (the
 # paper's) and from log posteriors, on a simulated subject's movements, in the folds reachcast
-# tests them in (evaluation/tests/peer.rs builds the same subject and compares).
+# tests them in (evaluation/tests/peer.rs builds the same subject and compares); then
+# fixtures/plateau.json, the selection on a plateau of that log-posterior grid.
 #
 #     pip install -r tools/reference/requirements.txt
 #     tools/reference/generate_front.sh
@@ -14,3 +15,4 @@ trap 'rm -rf "$work"' EXIT
 cargo run --quiet --release -p reachcast-evaluation --example peer_movements -- 4 2 5 3 stratified "$work/movements.csv"
 "${PYTHON:-python3}" tools/reference/front_peer.py "$work/movements.csv" tools/reference/fixtures/front.json --confidence 0.95
 "${PYTHON:-python3}" tools/reference/front_peer.py "$work/movements.csv" tools/reference/fixtures/front-log-posteriors.json --confidence 0.95 --evidence log-posteriors
+"${PYTHON:-python3}" tools/reference/plateau_peer.py

@@ -37,23 +37,20 @@ def plateau(cells, steps):
     """The cells with `accuracy` the neighbourhood's mean and `own_accuracy` their own."""
     ratios = sorted({c["ratio_threshold"] for c in cells})
     sums = sorted({c["sum_threshold"] for c in cells})
+
+    def at(c):
+        return ratios.index(c["ratio_threshold"]), sums.index(c["sum_threshold"])
+
     grid = np.full((len(ratios), len(sums)), np.nan)
     for c in cells:
-        grid[ratios.index(c["ratio_threshold"]), sums.index(c["sum_threshold"])] = c["accuracy"]
+        grid[at(c)] = c["accuracy"]
     size = 2 * steps + 1
     mean = ndimage.generic_filter(grid, np.nanmean, size=size, mode="constant", cval=np.nan)
-    return [
-        dict(
-            c,
-            own_accuracy=c["accuracy"],
-            accuracy=float(mean[ratios.index(c["ratio_threshold"]), sums.index(c["sum_threshold"])]),
-        )
-        for c in cells
-    ]
+    return [dict(c, own_accuracy=c["accuracy"], accuracy=float(mean[at(c)])) for c in cells]
 
 
 def main():
-    peer = json.load(open(FIXTURES / "front-log-posteriors.json"))
+    peer = json.loads((FIXTURES / "front-log-posteriors.json").read_text())
     out = []
     for steps, confidence, budget_s in CASES:
         chosen = select(front(plateau(peer["cells"], steps)), confidence, budget_s)
@@ -69,7 +66,8 @@ def main():
                 "choice": chosen["choice"],
             }
         )
-    json.dump({"grid": "front-log-posteriors.json", "selections": out}, open(FIXTURES / "plateau.json", "w"), indent=1)
+    report = {"grid": "front-log-posteriors.json", "selections": out}
+    (FIXTURES / "plateau.json").write_text(json.dumps(report, indent=1) + "\n")
 
 
 if __name__ == "__main__":
