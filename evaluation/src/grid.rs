@@ -2,6 +2,9 @@
 //! paper's selection rule.
 
 use reachcast_motion::evidence::{Accumulation, AtEnd, DecisionRule, MAX_LOOKBACK, RuleError};
+/// A plateau of no neighbours ([`select`]): each cell by its own accuracy, the paper's selection,
+/// as a model's training record reads it.
+pub use reachcast_motion::training::CELL_ALONE;
 
 use crate::Subject;
 use crate::curves::EvidenceCurve;
@@ -192,9 +195,6 @@ fn front_by(cells: impl Iterator<Item = (f64, CellStats)>) -> Vec<(f64, CellStat
     }
     front
 }
-
-/// A plateau of no neighbours: each cell by its own accuracy, the paper's selection.
-pub const CELL_ALONE: usize = 0;
 
 /// A plateau's reach in words: "1 grid step", "2 grid steps".
 pub fn grid_steps(steps: usize) -> String {

@@ -43,9 +43,12 @@ pub struct Training {
     pub expected: Expected,
 }
 
+/// A plateau of no neighbours: each threshold pair chosen by its own accuracy, the paper's.
+pub const CELL_ALONE: usize = 0;
+
 /// Whether a plateau is each pair alone.
 fn is_cell_alone(steps: &usize) -> bool {
-    *steps == 0
+    *steps == CELL_ALONE
 }
 
 /// The cross-validated figures of a model's rule, as the grid scores a cell.
