@@ -42,7 +42,7 @@ pub struct DemoArgs {
     /// Seed of the simulated subject.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu.
+    /// Feature reducer: none, pca, pca-nmf, fda, fda-imu, imu.
     #[arg(long, default_value = "fda")]
     reducer: ReducerKind,
     /// Order of the causal intention band-pass. Default: 1 for up to 4 classes (on the simulator

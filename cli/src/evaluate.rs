@@ -152,7 +152,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         started.elapsed().as_secs_f64()
     );
     for report in &reports {
-        let fda = &report.curves[ReducerKind::ALL
+        let fda = &report.curves[ReducerKind::COMPARED
             .iter()
             .position(|&k| k == ReducerKind::Fda)
             .expect("listed")];

@@ -140,7 +140,7 @@ fn bad_input_fails_with_a_message_and_no_panic() {
                 "--out",
                 "/tmp/never.json",
             ],
-            "unknown reducer 'lda'; expected one of none, pca, pca-nmf, fda, fda-imu, or auto",
+            "unknown reducer 'lda'; expected one of none, pca, pca-nmf, fda, fda-imu, imu, or auto",
         ),
         (
             &[

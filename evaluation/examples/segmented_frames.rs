@@ -1,7 +1,8 @@
 //! Writes the first subject of a folder of recordings as reachcast segments it: every session's
 //! frames, and every labelled movement with the blocked fold it is tested in. What
-//! `tools/reference/feature_study.py` computes its features beside, from the raw files;
-//! `tools/reference/feature_study.sh` runs both.
+//! `tools/reference/feature_study.py` (two-Myo files) and `tools/reference/rosbag_study.py`
+//! (rosbags) compute their features beside, from the raw files; `tools/reference/study.sh` runs
+//! both.
 //!
 //! `cargo run -p reachcast-evaluation --example segmented_frames -- DATA OUT_DIR`
 //!

@@ -159,7 +159,7 @@ pub struct ReducerChoiceRow {
     pub reducer: ReducerKind,
     /// What the reducers were ranked by.
     pub ranking: Ranking,
-    /// Each reducer, in [`ReducerKind::ALL`] order, with the rule its grid gives.
+    /// Each reducer, in [`ReducerKind::COMPARED`] order, with the rule its grid gives.
     pub rules: Vec<(ReducerKind, Selection)>,
 }
 
@@ -226,7 +226,7 @@ pub type StepTimer<'a> = &'a dyn Fn(&Model, &[&[Frame]]) -> StepTime;
 /// Cross-validation folds [`class_set`] runs for `set`: 5 reducers and FDA again over the other
 /// split, per subject.
 pub fn folds_of(set: &ClassSet, folds: usize) -> usize {
-    set.subjects.len() * (ReducerKind::ALL.len() + 1) * folds
+    set.subjects.len() * (ReducerKind::COMPARED.len() + 1) * folds
 }
 
 /// Evaluates one class set. `on_fold` is called after every cross-validation fold of any subject
@@ -255,7 +255,7 @@ pub fn class_set(
         options.direction = direction;
         options
     };
-    let checked: Vec<TrainValidOptions> = ReducerKind::ALL
+    let checked: Vec<TrainValidOptions> = ReducerKind::COMPARED
         .iter()
         .map(|&kind| options(kind).check())
         .collect::<Result<_, _>>()?;
@@ -269,14 +269,14 @@ pub fn class_set(
         }
         .check()?;
     }
-    let fda = ReducerKind::ALL
+    let fda = ReducerKind::COMPARED
         .iter()
         .position(|&r| r == ReducerKind::Fda)
         .expect("listed");
     // One split for the whole set, so that its subjects' figures are comparable.
     let split = checked[fda].rule().split_for(first);
     // Every reducer over each subject's split, then FDA over the other one (reducer index ALL.len()).
-    let jobs: Vec<(usize, usize)> = (0..=ReducerKind::ALL.len())
+    let jobs: Vec<(usize, usize)> = (0..=ReducerKind::COMPARED.len())
         .flat_map(|k| (0..subjects.len()).map(move |s| (k, s)))
         .collect();
     let inputs: Vec<SubjectInputs> = subjects.iter().map(SubjectInputs::paper).collect();
@@ -293,10 +293,10 @@ pub fn class_set(
             ),
         })
         .collect::<Result<_, _>>()?;
-    let other_split = &scored[ReducerKind::ALL.len() * subjects.len()..];
+    let other_split = &scored[ReducerKind::COMPARED.len() * subjects.len()..];
     let scored_of = |k: usize, s: usize| &scored[k * subjects.len() + s];
 
-    let curves = ReducerKind::ALL
+    let curves = ReducerKind::COMPARED
         .iter()
         .enumerate()
         .map(|(k, &kind)| {
@@ -390,7 +390,7 @@ pub fn class_set(
         .iter()
         .enumerate()
         .map(|(s, subject)| {
-            let ranked: Vec<(Vec<Vec<CellStats>>, Selection)> = (0..ReducerKind::ALL.len())
+            let ranked: Vec<(Vec<Vec<CellStats>>, Selection)> = (0..ReducerKind::COMPARED.len())
                 .map(|k| {
                     let cells = evaluate(&grid, scored_of(k, s), folds, rate);
                     let selection = select(&cells, top, max_decision_s, CELL_ALONE);
@@ -404,9 +404,9 @@ pub fn class_set(
             let (best, ranking) = best_of(&borrowed).expect("five reducers");
             ReducerChoiceRow {
                 subject: subject.name.clone(),
-                reducer: ReducerKind::ALL[best],
+                reducer: ReducerKind::COMPARED[best],
                 ranking,
-                rules: ReducerKind::ALL
+                rules: ReducerKind::COMPARED
                     .iter()
                     .zip(&ranked)
                     .map(|(&kind, (_, selection))| (kind, *selection))

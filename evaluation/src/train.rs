@@ -113,9 +113,9 @@ impl TrainOptions {
 pub enum ReducerChoice {
     /// [`TrainOptions::reducer`] as given.
     Given,
-    /// Of every [`ReducerKind`] (with the given parameters otherwise), the one whose
+    /// Of the [`ReducerKind::COMPARED`] (with the given parameters otherwise), the one whose
     /// cross-validated grid ranks first ([`best_of`]); ties keep the earlier in
-    /// [`ReducerKind::ALL`].
+    /// [`ReducerKind::COMPARED`].
     Chosen,
     /// Chosen for recordings without a protocol, given otherwise. The paper chose FDA on protocol
     /// recordings, which the simulator makes (and the choice costs four more
@@ -505,7 +505,8 @@ impl TrainValidOptions {
             .fit_intention(&frames)?)
     }
 
-    /// The reducer kinds [`Self::fit`] cross-validates for `subject`: the given one, or all five.
+    /// The reducer kinds [`Self::fit`] cross-validates for `subject`: the given one, or the
+    /// [`ReducerKind::COMPARED`].
     fn reducers_for(&self, subject: &Subject) -> Vec<ReducerKind> {
         let choose = match self.reducer_choice {
             ReducerChoice::Given => false,
@@ -513,7 +514,7 @@ impl TrainValidOptions {
             ReducerChoice::ByRecordings => !subject.has_protocol(),
         };
         if choose {
-            ReducerKind::ALL.to_vec()
+            ReducerKind::COMPARED.to_vec()
         } else {
             vec![self.reducer.params().kind]
         }

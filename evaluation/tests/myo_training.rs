@@ -36,7 +36,7 @@ fn the_reducer_of_recordings_without_a_protocol_is_chosen_on_blocked_folds() {
     assert_eq!(folds.into_inner(), 30);
     assert_eq!(trained.chosen.split, Split::Blocked);
     let kinds: Vec<ReducerKind> = trained.reducers.iter().map(|t| t.kind).collect();
-    assert_eq!(kinds, ReducerKind::ALL);
+    assert_eq!(kinds, ReducerKind::COMPARED);
     // No reducer reaches 90 % here, so the fronts were compared up to the slowest selection.
     let slowest = trained
         .reducers
@@ -54,7 +54,7 @@ fn the_reducer_of_recordings_without_a_protocol_is_chosen_on_blocked_folds() {
     };
     let kind = trained.model.reducer.kind();
     assert!(
-        ReducerKind::ALL.iter().all(|&k| area(k) <= area(kind)),
+        ReducerKind::COMPARED.iter().all(|&k| area(k) <= area(kind)),
         "{:?}",
         trained.reducers
     );

@@ -3,7 +3,7 @@ with the scikit-learn build of the paper's method (`front_peer.score`), and what
 remembers from before the movement.
 
     pip install -r tools/reference/requirements.txt
-    tools/reference/feature_study.sh [DATA]        # DATA: ../shared/data/myo-reaching-5dir
+    tools/reference/study.sh feature [DATA]        # DATA: ../shared/data/myo-reaching-5dir
 
 WORK holds what `cargo run --example segmented_frames -- DATA WORK` writes: reachcast's frames of
 every recording and its segmented movements with their blocked folds. The features are computed

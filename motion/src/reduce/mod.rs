@@ -1,8 +1,8 @@
 //! Feature reduction: from a frame's inputs (its 28 channels, and the derived features of a
 //! [`FeatureSet`](crate::inputs::FeatureSet)) to the few features the direction GMMs model.
 //!
-//! Five reducers, as in the paper plus a baseline, all fitted on training folds only and applied per
-//! sample without allocating:
+//! Six reducers, the paper's four, a baseline and the IMU channels alone, all fitted on training
+//! folds only and applied per sample without allocating:
 //!
 //! | kind | inputs | map |
 //! |---|---|---|
@@ -11,6 +11,7 @@
 //! | `pca-nmf` | 16 sEMG + 12 IMU and derived | [`Nmf`] synergies of the sEMG envelopes (rank by VAF), then [`Pca`] of the rest |
 //! | `fda` | all | [`FisherProjection`] to `C = L − 1` dimensions |
 //! | `fda-imu` | 12 IMU and derived | [`FisherProjection`] to `C = L − 1` dimensions |
+//! | `imu` | 12 IMU and derived | standardised |
 //!
 //! The derived features are inertial (rotations integrated from the gyro, the time since the
 //! onset the gyro gave), so they join the IMU.
@@ -48,11 +49,25 @@ pub enum ReducerKind {
     Fda,
     /// Fisher projection of the IMU channels.
     FdaImu,
+    /// Standardised IMU channels: on recordings whose sEMG envelopes name the target less than
+    /// the arm's motion does, the envelopes' 16 dimensions only dilute the mixtures.
+    Imu,
 }
 
 impl ReducerKind {
-    /// All five, in the paper's order of presentation.
-    pub const ALL: [ReducerKind; 5] = [
+    /// All six.
+    pub const ALL: [ReducerKind; 6] = [
+        ReducerKind::None,
+        ReducerKind::Pca,
+        ReducerKind::PcaNmf,
+        ReducerKind::Fda,
+        ReducerKind::FdaImu,
+        ReducerKind::Imu,
+    ];
+
+    /// The five that `evaluate` reports and `train --reducer auto` chooses among, in the paper's
+    /// order of presentation: the paper's four and its baseline. `imu` is taken by name.
+    pub const COMPARED: [ReducerKind; 5] = [
         ReducerKind::None,
         ReducerKind::Pca,
         ReducerKind::PcaNmf,
@@ -68,13 +83,14 @@ impl ReducerKind {
             ReducerKind::PcaNmf => "pca-nmf",
             ReducerKind::Fda => "fda",
             ReducerKind::FdaImu => "fda-imu",
+            ReducerKind::Imu => "imu",
         }
     }
 }
 
-/// A reducer name that is none of the five.
+/// A reducer name that is none of the six.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown reducer '{0}'; expected one of none, pca, pca-nmf, fda, fda-imu")]
+#[error("unknown reducer '{0}'; expected one of none, pca, pca-nmf, fda, fda-imu, imu")]
 pub struct UnknownReducer(pub String);
 
 impl core::str::FromStr for ReducerKind {
@@ -335,6 +351,7 @@ impl ReducerValidParams {
                 classes,
                 params.fisher_regularisation,
             )?],
+            ReducerKind::Imu => vec![Block::standardised(x, inertial)?],
         };
         Ok(Reducer {
             kind: params.kind,
@@ -691,6 +708,7 @@ mod tests {
             sut.validate().unwrap();
             let expected_dim = match kind {
                 ReducerKind::None => 28,
+                ReducerKind::Imu => 12,
                 ReducerKind::Fda | ReducerKind::FdaImu => 3,
                 _ => sut.dim(),
             };
@@ -743,6 +761,11 @@ mod tests {
             .fit(&wide, &labels, 4)
             .unwrap();
         assert_eq!(imu.blocks[0].channels.len(), 12 + MAX_INPUTS - CHANNELS);
+        let standardised = ReducerParams::new(ReducerKind::Imu)
+            .fit(&wide, &labels, 4)
+            .unwrap();
+        assert_eq!(standardised.dim(), 12 + MAX_INPUTS - CHANNELS);
+        assert_eq!(standardised.blocks[0].channels, imu.blocks[0].channels);
         let none = ReducerParams::new(ReducerKind::None)
             .fit(&wide, &labels, 4)
             .unwrap();
@@ -765,6 +788,17 @@ mod tests {
         let (mean, cov) = mean_and_covariance(&sut.transform_rows(&x));
         assert!(mean.amax() < 1e-9);
         assert!((0..CHANNELS).all(|i| (cov[(i, i)] - 1.0).abs() < 1e-9));
+        let imu = ReducerParams::new(ReducerKind::Imu)
+            .fit(&x, &labels, 4)
+            .unwrap()
+            .transform_rows(&x);
+        for (j, &c) in IMU_CHANNELS.iter().enumerate() {
+            let column = x.column(c);
+            let sd = column.variance().sqrt();
+            for i in 0..x.nrows() {
+                assert!((imu[(i, j)] - (x[(i, c)] - column.mean()) / sd).abs() < 1e-9);
+            }
+        }
     }
 
     #[test]
@@ -865,7 +899,10 @@ mod tests {
     fn an_unknown_reducer_name_is_refused_with_the_known_ones() {
         let err = "lda".parse::<ReducerKind>().unwrap_err();
         assert_eq!(err, UnknownReducer("lda".into()));
-        assert!(err.to_string().contains("none, pca, pca-nmf, fda, fda-imu"));
+        assert!(
+            err.to_string()
+                .contains("none, pca, pca-nmf, fda, fda-imu, imu")
+        );
     }
 
     #[test]
