@@ -1,7 +1,7 @@
 //! Feature reduction: from a frame's inputs (its 28 channels, and the derived features of a
 //! [`FeatureSet`](crate::inputs::FeatureSet)) to the few features the direction GMMs model.
 //!
-//! Six reducers, the paper's four, a baseline and the IMU channels alone, all fitted on training
+//! Six reducers, the five the paper compares and the IMU channels alone, all fitted on training
 //! folds only and applied per sample without allocating:
 //!
 //! | kind | inputs | map |
@@ -65,8 +65,8 @@ impl ReducerKind {
         ReducerKind::Imu,
     ];
 
-    /// The five that `evaluate` reports and `train --reducer auto` chooses among, in the paper's
-    /// order of presentation: the paper's four and its baseline. `imu` is taken by name.
+    /// The five the paper compares, in its order of presentation: what `evaluate` reports and
+    /// `train --reducer auto` chooses among. `imu` is taken by name.
     pub const COMPARED: [ReducerKind; 5] = [
         ReducerKind::None,
         ReducerKind::Pca,
