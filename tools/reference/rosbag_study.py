@@ -33,9 +33,11 @@ from scipy.stats import spearmanr
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.mixture import GaussianMixture
 from sklearn.neighbors import KNeighborsClassifier
+from sklearn.preprocessing import StandardScaler
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from feature_study import rotation  # noqa: E402
+from front_peer import LOG_POSTERIOR_FLOOR  # noqa: E402
 
 RATE_HZ = 100.0
 TOPICS = ["/RU_myo/imu", "/RL_myo/imu"]  # upper arm, forearm: the frames' order
@@ -44,7 +46,6 @@ GYRO = [0, 1, 2, 14, 15, 16]
 IMU = [0, 1, 2, 3, 4, 5, 14, 15, 16, 17, 18, 19]
 EMG = list(range(6, 14)) + list(range(20, 28))
 ALONG = [10, 20, 30, 50, 70, 100]
-FLOOR = 10.0
 REST_S = 0.5
 GRID_TOLERANCE = 0.01  # rad/s
 TEMPLATE_STEP = 4  # template matching at 25 Hz
@@ -75,8 +76,9 @@ def bag(path, frames):
     # within 10 ms of the latest first log time by the angular velocity the frames carry.
     latest = max(s[0] for s in stamps.values())
     start = min((latest + 1e-5 * k for k in range(-1000, 1001)), key=apart)
-    if apart(start) > GRID_TOLERANCE:
-        sys.exit(f"{path.name}: the frames' grid is not found ({apart(start)} rad/s apart)")
+    gap = apart(start)
+    if gap > GRID_TOLERANCE:
+        sys.exit(f"{path.name}: the frames' grid is not found ({gap} rad/s apart)")
     frame_t = start + np.arange(len(frames)) / RATE_HZ
     rotations = []
     for topic in TOPICS:
@@ -108,11 +110,11 @@ def evidence(train, test, classes, lda, components):
     """Summed floored log posteriors along every test movement, from its onset."""
     x = np.vstack([rows for rows, _ in train])
     y = np.concatenate([[c] * len(rows) for rows, c in train])
-    mu, sd = x.mean(0), x.std(0) + 1e-12
-    project = lambda v: (v - mu) / sd  # noqa: E731
     if lda:
-        fit = LinearDiscriminantAnalysis(solver="eigen", n_components=len(classes) - 1).fit(x, y)
-        project = fit.transform
+        projection = LinearDiscriminantAnalysis(solver="eigen", n_components=len(classes) - 1)
+    else:
+        projection = StandardScaler()
+    project = projection.fit(x, y).transform
     z = project(x)
     models = [
         GaussianMixture(
@@ -123,7 +125,7 @@ def evidence(train, test, classes, lda, components):
     out = []
     for rows, c in test:
         log_p = np.stack([m.score_samples(project(rows)) for m in models], axis=1)
-        log_rho = np.maximum(log_p - logsumexp(log_p, axis=1, keepdims=True), -FLOOR)
+        log_rho = np.maximum(log_p - logsumexp(log_p, axis=1, keepdims=True), -LOG_POSTERIOR_FLOOR)
         out.append((classes.index(c), log_rho))
     return out
 

@@ -88,9 +88,12 @@ impl ReducerKind {
     }
 }
 
-/// A reducer name that is none of the six.
+/// A reducer name that is none of [`ReducerKind::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown reducer '{0}'; expected one of none, pca, pca-nmf, fda, fda-imu, imu")]
+#[error(
+    "unknown reducer '{0}'; expected one of {known}",
+    known = ReducerKind::ALL.map(ReducerKind::name).join(", ")
+)]
 pub struct UnknownReducer(pub String);
 
 impl core::str::FromStr for ReducerKind {
