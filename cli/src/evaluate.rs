@@ -152,10 +152,11 @@ pub fn run(args: &EvaluateArgs) -> Result<(), Box<dyn std::error::Error>> {
         started.elapsed().as_secs_f64()
     );
     for report in &reports {
-        let fda = &report.curves[ReducerKind::COMPARED
+        let fda = report
+            .curves
             .iter()
-            .position(|&k| k == ReducerKind::Fda)
-            .expect("listed")];
+            .find(|curve| curve.reducer == ReducerKind::Fda)
+            .expect("FDA is compared");
         let top = report.comparison.last().expect("confidences");
         println!(
             "  {}: FDA accuracy at 20/50/100 % of the movement {:.1} / {:.1} / {:.1} %; at {:.0} % confidence {:.1} % after {:.0} ms ({:.0} % of the movement)",

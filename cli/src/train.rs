@@ -23,10 +23,10 @@ pub struct TrainArgs {
     #[command(flatten)]
     data: DataArgs,
     /// Feature reducer: none, pca, pca-nmf, fda, fda-imu, imu (the standardised IMU channels), or
-    /// `auto`: of the first five, the one whose cross-validated rule reaches the confidence
-    /// soonest or, when none does, whose accuracy-time front runs highest up to the budget (or
-    /// the slowest rule). Default: `auto` for recordings without a protocol (the two-Myo files),
-    /// the paper's fda otherwise.
+    /// `auto`: of the five the paper compares (all but imu), the one whose cross-validated rule
+    /// reaches the confidence soonest or, when none does, whose accuracy-time front runs highest
+    /// up to the budget (or the slowest rule). Default: `auto` for recordings without a protocol
+    /// (the two-Myo files), the paper's fda otherwise.
     #[arg(long, value_parser = parse_reducer)]
     reducer: Option<Reducer>,
     /// What the reducer reads per frame: `paper` (the frame's 28 channels),

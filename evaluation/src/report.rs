@@ -275,7 +275,7 @@ pub fn class_set(
         .expect("listed");
     // One split for the whole set, so that its subjects' figures are comparable.
     let split = checked[fda].rule().split_for(first);
-    // Every reducer over each subject's split, then FDA over the other one (reducer index ALL.len()).
+    // Every reducer over each subject's split, then FDA over the other one (reducer index COMPARED.len()).
     let jobs: Vec<(usize, usize)> = (0..=ReducerKind::COMPARED.len())
         .flat_map(|k| (0..subjects.len()).map(move |s| (k, s)))
         .collect();

@@ -79,6 +79,11 @@ def curves(train, test_movements, classes, max_components, evidence, n_init, reg
     return out
 
 
+def at(n, p):
+    """The sample at p % of a movement of n samples: the first ⌈p n / 100⌉, at least one."""
+    return min(max(int(np.ceil(p / 100 * n)), 1), n) - 1
+
+
 def decision(prediction, ratio, th_r, th_s):
     """Rule T with C_s the sample count: the first sample with C_r > th_r before ⌊th_s⌋, else ⌊th_s⌋."""
     by_sum = min(int(np.floor(th_s)), len(prediction))
@@ -154,11 +159,7 @@ def score(
     front_cells = front(cells)
 
     def along(p):
-        hits = [
-            pred[min(max(int(np.ceil(p / 100 * len(pred))), 1), len(pred)) - 1] == cls
-            for _, cls, (pred, _) in scored
-        ]
-        return float(np.mean(hits))
+        return float(np.mean([pred[at(len(pred), p)] == cls for _, cls, (pred, _) in scored]))
 
     return {
         "peer": "scikit-learn LinearDiscriminantAnalysis(eigen) + GaussianMixture(full, BIC 1-3)",

@@ -36,15 +36,12 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.preprocessing import StandardScaler
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from feature_study import rotation  # noqa: E402
-from front_peer import LOG_POSTERIOR_FLOOR  # noqa: E402
+from feature_study import BANDS, GYRO, IMU, RATE_HZ, rotation  # noqa: E402
+from front_peer import LOG_POSTERIOR_FLOOR, at  # noqa: E402
 
-RATE_HZ = 100.0
-TOPICS = ["/RU_myo/imu", "/RL_myo/imu"]  # upper arm, forearm: the frames' order
-ALL_TOPICS = TOPICS + ["/RU_myo/emg", "/RL_myo/emg"]
-GYRO = [0, 1, 2, 14, 15, 16]
-IMU = [0, 1, 2, 3, 4, 5, 14, 15, 16, 17, 18, 19]
-EMG = list(range(6, 14)) + list(range(20, 28))
+TOPICS = [f"/{band}_myo/imu" for band in BANDS]
+ALL_TOPICS = TOPICS + [f"/{band}_myo/emg" for band in BANDS]
+EMG = [c for c in range(28) if c not in IMU]
 ALONG = [10, 20, 30, 50, 70, 100]
 REST_S = 0.5
 GRID_TOLERANCE = 0.01  # rad/s
@@ -63,10 +60,11 @@ def bag(path, frames):
             o, w = m.ros_msg.orientation, m.ros_msg.angular_velocity
             quats[topic].append([o.x, o.y, o.z, o.w])
             gyro[topic].append(np.radians([w.x, w.y, w.z]))
+    offsets = np.arange(len(frames)) / RATE_HZ
+
     def apart(start):
-        frame_t = start + np.arange(len(frames)) / RATE_HZ
         return max(
-            np.abs(np.interp(frame_t, stamps[topic], np.array(gyro[topic])[:, k])
+            np.abs(np.interp(start + offsets, stamps[topic], np.array(gyro[topic])[:, k])
                    - frames[:, GYRO[3 * b + k]]).max()
             for b, topic in enumerate(TOPICS)
             for k in range(3)
@@ -79,7 +77,7 @@ def bag(path, frames):
     gap = apart(start)
     if gap > GRID_TOLERANCE:
         sys.exit(f"{path.name}: the frames' grid is not found ({gap} rad/s apart)")
-    frame_t = start + np.arange(len(frames)) / RATE_HZ
+    frame_t = start + offsets
     rotations = []
     for topic in TOPICS:
         t = np.array(stamps[topic])
@@ -128,10 +126,6 @@ def evidence(train, test, classes, lda, components):
         log_rho = np.maximum(log_p - logsumexp(log_p, axis=1, keepdims=True), -LOG_POSTERIOR_FLOOR)
         out.append((classes.index(c), log_rho))
     return out
-
-
-def at(n, p):
-    return min(max(int(np.ceil(p / 100 * n)), 1), n) - 1
 
 
 def along(scored):
